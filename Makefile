@@ -1,0 +1,56 @@
+# Every target sets itself up on a fresh Debian machine: the virtual environment, the Python
+# packages and (when run as root) the system packages. Re-running skips what is already done.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.mailbot-installed
+# Debian packages the project needs at run time (OCR arrives with a later issue).
+SYSTEM_PACKAGES :=
+DEMO_OUT := out/demo
+
+.PHONY: all setup system-packages test lint format demo bench clean
+
+all: test
+
+system-packages:
+	@missing=""; for p in $(SYSTEM_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
+	  else echo "warning: missing system packages:$$missing (run make as root, or apt-get install them)"; fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(MAKE) system-packages
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: $(STAMP)
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+test: $(STAMP) lint
+	$(BIN)/python -m pytest -q
+
+demo: $(STAMP)
+	$(BIN)/mailbot sim dataset --kind texture --frames 12 --seed 1 --out $(DEMO_OUT)/train
+	$(BIN)/mailbot sim dataset --kind texture --frames 6 --seed 2 --out $(DEMO_OUT)/test
+	$(BIN)/mailbot texture report \
+	  --class floor=$(DEMO_OUT)/train/floor --class ceiling=$(DEMO_OUT)/train/ceiling \
+	  --test floor=$(DEMO_OUT)/test/floor --test ceiling=$(DEMO_OUT)/test/ceiling \
+	  --out $(DEMO_OUT)/report
+
+bench: $(STAMP)
+	$(BIN)/python bench/texture.py
+	$(BIN)/python bench/loo.py
+
+clean:
+	rm -rf $(VENV) out build *.egg-info .pytest_cache .ruff_cache .hypothesis

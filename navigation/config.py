@@ -1,0 +1,165 @@
+"""The one configuration file, ``mailbot.toml``: every key, its default and what it means.
+
+Each section is a frozen dataclass whose fields carry their documentation; :func:`default_toml`
+writes the documented defaults (the file ``mailbot.toml`` at the top of the repository is that
+output), and :func:`load_config` reads a file, checking every section, key and value type
+before anything runs. Command-line flags override what the file says.
+"""
+
+import tomllib
+import types
+import typing
+from dataclasses import MISSING, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from navigation.errors import ConfigError
+
+__all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
+
+
+def _doc(default: Any, doc: str) -> Any:
+    return field(default=default, metadata={"doc": doc})
+
+
+@dataclass(frozen=True)
+class TextureConfig:
+    """[texture]: the texture classifier of floor, ceiling and other surfaces."""
+
+    block_px: int = _doc(32, "side of the square image blocks, one feature vector each (px)")
+    levels: int = _doc(8, "grey levels Ng after histogram equalisation and quantisation")
+    distance_px: int = _doc(1, "co-occurrence distance d (px)")
+    features: str = _doc(
+        "thesis", 'feature set: "thesis" (Table 5.4, 20 features), "full" (84), or names'
+    )
+    equalise: bool = _doc(True, "histogram-equalise each image before quantising")
+    k: int = _doc(1, "neighbours that vote in kNN")
+    top_1d: int = _doc(3, "best single features (by Bhattacharyya distance) to evaluate by LOO")
+    top_2d: int = _doc(4, "best feature pairs to evaluate by LOO")
+    sfs_max: int = _doc(5, "forward selection grows subsets up to this many features")
+    select_features: int = _doc(2, "subset size that cross-validation selects in each fold")
+    folds: int = _doc(10, "folds of stratified cross-validation")
+    seed: int = _doc(0, "seed of the fold shuffling")
+    confidence: float = _doc(0.95, "level of the confidence intervals")
+
+    def __post_init__(self) -> None:
+        _positive(self, "block_px", "levels", "distance_px", "k", "top_1d", "top_2d", "sfs_max",
+                  "select_features")  # fmt: skip
+        if self.block_px < 2:
+            raise ConfigError(f"[texture] block_px = {self.block_px}: use at least 2")
+        if not 2 <= self.levels <= 256:
+            raise ConfigError(f"[texture] levels = {self.levels}: use 2 to 256")
+        if self.folds < 2:
+            raise ConfigError(f"[texture] folds = {self.folds}: use at least 2")
+        if not 0 < self.confidence < 1:
+            raise ConfigError(f"[texture] confidence = {self.confidence}: use a value in (0, 1)")
+
+
+def _positive(section: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(section, name)
+        if value < 1:
+            raise ConfigError(
+                f"[{_section_name(type(section))}] {name} = {value}: it must be at least 1"
+            )
+
+
+@dataclass(frozen=True)
+class Config:
+    """All sections of mailbot.toml."""
+
+    texture: TextureConfig = field(default_factory=TextureConfig)
+
+
+def _section_name(cls: type) -> str:
+    for f in fields(Config):
+        if f.type is cls or f.default_factory is cls:
+            return f.name
+    return cls.__name__
+
+
+def _type_ok(value: Any, annotation: Any) -> bool:
+    if annotation is float:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    if annotation is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) is typing.Union:
+        return any(_type_ok(value, a) for a in typing.get_args(annotation))
+    return isinstance(value, annotation)
+
+
+def _build(cls: type, table: dict[str, Any], where: str) -> Any:
+    hints = typing.get_type_hints(cls)
+    known = {f.name for f in fields(cls)}
+    for key, value in table.items():
+        if key not in known:
+            raise ConfigError(
+                f"{where}: unknown key {key!r}; known keys: {', '.join(sorted(known))}"
+            )
+        if not _type_ok(value, hints[key]):
+            raise ConfigError(f"{where}: {key} = {value!r} should be of type {hints[key].__name__}")
+    return cls(**table)
+
+
+def load_config(path: Path | None = None) -> Config:
+    """Read a configuration file; missing keys keep their defaults.
+
+    Args:
+        path: a TOML file, or None for the defaults.
+
+    Raises:
+        ConfigError: an unreadable file, bad TOML, an unknown section or key, a value of the
+            wrong type or out of range; the message names the file, section and key.
+    """
+    if path is None:
+        return Config()
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read the configuration ({err.strerror})") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    sections = {f.name: f for f in fields(Config)}
+    built = {}
+    for name, table in data.items():
+        if name not in sections:
+            raise ConfigError(
+                f"{path}: unknown section [{name}]; known sections: {', '.join(sections)}"
+            )
+        if not isinstance(table, dict):
+            raise ConfigError(f"{path}: {name} must be a [{name}] table")
+        cls = sections[name].default_factory
+        try:
+            built[name] = _build(cls, table, f"[{name}]")
+        except ConfigError as err:
+            raise ConfigError(f"{path}: {err}") from err
+    return Config(**built)
+
+
+def override(section: Any, **values: Any) -> Any:
+    """A copy of a section with the values that are not None replaced (command-line flags)."""
+    return replace(section, **{k: v for k, v in values.items() if v is not None})
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(value)
+
+
+def default_toml() -> str:
+    """The defaults of every section and key as a commented TOML document."""
+    lines = [
+        "# mailbot configuration. Every key is optional; shown here with its default.",
+        "# Use it with `mailbot --config FILE ...` or by setting MAILBOT_CONFIG=FILE.",
+    ]
+    for section in fields(Config):
+        cls = section.default_factory
+        lines += ["", f"# {cls.__doc__.strip()}", f"[{section.name}]"]
+        for f in fields(cls):
+            default = f.default if f.default is not MISSING else f.default_factory()
+            lines.append(f"{f.name} = {_toml_value(default)}  # {f.metadata['doc']}")
+    return "\n".join(lines) + "\n"

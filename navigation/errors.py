@@ -1,0 +1,20 @@
+"""Errors raised by the navigation package.
+
+The tree::
+
+    NavigationError
+     ├── ConfigError(NavigationError, ValueError)    a bad mailbot.toml key or value
+     └── DatasetWriteError(NavigationError, OSError) a simulated data set that cannot be written
+"""
+
+
+class NavigationError(Exception):
+    """Base of every error raised by :mod:`navigation`."""
+
+
+class ConfigError(NavigationError, ValueError):
+    """A configuration file, key or value that cannot be used."""
+
+
+class DatasetWriteError(NavigationError, OSError):
+    """A simulated data set cannot be written where it was asked to go."""

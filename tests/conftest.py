@@ -1,0 +1,23 @@
+"""Shared fixtures: small simulated texture data sets, made once per test session."""
+
+from pathlib import Path
+
+import pytest
+
+from navigation.sim_datasets import write_texture_dataset
+
+
+@pytest.fixture(scope="session")
+def texture_train(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two simulated photographs (640 x 480) of floor and of ceiling, seed 11."""
+    out = tmp_path_factory.mktemp("texture_train")
+    write_texture_dataset(out, frames=2, seed=11)
+    return out
+
+
+@pytest.fixture(scope="session")
+def texture_test(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One further photograph of each class, seed 12 (independent of the training set)."""
+    out = tmp_path_factory.mktemp("texture_test")
+    write_texture_dataset(out, frames=1, seed=12)
+    return out

@@ -1,0 +1,119 @@
+"""Tests of navigation.config: defaults, the shipped mailbot.toml, and every rejection."""
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from navigation.config import Config, TextureConfig, default_toml, load_config, override
+from navigation.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_shipped_file_is_the_documented_defaults():
+    assert (ROOT / "mailbot.toml").read_text() == default_toml()
+
+
+def test_default_toml_parses_back_to_the_defaults(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text(default_toml())
+    assert load_config(path) == Config()
+    data = tomllib.loads(default_toml())
+    # The thesis's settings: 32 px blocks, Ng = 8, d = 1, 1-NN, the 20-feature vector.
+    assert data["texture"] == {
+        "block_px": 32, "levels": 8, "distance_px": 1, "features": "thesis", "equalise": True,
+        "k": 1, "top_1d": 3, "top_2d": 4, "sfs_max": 5, "select_features": 2, "folds": 10,
+        "seed": 0, "confidence": 0.95,
+    }  # fmt: skip
+
+
+def test_every_key_is_documented():
+    for line in default_toml().splitlines():
+        if "=" in line and not line.startswith("#"):
+            assert "  # " in line, line
+
+
+def test_partial_file_keeps_other_defaults(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[texture]\nblock_px = 16\nconfidence = 0.9\n")
+    cfg = load_config(path)
+    assert cfg.texture.block_px == 16
+    assert cfg.texture.confidence == 0.9
+    assert cfg.texture.levels == 8
+
+
+def test_none_gives_defaults():
+    assert load_config(None) == Config()
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match=r"nope\.toml: cannot read"):
+        load_config(tmp_path / "nope.toml")
+
+
+def test_bad_toml(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[texture\n")
+    with pytest.raises(ConfigError, match=r"bad\.toml: not valid TOML"):
+        load_config(path)
+
+
+def test_unknown_section(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[textures]\n")
+    with pytest.raises(ConfigError, match=r"unknown section \[textures\]"):
+        load_config(path)
+
+
+def test_section_that_is_not_a_table(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("texture = 3\n")
+    with pytest.raises(ConfigError, match=r"must be a \[texture\] table"):
+        load_config(path)
+
+
+def test_unknown_key_lists_the_known_ones(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[texture]\nblok_px = 16\n")
+    with pytest.raises(ConfigError, match=r"\[texture\]: unknown key 'blok_px'.*block_px"):
+        load_config(path)
+
+
+@pytest.mark.parametrize(
+    "line", ["block_px = 1.5", "block_px = true", "features = 3", "equalise = 1"]
+)
+def test_wrong_type(tmp_path, line):
+    path = tmp_path / "m.toml"
+    path.write_text(f"[texture]\n{line}\n")
+    with pytest.raises(ConfigError, match="should be of type"):
+        load_config(path)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"k": 0}, "k = 0: it must be at least 1"),
+        ({"block_px": 1}, "block_px = 1: use at least 2"),
+        ({"levels": 300}, "levels = 300: use 2 to 256"),
+        ({"folds": 1}, "folds = 1: use at least 2"),
+        ({"confidence": 1.5}, r"confidence = 1.5: use a value in \(0, 1\)"),
+    ],
+)
+def test_out_of_range(kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        TextureConfig(**kwargs)
+
+
+def test_out_of_range_in_a_file_names_the_file(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[texture]\nlevels = 1\n")
+    with pytest.raises(ConfigError, match=r"m.toml: \[texture\] levels = 1"):
+        load_config(path)
+
+
+def test_override_replaces_only_given_values():
+    base = TextureConfig()
+    new = override(base, block_px=16, levels=None)
+    assert (new.block_px, new.levels) == (16, 8)
+    assert base.block_px == 32

@@ -1,0 +1,184 @@
+"""The thesis's Example 4 analysis on a data set, and what goes beyond it.
+
+Bhattacharyya ranking of single features and of all pairs, forward selection, leave-one-out
+kNN errors of the best subsets and of all features, stratified (grouped) k-fold
+cross-validation with the selection inside the folds, and an optional independent test set.
+Pure computation: the result is a frozen dataclass; :mod:`texture.report` writes it out.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from texture.dataset import TextureDataset
+from texture.errors import DatasetError
+from texture.knn import (
+    CrossValidation,
+    Evaluation,
+    Standardiser,
+    cross_validate,
+    holdout_error,
+    loo_error,
+)
+from texture.selection import Ranked, forward_select, rank_pairs, rank_singles
+
+__all__ = ["AnalysisSettings", "LooResult", "SfsStep", "TextureAnalysis", "analyse"]
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """What the analysis evaluates.
+
+    Attributes:
+        k: neighbours that vote in kNN.
+        top_1d: best single features whose LOO error is measured (the thesis took 3).
+        top_2d: best pairs whose LOO error is measured (the thesis took 4).
+        sfs_max: forward selection grows subsets up to this size.
+        select_features: subset size that cross-validation selects inside each training fold.
+        folds: folds of the stratified cross-validation.
+        seed: seed of the fold shuffling.
+        confidence: level of the confidence intervals.
+    """
+
+    k: int = 1
+    top_1d: int = 3
+    top_2d: int = 4
+    sfs_max: int = 5
+    select_features: int = 2
+    folds: int = 10
+    seed: int = 0
+    confidence: float = 0.95
+
+
+@dataclass(frozen=True)
+class LooResult:
+    """Leave-one-out error of kNN on a feature subset (indices into the data set's features)."""
+
+    features: tuple[int, ...]
+    error: float
+    errors: int
+    n: int
+    source: str
+
+
+@dataclass(frozen=True)
+class SfsStep:
+    """One step of forward selection: the subset, its distance and its LOO error."""
+
+    features: tuple[int, ...]
+    bd: float
+    regularised: bool
+    loo_error: float
+
+
+@dataclass(frozen=True)
+class TextureAnalysis:
+    """Everything the report shows.
+
+    Attributes:
+        bd_1d, bd_2d: all single features and all pairs, best first.
+        loo: LOO errors, best first.
+        sfs: forward-selection steps.
+        cv: method name -> cross-validation result.
+        test: method name -> error on the held-out test set (empty without one).
+        selected: the subset the model would use (best LOO of the candidates, fewest features
+            on ties).
+        settings: what was asked for.
+    """
+
+    bd_1d: tuple[Ranked, ...]
+    bd_2d: tuple[Ranked, ...]
+    loo: tuple[LooResult, ...]
+    sfs: tuple[SfsStep, ...]
+    cv: dict[str, CrossValidation]
+    test: dict[str, Evaluation]
+    selected: tuple[int, ...]
+    settings: AnalysisSettings
+
+
+def _sfs_selector(size: int) -> Callable[[np.ndarray, np.ndarray], tuple[int, ...]]:
+    def select(X: np.ndarray, y: np.ndarray) -> tuple[int, ...]:
+        return forward_select(X, y, size)[-1].features
+
+    return select
+
+
+def analyse(
+    data: TextureDataset,
+    settings: AnalysisSettings = AnalysisSettings(),
+    test: TextureDataset | None = None,
+) -> TextureAnalysis:
+    """Run the whole analysis.
+
+    Raises:
+        DatasetError: a test set whose classes or features differ from the training set's, or
+            settings the data cannot support (k or folds too large).
+    """
+    Xs = Standardiser.fit(data.X).apply(data.X)
+    y = data.y
+    n = len(y)
+    if not 1 <= settings.k < n:
+        raise DatasetError(f"k = {settings.k} must be at least 1 and below the {n} samples")
+    singles = rank_singles(Xs, y)
+    pairs = rank_pairs(Xs, y) if Xs.shape[1] >= 2 else []
+    sfs_ranked = forward_select(Xs, y, settings.sfs_max)
+
+    def loo(features: tuple[int, ...], source: str) -> LooResult:
+        e = loo_error(Xs[:, list(features)], y, settings.k)
+        return LooResult(features, e, round(e * n), n, source)
+
+    candidates: dict[tuple[int, ...], LooResult] = {}
+    for r in singles[: settings.top_1d]:
+        candidates.setdefault(r.features, loo(r.features, "best 1-D by BD"))
+    for r in pairs[: settings.top_2d]:
+        candidates.setdefault(r.features, loo(r.features, "best 2-D by BD"))
+    sfs_steps = []
+    for step in sfs_ranked:
+        key = tuple(sorted(step.features)) if len(step.features) <= 2 else step.features
+        result = candidates.get(key) or loo(step.features, "forward selection")
+        candidates.setdefault(key, result)
+        sfs_steps.append(SfsStep(step.features, step.bd, step.regularised, result.error))
+    everything = tuple(range(Xs.shape[1]))
+    candidates.setdefault(everything, loo(everything, "all features"))
+    ranked_loo = sorted(candidates.values(), key=lambda r: (r.error, len(r.features)))
+    selected = ranked_loo[0].features
+
+    size = min(settings.select_features, Xs.shape[1])
+    try:
+        cv = {
+            "all features": cross_validate(
+                data.X, y, data.groups, settings.k, settings.folds, settings.seed,
+                confidence=settings.confidence,
+            ),
+            f"forward selection of {size} by BD inside each training fold": cross_validate(
+                data.X, y, data.groups, settings.k, settings.folds, settings.seed,
+                select=_sfs_selector(size), confidence=settings.confidence,
+            ),
+        }  # fmt: skip
+    except ValueError as err:
+        raise DatasetError(f"cross-validation: {err}") from err
+
+    tests: dict[str, Evaluation] = {}
+    if test is not None:
+        if test.params.features != data.params.features or not set(test.classes) <= set(
+            data.classes
+        ):
+            raise DatasetError(
+                "the test set's classes or features differ from the training set's; give "
+                "--test NAME=DIR only for classes that --class names"
+            )
+        y_test = np.array([data.classes.index(test.classes[c]) for c in test.y])
+        cols = list(selected)
+        tests = {
+            "all features": holdout_error(
+                data.X, y, test.X, y_test, settings.k, settings.confidence
+            ),
+            "selected subset": holdout_error(
+                data.X[:, cols], y, test.X[:, cols], y_test, settings.k, settings.confidence
+            ),
+        }
+    return TextureAnalysis(
+        tuple(singles), tuple(pairs), tuple(ranked_loo), tuple(sfs_steps), cv, tests,
+        selected, settings,
+    )  # fmt: skip

@@ -1,0 +1,32 @@
+"""Errors raised by the texture package.
+
+The tree::
+
+    TextureError
+     ├── ImageInputError(TextureError, ValueError)   an image of the wrong dtype, shape or size
+     ├── DatasetError(TextureError, ValueError)      folders, files and classes of a data set
+     ├── FeatureNameError(TextureError, ValueError)  an unknown feature name
+     └── ModelError(TextureError, ValueError)        a model file that cannot be used
+
+Every message names the offending value and says what to do about it.
+"""
+
+
+class TextureError(Exception):
+    """Base of every error raised by :mod:`texture`."""
+
+
+class ImageInputError(TextureError, ValueError):
+    """An image array has the wrong dtype, number of channels or size."""
+
+
+class DatasetError(TextureError, ValueError):
+    """A data set cannot be built: missing, empty or unreadable inputs, or too few classes."""
+
+
+class FeatureNameError(TextureError, ValueError):
+    """A feature name is not one of the known feature names."""
+
+
+class ModelError(TextureError, ValueError):
+    """A saved texture model is unreadable, of another version, or does not fit the input."""

@@ -1,0 +1,163 @@
+"""A trained texture classifier: standardiser, kNN training set, and how to make features.
+
+Saved as a NumPy ``.npz`` archive without pickles: arrays ``X`` (standardised training samples),
+``y``, ``mean``, ``scale`` and a JSON string ``meta`` (format version, class names, feature
+names, block size, levels, distance, equalisation, k, selected feature columns).
+"""
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from texture.dataset import TextureDataset, TextureParams
+from texture.errors import ModelError
+from texture.features import block_features, resolve_features
+from texture.knn import Standardiser, knn_predict
+
+__all__ = ["BlockClassification", "TextureModel", "classify_blocks", "train"]
+
+FORMAT = "mailbot-texture-model/1"
+
+
+@dataclass(frozen=True)
+class TextureModel:
+    """Everything needed to classify the blocks of a new image.
+
+    Attributes:
+        params: how the feature vectors were made (all columns of the training data).
+        classes: class names, indexed by label.
+        columns: indices into ``params.features`` that the classifier uses.
+        standardiser: mean and scale of the training data, over ``columns``.
+        X: standardised training samples (n, len(columns)).
+        y: training labels (n,).
+        k: neighbours that vote.
+    """
+
+    params: TextureParams
+    classes: tuple[str, ...]
+    columns: tuple[int, ...]
+    standardiser: Standardiser
+    X: np.ndarray
+    y: np.ndarray
+    k: int
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        return tuple(self.params.features[c] for c in self.columns)
+
+    def save(self, path: Path) -> None:
+        meta = {
+            "format": FORMAT,
+            "classes": list(self.classes),
+            "features": list(self.params.features),
+            "columns": list(self.columns),
+            "block_px": self.params.block_px,
+            "levels": self.params.levels,
+            "distance_px": self.params.distance_px,
+            "equalise": self.params.equalise,
+            "k": self.k,
+        }
+        with Path(path).open("wb") as fh:
+            np.savez_compressed(
+                fh,
+                X=self.X,
+                y=self.y,
+                mean=self.standardiser.mean,
+                scale=self.standardiser.scale,
+                meta=np.array(json.dumps(meta)),
+            )
+
+    @classmethod
+    def load(cls, path: Path) -> "TextureModel":
+        """Read a model written by :meth:`save`.
+
+        Raises:
+            ModelError: a missing or damaged file, or one of another format.
+        """
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                arrays = {k: data[k] for k in ("X", "y", "mean", "scale")}
+        except FileNotFoundError as err:
+            raise ModelError(
+                f"{path}: no such model file; train one with `mailbot texture train`"
+            ) from err
+        except (OSError, ValueError, KeyError) as err:
+            raise ModelError(
+                f"{path}: not a texture model ({err}); train one with `mailbot texture train`"
+            ) from err
+        if meta.get("format") != FORMAT:
+            raise ModelError(
+                f"{path}: model format {meta.get('format')!r}, expected {FORMAT!r}; retrain it"
+            )
+        params = TextureParams(
+            int(meta["block_px"]),
+            int(meta["levels"]),
+            int(meta["distance_px"]),
+            resolve_features(meta["features"]),
+            bool(meta["equalise"]),
+        )
+        return cls(
+            params,
+            tuple(meta["classes"]),
+            tuple(int(c) for c in meta["columns"]),
+            Standardiser(arrays["mean"], arrays["scale"]),
+            arrays["X"],
+            arrays["y"],
+            int(meta["k"]),
+        )
+
+
+def train(
+    dataset: TextureDataset, k: int = 1, columns: Sequence[int] | None = None
+) -> TextureModel:
+    """Fit the standardiser on the training data and keep it for kNN.
+
+    Args:
+        dataset: the training data.
+        k: neighbours that vote, 1 .. n_samples - 1.
+        columns: feature columns to use; all by default.
+    """
+    cols = tuple(range(dataset.X.shape[1])) if columns is None else tuple(int(c) for c in columns)
+    if not 1 <= k < dataset.n_samples:
+        raise ModelError(
+            f"k = {k} must be at least 1 and less than the {dataset.n_samples} samples"
+        )
+    X = dataset.X[:, cols]
+    scaler = Standardiser.fit(X)
+    return TextureModel(
+        dataset.params, dataset.classes, cols, scaler, scaler.apply(X), dataset.y, k
+    )
+
+
+@dataclass(frozen=True)
+class BlockClassification:
+    """Classes of the blocks of one image.
+
+    Attributes:
+        labels: int (rows, cols), class index of every block.
+        classes: class names.
+        block_px: block side, px.
+        shares: fraction of blocks in each class, by name.
+    """
+
+    labels: np.ndarray
+    classes: tuple[str, ...]
+    block_px: int
+    shares: dict[str, float]
+
+
+def classify_blocks(model: TextureModel, grey_u8: np.ndarray) -> BlockClassification:
+    """Classify every block of a grey image with a trained model (pure: array in, result out)."""
+    p = model.params
+    bf = block_features(grey_u8, p.block_px, p.levels, p.distance_px, p.features, p.equalise)
+    X = model.standardiser.apply(bf.values[:, list(model.columns)])
+    labels = knn_predict(model.X, model.y, X, model.k)
+    counts = np.bincount(labels, minlength=len(model.classes))
+    shares = {c: float(counts[i] / len(labels)) for i, c in enumerate(model.classes)}
+    grid = labels.reshape(bf.grid.rows, bf.grid.cols)
+    return BlockClassification(grid, model.classes, p.block_px, shares)
