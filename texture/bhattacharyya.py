@@ -25,6 +25,8 @@ from itertools import combinations
 
 import numpy as np
 
+from texture.errors import DatasetError
+
 __all__ = ["ClassStats", "bhattacharyya", "class_stats", "subset_distances"]
 
 _SINGULAR_REL = 1e-12
@@ -103,9 +105,13 @@ def subset_distances(
     Returns:
         (bd, regularised): float64 (n_subsets,) and bool (n_subsets,).
     """
+    lengths = {len(s) if isinstance(s, Sequence | np.ndarray) else -1 for s in subsets}
+    if len(lengths) != 1 or -1 in lengths:
+        raise DatasetError(
+            f"feature subsets {str(list(subsets))[:80]} must be lists of feature indices with "
+            "the same number of features"
+        )
     idx = np.asarray(subsets, dtype=np.intp)
-    if idx.ndim != 2:
-        raise ValueError("subsets must all have the same number of features")
     best = np.full(len(idx), np.inf)
     reg = np.zeros(len(idx), dtype=bool)
     n_classes = stats.means.shape[0]

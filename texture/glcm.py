@@ -137,7 +137,7 @@ def _counts(stack: np.ndarray, levels: int, distance: int) -> np.ndarray:
         pairs += values[:, r0 + dr : r1 + dr, c0 + dc : c1 + dc]
         for first in range(0, n, per_call):
             last = min(n, first + per_call)
-            offsets = (np.arange(last - first, dtype=np.uint16) * np.uint16(cells))[:, None, None]
+            offsets = (np.arange(last - first) * cells).astype(np.uint16)[:, None, None]
             hist = _histogram(pairs[first:last] + offsets, (last - first) * cells)
             counts[first:last, k] = hist.reshape(last - first, levels, levels)
     return counts + counts.transpose(0, 1, 3, 2)

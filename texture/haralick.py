@@ -100,7 +100,8 @@ def haralick(P: np.ndarray, features: Sequence[str] = HARALICK_NAMES) -> np.ndar
         )
     if (P < 0).any():
         raise ImageInputError(
-            "co-occurrence matrices hold negative entries; pass counts or probabilities"
+            f"co-occurrence matrices hold negative entries (smallest {P.min():g}); pass counts "
+            "or probabilities"
         )
     for name in features:
         if name not in HARALICK_LONG_NAMES:
