@@ -104,6 +104,22 @@ def _sfs_selector(size: int) -> Callable[[np.ndarray, np.ndarray], tuple[int, ..
     return select
 
 
+def _check_test_set(data: TextureDataset, test: TextureDataset) -> None:
+    unknown = [c for c in test.classes if c not in data.classes]
+    if unknown:
+        raise DatasetError(
+            f"the test set's classes differ: {', '.join(map(repr, unknown))} is not a training "
+            f"class ({', '.join(data.classes)}); give --test NAME=DIR only for --class names"
+        )
+    if test.params != data.params:
+        other = [f for f in test.params.features if f not in data.params.features]
+        what = f"features {', '.join(map(repr, other))}" if other else f"settings {test.params}"
+        raise DatasetError(
+            f"the test set's features differ from the training set's ({what}); build both "
+            "with the same block size, levels, distance and features"
+        )
+
+
 def analyse(
     data: TextureDataset,
     settings: AnalysisSettings = AnalysisSettings(),
@@ -132,10 +148,10 @@ def analyse(
     for r in singles[: settings.top_1d]:
         candidates.setdefault(r.features, loo(r.features, "best 1-D by BD"))
     for r in pairs[: settings.top_2d]:
-        candidates.setdefault(r.features, loo(r.features, "best 2-D by BD"))
+        candidates.setdefault(tuple(sorted(r.features)), loo(r.features, "best 2-D by BD"))
     sfs_steps = []
     for step in sfs_ranked:
-        key = tuple(sorted(step.features)) if len(step.features) <= 2 else step.features
+        key = tuple(sorted(step.features))  # a subset is the same whatever its order
         result = candidates.get(key) or loo(step.features, "forward selection")
         candidates.setdefault(key, result)
         sfs_steps.append(SfsStep(step.features, step.bd, step.regularised, result.error))
@@ -161,13 +177,7 @@ def analyse(
 
     tests: dict[str, Evaluation] = {}
     if test is not None:
-        if test.params.features != data.params.features or not set(test.classes) <= set(
-            data.classes
-        ):
-            raise DatasetError(
-                "the test set's classes or features differ from the training set's; give "
-                "--test NAME=DIR only for classes that --class names"
-            )
+        _check_test_set(data, test)
         y_test = np.array([data.classes.index(test.classes[c]) for c in test.y])
         cols = list(selected)
         tests = {

@@ -131,12 +131,19 @@ def knn_predict(X_train: np.ndarray, y_train: np.ndarray, X: np.ndarray, k: int 
 def wilson_interval(errors: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval for an error rate of ``errors`` out of ``n`` trials."""
     if n <= 0:
-        raise ValueError("an interval needs at least one trial")
+        raise ValueError(f"n = {n} trials: an interval needs at least one trial")
+    if not 0 <= errors <= n:
+        raise ValueError(f"errors = {errors} must lie between 0 and n = {n}")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence = {confidence} must lie strictly between 0 and 1")
     z = float(norm.ppf(0.5 + confidence / 2))
     p = errors / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # at no errors or all errors the interval ends exactly at the observed rate
+    low = 0.0 if errors == 0 else max(0.0, centre - half)
+    high = 1.0 if errors == n else min(1.0, centre + half)
+    return low, high
 
 
 @dataclass(frozen=True)
@@ -257,6 +264,16 @@ def holdout_error(
 ) -> Evaluation:
     """Error on an independent test set, standardised with the training set's statistics."""
     X_train, y_train = _check(X_train, y_train, k)
+    X_test = np.asarray(X_test, dtype=np.float64)
+    X_test = X_test[:, None] if X_test.ndim == 1 else X_test
+    y_test = np.asarray(y_test)
+    if X_test.ndim != 2 or len(X_test) != len(y_test) or X_test.shape[1] != X_train.shape[1]:
+        raise ValueError(
+            f"test samples {X_test.shape} and labels {y_test.shape} do not match the "
+            f"{X_train.shape[1]} training features"
+        )
+    if not np.isfinite(X_test).all():
+        raise ValueError("test samples hold NaN or infinite values")
     scaler = Standardiser.fit(X_train)
     predicted = knn_predict(scaler.apply(X_train), y_train, scaler.apply(X_test), k)
     n_classes = int(max(y_train.max(), np.max(y_test))) + 1

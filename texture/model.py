@@ -79,7 +79,10 @@ class TextureModel:
         """
         path = Path(path)
         try:
-            with np.load(path, allow_pickle=False) as data:
+            data = np.load(path, allow_pickle=False)
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise ValueError("a single array, not an .npz archive")
+            with data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {k: data[k] for k in ("X", "y", "mean", "scale")}
         except FileNotFoundError as err:

@@ -36,6 +36,8 @@ def _n_classes(y: np.ndarray) -> int:
 
 
 def _ranked(X: np.ndarray, y: np.ndarray, subsets: list[tuple[int, ...]]) -> list[Ranked]:
+    if not subsets:
+        return []
     stats = class_stats(X, y, _n_classes(y))
     bd, reg = subset_distances(stats, subsets)
     order = sorted(range(len(subsets)), key=lambda s: (-bd[s], subsets[s]))
