@@ -1,6 +1,45 @@
-"""Driver of the MoviRobotics mBase-MR5 base over RS232: wire codec, link, simulated board.
+"""Driver of the MoviRobotics mBase-MR5 base over RS232, and a simulated board.
 
-The codec, the driver and the simulated board are built in issue 3 of the tracker.
+* :mod:`mbase_driver.codec`: the wire format, pure (frames, commands, reports, a stream decoder).
+* :class:`MBase`: the driver (session, pacing, coalescing, watchdogs, reconnects).
+* :class:`SimulatedBoard`: the board, over a pseudo-terminal, with fault injection.
+* :mod:`mbase_driver.capture`: raw byte capture and its replay.
+
+Errors derive from :class:`MBaseError` (see :mod:`mbase_driver.errors`).
 """
 
-__all__: list[str] = []
+from mbase_driver.config import BaseConfig, SimBoardConfig
+from mbase_driver.driver import MBase, ReportCallback
+from mbase_driver.errors import (
+    BaseConfigError,
+    BaseTimeout,
+    CaptureError,
+    CodecError,
+    MBaseError,
+    PortError,
+)
+from mbase_driver.sim_board import Faults, IrReading, SimulatedBoard
+from mbase_driver.sim_kinematics import Pose2D
+from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
+
+__all__ = [
+    "BaseConfig",
+    "BaseConfigError",
+    "BaseTimeout",
+    "BatteryState",
+    "CaptureError",
+    "CodecError",
+    "Faults",
+    "IrReading",
+    "IrState",
+    "LinkStats",
+    "MBase",
+    "MBaseError",
+    "Odometry",
+    "PortError",
+    "Pose2D",
+    "ReportCallback",
+    "SimBoardConfig",
+    "SimulatedBoard",
+    "WheelSpeeds",
+]

@@ -16,7 +16,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from navigation import cli_sim, cli_texture
+from mbase_driver.errors import MBaseError
+from navigation import cli_base, cli_sim, cli_texture
 from navigation.config import default_toml, load_config
 from navigation.errors import NavigationError
 from texture.errors import TextureError
@@ -25,7 +26,7 @@ __all__ = ["build_parser", "main"]
 
 log = logging.getLogger("mailbot")
 
-_HANDLED = (TextureError, NavigationError, OSError, ValueError)
+_HANDLED = (TextureError, NavigationError, MBaseError, OSError, ValueError)
 
 
 def _config_show(args: argparse.Namespace) -> int:
@@ -50,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     groups = parser.add_subparsers(dest="group", metavar="COMMAND", required=True)
     cli_texture.add_parsers(groups)
     cli_sim.add_parsers(groups)
+    cli_base.add_parsers(groups)
     show = groups.add_parser(
         "config", help="print the default configuration, every key documented",
         description="Print mailbot.toml with every key at its default and what it means.",

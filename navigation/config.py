@@ -13,6 +13,7 @@ from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from mbase_driver.config import BaseConfig, SimBoardConfig
 from navigation.errors import ConfigError
 
 __all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
@@ -69,6 +70,8 @@ class Config:
     """All sections of mailbot.toml."""
 
     texture: TextureConfig = field(default_factory=TextureConfig)
+    base: BaseConfig = field(default_factory=BaseConfig)
+    sim_board: SimBoardConfig = field(default_factory=SimBoardConfig)
 
 
 def _section_name(cls: type) -> str:
@@ -132,7 +135,7 @@ def load_config(path: Path | None = None) -> Config:
         cls = sections[name].default_factory
         try:
             built[name] = _build(cls, table, f"[{name}]")
-        except ConfigError as err:
+        except ValueError as err:  # ConfigError, and the other packages' setting errors
             raise ConfigError(f"{path}: {err}") from err
     return Config(**built)
 

@@ -1,0 +1,568 @@
+"""The mBase-MR5 driver: session, paced and coalesced commands, host-side watchdogs, reconnects.
+
+Three named threads share one port:
+
+* ``mbase-reader`` owns reading: it feeds the frame decoder, keeps the latest state and calls
+  subscribers (an exception in a subscriber is logged and counted, never lost or fatal).
+* ``mbase-writer`` owns writing: at most one frame per ``pacing_s`` slot. Session and setting
+  commands go out in order; motion is one slot holding the newest request, so a velocity is
+  replaced by a newer one before it is sent and a stop is never dropped (only a later command of
+  the caller replaces it). The current motion is resent every ``refresh_s``, so a frame lost on
+  the line is repaired, and a lost STOP too.
+* ``mbase-watchdog`` stops the base when the caller sends no velocity for
+  ``command_timeout_s``, and when no report arrives for ``report_timeout_s``; then it marks the
+  link down and reconnects with doubling back-off, running the session start again. After a
+  reconnect the base stays stopped until the caller commands it again.
+
+Speeds are SI at this interface (m/s, rad/s, counter-clockwise positive); the codec's mm/s and
+deg/s are rounded to whole units on the wire.
+"""
+
+import contextlib
+import logging
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import serial
+
+from mbase_driver import codec
+from mbase_driver.capture import TO_BOARD, TO_HOST, CaptureWriter
+from mbase_driver.codec import (
+    AnalogReport,
+    CloseController,
+    Command,
+    EnableMotors,
+    FrameDecoder,
+    MotorReport,
+    OpenController,
+    Report,
+    RotVel,
+    SetAnalog,
+    SetDriftFactor,
+    SetPidD,
+    SetPidI,
+    SetPidP,
+    SetRobotWheel,
+    SetRobotWidth,
+    SetRotAccel,
+    SetTransAccel,
+    Stop,
+    TransVel,
+)
+from mbase_driver.config import BaseConfig, SimBoardConfig
+from mbase_driver.errors import BaseTimeout, CodecError, MBaseError, PortError
+from mbase_driver.link import open_port
+from mbase_driver.sim_board import BATTERY_V_PER_COUNT, IR_V_PER_COUNT, WHEEL_MM_S_PER_RAW
+from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
+
+__all__ = ["MBase", "ReportCallback"]
+
+log = logging.getLogger(__name__)
+
+ReportCallback = Callable[[float, Report], None]
+
+_PORT_ERRORS = (serial.SerialException, OSError, TypeError, AttributeError)
+
+
+class MBase:
+    """A session with an mBase-MR5 board; use :meth:`open` as a context manager::
+
+        with MBase.open("/dev/ttyUSB0", BaseConfig()) as base:
+            base.set_velocity(0.2, 0.0)
+            print(base.odometry())
+
+    ``sim://`` starts a simulated board in this process (see :mod:`mbase_driver.sim_board`);
+    its pty is opened like any device.
+    """
+
+    def __init__(self, config: BaseConfig, url: str | None = None) -> None:
+        self.config = config
+        self.url = url or config.port
+        self._sim = None
+        self._lock = threading.Lock()
+        self._wake = threading.Condition(self._lock)
+        self._port: serial.SerialBase | None = None
+        self._decoder = FrameDecoder()
+        self._capture = CaptureWriter(Path(config.capture)) if config.capture else None
+        self._queue: deque[Command] = deque()
+        self._motion: list[Command] = []
+        self._current_motion: tuple[Command, ...] = (Stop(),)
+        self._on_wire: dict[type, Command] = {}  # last velocity frames sent, none after a stop
+        self._started = False
+        self._moving = False
+        self._last_sent_s = 0.0
+        self._last_motion_sent_s = 0.0
+        self._last_command_s = time.monotonic()
+        self._last_report_s = 0.0
+        self._motor_event = threading.Event()
+        self._link_up = False
+        self._closing = False
+        self._next_attempt_s = 0.0
+        self._backoff_s = config.reconnect_min_s
+        self._subscribers: list[ReportCallback] = []
+        self._odometry: Odometry | None = None
+        self._wheels: WheelSpeeds | None = None
+        self._battery: BatteryState | None = None
+        self._ir: IrState | None = None
+        self._counts = dict.fromkeys(
+            ("frames_sent", "bytes_sent", "bytes_received", "unknown_reports", "reconnects",
+             "command_timeouts", "report_timeouts", "callback_errors"),
+            0,
+        )  # fmt: skip
+        self._threads: list[threading.Thread] = []
+        self._thread_errors: list[BaseException] = []
+
+    # --- opening and closing -------------------------------------------------------------
+
+    @classmethod
+    def open(
+        cls, url: str | None = None, config: BaseConfig = BaseConfig(),
+        sim_config: SimBoardConfig | None = None,
+    ) -> "MBase":  # fmt: skip
+        """Open the port, run the session start, and start the threads.
+
+        Raises:
+            PortError: the port cannot be opened.
+            BaseTimeout: no motor report within ``open_timeout_s`` (names the port).
+        """
+        base = cls(config, url)
+        try:
+            if base.url.startswith("sim://"):
+                from mbase_driver.sim_board import SimulatedBoard
+
+                base._sim = SimulatedBoard(sim_config or SimBoardConfig()).start()
+                base._port_url = base._sim.port
+            else:
+                base._port_url = base.url
+            base._start_threads()
+            base._session_start()
+        except BaseException:
+            base.close()
+            raise
+        return base
+
+    @property
+    def simulated_board(self):
+        """The in-process simulated board behind a ``sim://`` URL, else None."""
+        return self._sim
+
+    def __enter__(self) -> "MBase":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self, timeout_s: float = 2.0) -> None:
+        """Send STOP and CLOSE_CONTROLLER, stop the threads, close the port (idempotent)."""
+        deadline = time.monotonic() + timeout_s
+        with self._lock:
+            already = self._closing
+            if not already and self._link_up:
+                self._motion = [Stop()]
+                self._current_motion = (Stop(),)
+                self._moving = False
+                self._queue.append(CloseController())
+                self._wake.notify_all()
+        if not already and self._link_up:
+            self._wait_sent(min(deadline, time.monotonic() + 0.5))
+        with self._lock:
+            self._closing = True
+            self._link_up = False
+            self._wake.notify_all()
+        self._motor_event.set()
+        for t in self._threads:
+            t.join(max(0.0, deadline - time.monotonic()))
+        with self._lock:
+            self._close_port()
+        if self._capture is not None:
+            self._capture.close()
+        if self._sim is not None:
+            self._sim.stop(max(0.1, deadline - time.monotonic()))
+            self._sim = None
+        for t in self._threads:
+            if t.is_alive():
+                log.warning("thread %s did not stop within %.1f s", t.name, timeout_s)
+
+    def _close_port(self) -> None:
+        if self._port is not None:
+            with contextlib.suppress(*_PORT_ERRORS):
+                self._port.close()
+            self._port = None
+
+    def _start_threads(self) -> None:
+        for name, target in (
+            ("mbase-reader", self._read_loop),
+            ("mbase-writer", self._write_loop),
+            ("mbase-watchdog", self._watch_loop),
+        ):
+            t = threading.Thread(target=self._guard(target), name=name, daemon=True)
+            self._threads.append(t)
+            t.start()
+
+    def _guard(self, target: Callable[[], None]) -> Callable[[], None]:
+        def run() -> None:
+            try:
+                target()
+            except BaseException as err:
+                log.exception("%s failed", threading.current_thread().name)
+                self._thread_errors.append(err)
+                with self._lock:
+                    self._link_up = False
+
+        return run
+
+    # --- session ---------------------------------------------------------------------------
+
+    def _session_commands(self) -> list[Command]:
+        c = self.config
+        return [
+            OpenController(),
+            Stop(),
+            SetTransAccel(round(c.trans_accel_m_s2 * 1000)),
+            SetRotAccel(round(math.degrees(c.rot_accel_rad_s2))),
+            SetDriftFactor(c.drift_factor),
+            SetRobotWidth(round(c.wheelbase_m * 1000)),
+            SetRobotWheel(round(c.wheel_diameter_m * 1000)),
+            SetPidP(c.pid_p),
+            SetPidD(c.pid_d),
+            SetPidI(c.pid_i),
+            EnableMotors(1),
+            SetAnalog(1),
+        ]
+
+    def _session_start(self) -> None:
+        """Open the port, wait for a motor report, send the session commands."""
+        port = open_port(self._port_url, self.config.baud)
+        with contextlib.suppress(*_PORT_ERRORS):
+            port.reset_input_buffer()
+            port.reset_output_buffer()
+        self._motor_event.clear()
+        with self._lock:
+            self._decoder = FrameDecoder()
+            self._port = port
+            self._wake.notify_all()
+        received_before = self._counts["bytes_received"]
+        if not self._motor_event.wait(self.config.open_timeout_s) or self._closing:
+            got = self._counts["bytes_received"] - received_before
+            with self._lock:
+                if self._port is port:
+                    self._close_port()
+            detail = f"{got} bytes arrived, none a valid report" if got else "nothing arrived"
+            raise BaseTimeout(
+                f"no mBase report on {self.url} within {self.config.open_timeout_s:g} s "
+                f"({detail}); check the cable, the port name and that the base is switched on"
+            )
+        now = time.monotonic()
+        with self._lock:
+            self._queue.extend(self._session_commands())
+            self._on_wire.clear()
+            self._motion = []
+            self._current_motion = (Stop(),)
+            self._moving = False
+            self._last_command_s = now
+            self._last_report_s = now
+            self._wake.notify_all()
+        if not self._wait_sent(time.monotonic() + 2.0):
+            raise BaseTimeout(f"{self.url}: the session commands could not be written in 2 s")
+        with self._lock:
+            self._link_up = True
+            self._started = True
+            self._backoff_s = self.config.reconnect_min_s
+        log.info("mBase session started on %s", self.url)
+
+    def _wait_sent(self, deadline: float) -> bool:
+        """Wait until the writer has sent everything queued; False at the deadline."""
+        with self._lock:
+            while self._queue or self._motion:
+                left = deadline - time.monotonic()
+                if left <= 0 or self._port is None or self._closing:
+                    return False
+                self._wake.wait(min(left, 0.01))
+        return True
+
+    # --- commands ------------------------------------------------------------------------
+
+    def set_velocity(self, v_m_s: float, w_rad_s: float) -> tuple[float, float]:
+        """Command a forward speed (m/s) and a turn rate (rad/s, counter-clockwise positive).
+
+        Values are clamped to ``max_speed_m_s`` and ``max_turn_rad_s``. The command must be
+        repeated within ``command_timeout_s`` or the watchdog stops the base.
+
+        Returns:
+            The (speed, turn rate) actually commanded, after clamping and the wire's rounding.
+
+        Raises:
+            ValueError: for a speed or turn rate that is not a finite number.
+        """
+        if not (math.isfinite(v_m_s) and math.isfinite(w_rad_s)):
+            raise ValueError(f"velocity ({v_m_s}, {w_rad_s}) must be finite numbers")
+        c = self.config
+        v = min(max(v_m_s, -c.max_speed_m_s), c.max_speed_m_s)
+        w = min(max(w_rad_s, -c.max_turn_rad_s), c.max_turn_rad_s)
+        mm_s = round(v * 1000)
+        deg_s = round(math.degrees(w))
+        motion = (TransVel(mm_s), RotVel(deg_s))
+        with self._lock:
+            self._last_command_s = time.monotonic()
+            self._current_motion = motion
+            self._moving = mm_s != 0 or deg_s != 0
+            # newest wins: replace whatever motion is pending (a pending stop included) with
+            # the frames the board has not got yet
+            self._motion = [m for m in motion if self._on_wire.get(type(m)) != m]
+            self._wake.notify_all()
+        return mm_s / 1000, math.radians(deg_s)
+
+    def stop(self) -> None:
+        """Stop both wheels now (STOP goes out in the next slot, ahead of anything else)."""
+        with self._lock:
+            self._stop_locked()
+
+    def _stop_locked(self) -> None:
+        self._last_command_s = time.monotonic()
+        self._current_motion = (Stop(),)
+        self._moving = False
+        self._motion = [Stop()]
+        self._wake.notify_all()
+
+    def send(self, command: Command) -> None:
+        """Queue any other command (SET_ODOM, RESET_ORIGO, PID gains, ...), sent in order."""
+        codec.encode_command(command)  # fail here, in the caller, on a bad value
+        with self._lock:
+            self._queue.append(command)
+            self._wake.notify_all()
+
+    # --- state -----------------------------------------------------------------------------
+
+    def odometry(self) -> Odometry | None:
+        """The latest odometry from the board, or None before the first report."""
+        return self._odometry
+
+    def wheel_speeds(self) -> WheelSpeeds | None:
+        return self._wheels
+
+    def battery(self) -> BatteryState | None:
+        return self._battery
+
+    def ir(self) -> IrState | None:
+        return self._ir
+
+    @property
+    def link_up(self) -> bool:
+        return self._link_up
+
+    def wait_for_report(self, timeout_s: float) -> bool:
+        """Wait for the next motor report; False if none arrived in time."""
+        self._motor_event.clear()
+        return self._motor_event.wait(timeout_s) and not self._closing
+
+    def subscribe(self, callback: ReportCallback) -> Callable[[], None]:
+        """Call ``callback(stamp_s, report)`` for every report, from the reader thread.
+
+        Returns:
+            A function that unsubscribes.
+        """
+        with self._lock:
+            self._subscribers.append(callback)
+
+        def unsubscribe() -> None:
+            with self._lock, contextlib.suppress(ValueError):
+                self._subscribers.remove(callback)
+
+        return unsubscribe
+
+    def stats(self) -> LinkStats:
+        d = self._decoder.stats
+        c = self._counts
+        return LinkStats(
+            self._link_up, c["frames_sent"], c["bytes_sent"], d.frames, c["bytes_received"],
+            d.bad_checksum, d.bad_length, d.skipped_bytes, c["unknown_reports"],
+            c["reconnects"], c["command_timeouts"], c["report_timeouts"], c["callback_errors"],
+        )  # fmt: skip
+
+    # --- the threads -----------------------------------------------------------------------
+
+    def _link_lost(self, port: serial.SerialBase | None, reason: str) -> None:
+        with self._lock:
+            if port is not None and port is not self._port:
+                return
+            was_up = self._link_up
+            self._link_up = False
+            self._close_port()
+            self._queue.clear()
+            self._motion = []
+            self._next_attempt_s = time.monotonic() + self._backoff_s
+            self._wake.notify_all()
+        if was_up:
+            log.warning("mBase link on %s lost: %s", self.url, reason)
+
+    def _read_loop(self) -> None:
+        while not self._closing:
+            port = self._port
+            if port is None:
+                with self._lock:
+                    self._wake.wait(0.02)
+                continue
+            try:
+                data = port.read(max(1, port.in_waiting))
+            except _PORT_ERRORS as err:
+                if not self._closing:
+                    self._link_lost(port, f"read failed ({err})")
+                continue
+            if not data:
+                continue
+            self._counts["bytes_received"] += len(data)
+            if self._capture is not None:
+                self._capture.write(TO_HOST, data)
+            for payload in self._decoder.feed(data):
+                self._handle(payload)
+
+    def _handle(self, payload: bytes) -> None:
+        now = time.monotonic()
+        try:
+            report = codec.decode_report(payload)
+        except CodecError as err:
+            self._counts["unknown_reports"] += 1
+            log.debug("ignored frame: %s", err)
+            return
+        c = self.config
+        if isinstance(report, MotorReport):
+            left = report.left_raw * WHEEL_MM_S_PER_RAW / 1000
+            right = report.right_raw * WHEEL_MM_S_PER_RAW / 1000
+            if c.wheels_swapped:
+                left, right = right, left
+            yaw = math.radians(report.heading_deg)
+            self._odometry = Odometry(
+                now,
+                report.x_mm / 1000,
+                report.y_mm / 1000,
+                math.atan2(math.sin(yaw), math.cos(yaw)),
+            )
+            self._wheels = WheelSpeeds(
+                now, left, right, c.yaw_rate_sign * (right - left) / c.wheelbase_m
+            )
+            self._battery = BatteryState(now, report.battery_raw * BATTERY_V_PER_COUNT)
+            self._last_report_s = now
+            self._motor_event.set()
+        elif isinstance(report, AnalogReport):
+            self._ir = IrState(
+                now,
+                tuple(a * IR_V_PER_COUNT for a in report.analog_raw),
+                tuple(a > c.ir_obstacle_raw for a in report.analog_raw),
+                tuple(d != 0 for d in report.digital),
+            )
+        for callback in list(self._subscribers):
+            try:
+                callback(now, report)
+            except Exception:
+                self._counts["callback_errors"] += 1
+                log.exception("report subscriber %r failed", callback)
+
+    def _next_frame(self, now: float) -> Command | None:
+        """What the writer sends in this slot (called with the lock held)."""
+        if self._motion and isinstance(self._motion[0], Stop):
+            return self._motion.pop(0)
+        if self._queue:
+            return self._queue.popleft()
+        if self._motion:
+            return self._motion.pop(0)
+        if self._link_up and now - self._last_motion_sent_s >= self.config.refresh_s:
+            self._motion = list(self._current_motion)
+            return self._motion.pop(0)
+        return None
+
+    def _write_loop(self) -> None:
+        pacing = self.config.pacing_s
+        while True:
+            with self._lock:
+                while True:
+                    if self._closing and not (self._queue or self._motion):
+                        return
+                    now = time.monotonic()
+                    slot = self._last_sent_s + pacing
+                    port = self._port
+                    if port is not None and now >= slot:
+                        command = self._next_frame(now)
+                        if command is not None:
+                            break
+                        wait = self._last_motion_sent_s + self.config.refresh_s - now
+                    else:
+                        wait = slot - now if port is not None else 0.05
+                    self._wake.wait(max(0.0005, min(wait, 0.05)))
+                    if self._closing and port is None:
+                        return
+                is_motion = isinstance(command, TransVel | RotVel | Stop)
+            data = codec.frame(codec.encode_command(command))
+            try:
+                port.write(data)
+            except _PORT_ERRORS as err:
+                self._link_lost(port, f"write failed ({err})")
+                continue
+            sent = time.monotonic()
+            if self._capture is not None:
+                self._capture.write(TO_BOARD, data)
+            with self._lock:
+                self._last_sent_s = sent
+                if is_motion:
+                    self._last_motion_sent_s = sent
+                    if isinstance(command, Stop):
+                        self._on_wire.clear()
+                    else:
+                        self._on_wire[type(command)] = command
+                self._counts["frames_sent"] += 1
+                self._counts["bytes_sent"] += len(data)
+                self._wake.notify_all()
+
+    def _watch_loop(self) -> None:
+        c = self.config
+        while not self._closing:
+            time.sleep(0.01)
+            now = time.monotonic()
+            with self._lock:
+                up = self._link_up
+                if up and self._moving and now - self._last_command_s > c.command_timeout_s:
+                    log.warning(
+                        "no velocity for %.2f s: stopping the base", now - self._last_command_s
+                    )
+                    self._counts["command_timeouts"] += 1
+                    self._stop_locked()
+                silent = up and now - self._last_report_s > c.report_timeout_s
+                if silent:
+                    self._counts["report_timeouts"] += 1
+                    self._stop_locked()
+            if silent:
+                # give the STOP its slot on the line, then drop the link and reconnect
+                self._wait_sent(time.monotonic() + 2 * c.pacing_s + 0.005)
+                self._link_lost(None, f"no report for more than {c.report_timeout_s:g} s")
+            elif (
+                not up and not self._closing and self._port is None and self._started
+                and now >= self._next_attempt_s
+            ):  # fmt: skip
+                self._reconnect()
+
+    def _reconnect(self) -> None:
+        try:
+            self._session_start()
+        except (MBaseError, *_PORT_ERRORS) as err:
+            with self._lock:
+                self._backoff_s = min(self._backoff_s * 2, self.config.reconnect_max_s)
+                self._next_attempt_s = time.monotonic() + self._backoff_s
+            log.info(
+                "reconnect to %s failed (%s); next try in %.1f s", self.url, err, self._backoff_s
+            )
+            return
+        self._counts["reconnects"] += 1
+        log.warning("mBase link on %s is back; the base stays stopped until commanded", self.url)
+
+
+def with_port(config: BaseConfig, port: str | None) -> BaseConfig:
+    """The configuration with another port URL (a command-line flag)."""
+    return config if port is None else replace(config, port=port)
+
+
+# PortError is re-exported for callers that only import the driver.
+__all__ += ["PortError", "with_port"]

@@ -1,0 +1,37 @@
+"""Errors raised by the mbase_driver package.
+
+The tree::
+
+    MBaseError
+     ├── CodecError(MBaseError, ValueError)             a value that the wire format cannot carry
+     ├── BaseConfigError(MBaseError, ValueError)        a driver or simulator setting out of range
+     ├── PortError(MBaseError, ConnectionError)         a port that cannot be opened or was lost
+     ├── BaseTimeout(MBaseError, TimeoutError)          the board did not answer in time
+     └── CaptureError(MBaseError, ValueError)           a capture file that cannot be read
+
+Every message names the port, value or file, and says what to do.
+"""
+
+
+class MBaseError(Exception):
+    """Base of every error raised by :mod:`mbase_driver`."""
+
+
+class CodecError(MBaseError, ValueError):
+    """A command or report field is out of the range its wire field can carry."""
+
+
+class BaseConfigError(MBaseError, ValueError):
+    """A configuration value of the driver or the simulated board is invalid."""
+
+
+class PortError(MBaseError, ConnectionError):
+    """The serial port does not exist, is not permitted, or failed while in use."""
+
+
+class BaseTimeout(MBaseError, TimeoutError):
+    """The board sent no report within the time allowed."""
+
+
+class CaptureError(MBaseError, ValueError):
+    """A raw capture file is missing, truncated or of another format."""

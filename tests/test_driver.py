@@ -1,0 +1,407 @@
+"""The production driver against the simulated board over a real pseudo-terminal.
+
+Set MAILBOT_TEST_PORT=/dev/ttyUSB0 to run the session and status tests against a real robot
+(the base must be on blocks or free to move a few centimetres); without it they use sim://.
+"""
+
+import itertools
+import math
+import os
+import pty
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+
+import pytest
+
+from mbase_driver import (
+    BaseConfig,
+    BaseConfigError,
+    BaseTimeout,
+    Faults,
+    IrReading,
+    MBase,
+    PortError,
+    SimBoardConfig,
+    SimulatedBoard,
+)
+from mbase_driver.codec import (
+    CloseController,
+    EnableMotors,
+    OpenController,
+    RotVel,
+    SetAnalog,
+    SetDriftFactor,
+    SetPidD,
+    SetPidI,
+    SetPidP,
+    SetRobotWheel,
+    SetRobotWidth,
+    SetRotAccel,
+    SetTransAccel,
+    Stop,
+    TransVel,
+)
+
+REAL_PORT = os.environ.get("MAILBOT_TEST_PORT")
+FAST = BaseConfig(open_timeout_s=2.0)
+
+
+@pytest.fixture
+def board():
+    with SimulatedBoard(SimBoardConfig(seed=3)) as b:
+        yield b
+
+
+def names(received):
+    return [type(r.command).__name__ for r in received]
+
+
+def wait_until(predicate, timeout_s: float, step_s: float = 0.005) -> float:
+    """Seconds until predicate() is true; fails the test at the timeout."""
+    start = time.monotonic()
+    while not predicate():
+        if time.monotonic() - start > timeout_s:
+            pytest.fail(f"condition not met within {timeout_s} s")
+        time.sleep(step_s)
+    return time.monotonic() - start
+
+
+def drive_for(base: MBase, v: float, w: float, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        base.set_velocity(v, w)
+        time.sleep(0.05)
+    base.stop()
+
+
+def test_session_start_sends_the_protocol_sequence_paced(board):
+    with MBase.open(board.port, FAST):
+        pass
+    received = board.received()
+    cfg = FAST
+    expected = [
+        OpenController(), Stop(), SetTransAccel(500), SetRotAccel(100),
+        SetDriftFactor(cfg.drift_factor), SetRobotWidth(410), SetRobotWheel(200),
+        SetPidP(10), SetPidD(6000), SetPidI(10), EnableMotors(1), SetAnalog(1),
+    ]  # fmt: skip
+    assert [r.command for r in received[: len(expected)]] == expected
+    # close: STOP, then CLOSE_CONTROLLER
+    assert [r.command for r in received[-2:]] == [Stop(), CloseController()]
+    gaps = [b.stamp_s - a.stamp_s for a, b in itertools.pairwise(received)]
+    assert min(gaps) >= 0.0145, "frames less than 15 ms apart"
+
+
+def test_open_reads_state_in_si(board):
+    with MBase.open(board.port, FAST) as base:
+        assert base.wait_for_report(1.0)
+        odo = base.odometry()
+        assert (odo.x_m, odo.y_m, odo.yaw_rad) == (0.0, 0.0, 0.0)
+        # 12.8 V full battery, through the 12-bit ADC and the divider, back to volts
+        assert base.battery().volts == pytest.approx(12.8, abs=0.01)
+        wait_until(lambda: base.ir() is not None, 1.0)
+        assert base.ir().analog_v == pytest.approx((200 * 5 / 4096,) * 3)
+        assert not base.ir().obstacle
+        assert base.link_up
+
+
+def test_drive_one_metre_and_turn_ninety_degrees(board):
+    cfg = replace(FAST, max_speed_m_s=0.5, trans_accel_m_s2=1.0)
+    with MBase.open(board.port, cfg) as base:
+        # 1 m: accelerate at 1 m/s^2 to 0.5 m/s (0.125 m), cruise, stop near 1 m
+        drive_for(base, 0.5, 0.0, 2.05)
+        wait_until(lambda: not board.moving, 2.0)
+        base.wait_for_report(0.5)
+        odo, true = base.odometry(), board.true_pose()
+        assert 0.9 < true.x_m < 1.15
+        # odometry agrees with the truth within the simulated slip, drift and 1 mm rounding
+        assert odo.x_m == pytest.approx(true.x_m, abs=0.02)
+        assert odo.y_m == pytest.approx(true.y_m, abs=0.02)
+        yaw0 = true.yaw_rad
+        drive_for(base, 0.0, math.radians(45), 2.0)
+        wait_until(lambda: not board.moving, 2.0)
+        base.wait_for_report(0.5)
+        odo, true = base.odometry(), board.true_pose()
+        turned = math.degrees(true.yaw_rad - yaw0)
+        assert 80 < turned < 100
+        assert math.degrees(odo.yaw_rad) == pytest.approx(math.degrees(true.yaw_rad), abs=2.0)
+        # the board reports whole degrees
+        assert math.degrees(odo.yaw_rad) == pytest.approx(round(math.degrees(odo.yaw_rad)))
+
+
+def test_velocity_is_clamped_to_the_limits(board):
+    cfg = replace(FAST, max_speed_m_s=0.3, max_turn_rad_s=math.radians(30))
+    with MBase.open(board.port, cfg) as base:
+        assert base.set_velocity(2.0, -5.0) == pytest.approx((0.3, -math.radians(30)))
+        wait_until(lambda: RotVel(-30) in [r.command for r in board.received()], 1.0)
+        assert TransVel(300) in [r.command for r in board.received()]
+        base.stop()
+
+
+def test_non_finite_velocity_is_refused(board):
+    with MBase.open(board.port, FAST) as base, pytest.raises(ValueError, match="finite"):
+        base.set_velocity(math.nan, 0.0)
+
+
+def test_watchdog_stops_when_the_caller_goes_silent(board):
+    with MBase.open(board.port, FAST) as base:
+        base.set_velocity(0.3, 0.0)
+        last_call = time.monotonic()
+        wait_until(lambda: board.moving, 1.0)
+        wait_until(lambda: base.stats().command_timeouts == 1, 1.0)
+        stops = [
+            r for r in board.received() if isinstance(r.command, Stop) and r.stamp_s > last_call
+        ]
+        assert stops and stops[0].stamp_s - last_call <= 0.6
+        wait_until(lambda: not board.moving, 1.0)
+
+
+def test_watchdog_stops_when_the_board_goes_silent(board):
+    with MBase.open(board.port, FAST) as base:
+        drive_until = time.monotonic() + 0.4
+        while time.monotonic() < drive_until:
+            base.set_velocity(0.3, 0.0)
+            time.sleep(0.05)
+        board.set_faults(Faults(silent=True))
+        silent_since = time.monotonic()
+        keep_driving = threading.Event()
+
+        def caller():
+            while not keep_driving.is_set():
+                base.set_velocity(0.3, 0.0)  # the caller keeps commanding; the board is mute
+                time.sleep(0.05)
+
+        t = threading.Thread(target=caller, name="test-caller")
+        t.start()
+        try:
+            wait_until(lambda: base.stats().report_timeouts >= 1, 1.5)
+            stops = [r for r in board.received() if isinstance(r.command, Stop)
+                     and r.stamp_s > silent_since]  # fmt: skip
+            assert stops and stops[0].stamp_s - silent_since <= 0.6
+            assert not base.link_up
+        finally:
+            keep_driving.set()
+            t.join(1.0)
+        board.set_faults(Faults())
+        wait_until(lambda: base.link_up, 5.0)
+        assert base.stats().reconnects == 1
+
+
+def test_reconnect_after_disconnect_and_stay_stopped(board):
+    with MBase.open(board.port, FAST) as base:
+        drive_for(base, 0.2, 0.0, 0.3)
+        base.set_velocity(0.2, 0.0)
+        board.disconnect(0.8)
+        wait_until(lambda: not base.link_up, 1.0)
+        wait_until(lambda: base.link_up, 6.0)
+        assert base.stats().reconnects == 1
+        # the new session began with the protocol's start and a STOP, and nothing moved since
+        after = names(board.received())
+        assert after[-12:][:2] == ["OpenController", "Stop"]
+        time.sleep(0.4)
+        assert not board.moving
+        assert isinstance(board.received()[-1].command, Stop | SetAnalog)
+        drive_for(base, 0.2, 0.0, 0.3)
+        assert any(isinstance(r.command, TransVel) and r.command.value == 200
+                   for r in board.received()[-10:])  # fmt: skip
+
+
+def test_stop_one_millisecond_after_a_drive_command_reaches_the_board(board):
+    with MBase.open(board.port, FAST) as base:
+        for _ in range(20):
+            base.set_velocity(0.4, 0.2)
+            time.sleep(0.001)
+            base.stop()
+            time.sleep(0.03)
+            wait_until(lambda: isinstance(board.received()[-1].command, Stop), 0.5)
+        wait_until(lambda: not board.moving, 1.0)
+
+
+def test_newest_command_wins_within_a_slot(board):
+    with MBase.open(board.port, FAST) as base:
+        before = len(board.received())
+        for mm_s in range(100, 200, 10):
+            base.set_velocity(mm_s / 1000, 0.0)
+        time.sleep(0.1)
+        trans = [
+            r.command.value for r in board.received()[before:] if isinstance(r.command, TransVel)
+        ]
+        assert trans[-1] == 190
+        assert len(trans) <= 3  # coalesced, not queued ten deep
+        base.stop()
+
+
+def test_keeps_working_with_one_percent_of_bytes_corrupted(board):
+    with MBase.open(board.port, FAST) as base:
+        board.set_faults(Faults(flip_prob=0.01))
+        start = base.stats()
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            base.set_velocity(0.2, 0.0)
+            time.sleep(0.05)
+        base.stop()
+        stats = base.stats()
+        assert stats.link_up and stats.reconnects == 0
+        assert stats.frames_received - start.frames_received >= 15
+        assert stats.bad_checksum + stats.bad_length > start.bad_checksum + start.bad_length
+        assert stats.skipped_bytes > start.skipped_bytes
+        board.set_faults(Faults())
+        wait_until(lambda: not board.moving, 2.0)
+        assert board.true_pose().x_m > 0.3
+
+
+def test_subscribers_get_reports_and_a_failing_one_is_contained(board):
+    got = []
+    with MBase.open(board.port, FAST) as base:
+        unsubscribe = base.subscribe(lambda t, r: got.append((t, r)))
+        base.subscribe(lambda t, r: 1 / 0)
+        wait_until(lambda: len(got) >= 3, 2.0)
+        unsubscribe()
+        n = len(got)
+        time.sleep(0.25)
+        assert len(got) <= n + 1
+        assert base.stats().callback_errors >= 3
+        assert base.wait_for_report(1.0)  # the reader thread is still alive
+
+
+def test_ir_obstacle_from_the_world(tmp_path):
+    def world(pose):
+        near = pose.x_m > 0.05
+        return IrReading((1800 if near else 300, 300, 300), (1 if near else 0, 0))
+
+    with SimulatedBoard(ir_source=world) as b, MBase.open(b.port, FAST) as base:
+        wait_until(lambda: base.ir() is not None, 1.0)
+        assert not base.ir().obstacle
+        drive_for(base, 0.3, 0.0, 0.6)
+        wait_until(lambda: base.ir().obstacle, 2.0)
+        assert base.ir().analog_obstacle == (True, False, False)
+        assert base.ir().digital_obstacle == (True, False)
+
+
+def test_sim_url_starts_an_in_process_board():
+    with MBase.open("sim://", FAST) as base:
+        assert base.simulated_board is not None
+        drive_for(base, 0.2, 0.0, 0.4)
+        wait_until(lambda: base.odometry().x_m > 0.01, 2.0)
+
+
+def test_wheel_order_and_yaw_sign_are_configuration(board):
+    cfg = replace(FAST, wheels_swapped=True, yaw_rate_sign=-1)
+    with MBase.open(board.port, cfg) as base:
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            base.set_velocity(0.0, math.radians(40))  # counter-clockwise: right wheel forward
+            time.sleep(0.05)
+        w = base.wheel_speeds()
+        # swapped: the wire's left field (backwards) is read as the right wheel
+        assert w.right_m_s < 0 < w.left_m_s
+        # yaw rate = -1 * (right - left) / wheelbase: positive again
+        assert w.yaw_rate_rad_s == pytest.approx(-(w.right_m_s - w.left_m_s) / 0.41)
+        assert w.yaw_rate_rad_s > 0
+        base.stop()
+
+
+# --- bad ports and devices: a clear error naming the port, within the timeout ------------
+
+
+def test_port_that_does_not_exist():
+    t0 = time.monotonic()
+    with pytest.raises(PortError, match="/dev/ttyNOPE0: no such port"):
+        MBase.open("/dev/ttyNOPE0", FAST)
+    assert time.monotonic() - t0 < 1.0
+
+
+def test_port_without_permission(tmp_path):
+    path = tmp_path / "tty"
+    path.write_bytes(b"")
+    path.chmod(0o000)
+    if os.geteuid() != 0:
+        with pytest.raises(PortError, match="permission denied"):
+            MBase.open(str(path), FAST)
+        return
+    # root opens anything: run a child without the capabilities that override file modes
+    setpriv = shutil.which("setpriv")
+    if setpriv is None:
+        pytest.skip("running as root without setpriv to drop CAP_DAC_OVERRIDE")
+    code = (
+        "import sys; from mbase_driver import MBase, BaseConfig, PortError\n"
+        f"try: MBase.open({str(path)!r}, BaseConfig(open_timeout_s=0.5))\n"
+        "except PortError as e: print(e); sys.exit(3)\n"
+    )
+    done = subprocess.run(
+        [setpriv, "--bounding-set=-dac_override,-dac_read_search", sys.executable, "-c", code],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 3, done.stderr
+    assert "permission denied" in done.stdout and str(path) in done.stdout
+
+
+def _pty_with(writer):
+    master, slave = pty.openpty()
+    path = os.ttyname(slave)
+    stop = threading.Event()
+
+    def feed():
+        while not stop.is_set():
+            writer(master)
+            time.sleep(0.01)
+
+    t = threading.Thread(target=feed, name="test-device", daemon=True)
+    t.start()
+    return path, stop, (master, slave)
+
+
+def test_device_that_sends_garbage():
+    rng = __import__("random").Random(1)
+    path, stop, fds = _pty_with(
+        lambda fd: os.write(fd, bytes(rng.randrange(256) for _ in range(32)))
+    )
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(
+            BaseTimeout, match=rf"no mBase report on {path} within 0.5 s \(\d+ bytes"
+        ):
+            MBase.open(path, replace(FAST, open_timeout_s=0.5))
+        assert time.monotonic() - t0 < 1.5
+    finally:
+        stop.set()
+        for fd in fds:
+            os.close(fd)
+
+
+def test_device_that_sends_nothing():
+    path, stop, fds = _pty_with(lambda fd: None)
+    try:
+        with pytest.raises(BaseTimeout, match=r"within 0.5 s \(nothing arrived\)"):
+            MBase.open(path, replace(FAST, open_timeout_s=0.5))
+    finally:
+        stop.set()
+        for fd in fds:
+            os.close(fd)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"max_speed_m_s": 3.0}, r"\[base\] max_speed_m_s = 3.0"),
+        ({"wheel_diameter_m": 0.0}, r"\[base\] wheel_diameter_m = 0.0"),
+        ({"yaw_rate_sign": 2}, r"\[base\] yaw_rate_sign = 2"),
+        ({"pid_p": -1}, r"\[base\] pid_p = -1"),
+        ({"port": ""}, r"\[base\] port = ''"),
+        ({"reconnect_min_s": 5.0, "reconnect_max_s": 1.0}, "must not exceed reconnect_max_s"),
+    ],
+)
+def test_config_out_of_range(kwargs, message):
+    with pytest.raises(BaseConfigError, match=message):
+        BaseConfig(**kwargs)
+
+
+@pytest.mark.skipif(not REAL_PORT, reason="set MAILBOT_TEST_PORT to test a real base")
+def test_real_base_session_and_status():
+    with MBase.open(REAL_PORT, BaseConfig()) as base:
+        assert base.wait_for_report(2.0)
+        assert base.battery().volts > 9.0
+        base.stop()
