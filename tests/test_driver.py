@@ -399,9 +399,40 @@ def test_config_out_of_range(kwargs, message):
         BaseConfig(**kwargs)
 
 
-@pytest.mark.skipif(not REAL_PORT, reason="set MAILBOT_TEST_PORT to test a real base")
-def test_real_base_session_and_status():
-    with MBase.open(REAL_PORT, BaseConfig()) as base:
-        assert base.wait_for_report(2.0)
-        assert base.battery().volts > 9.0
-        base.stop()
+# --- the same tests on any base: the simulated one, or a real one at MAILBOT_TEST_PORT ------
+
+
+@pytest.fixture
+def any_port():
+    """MAILBOT_TEST_PORT when set (a real robot, free to roll a few centimetres), else a sim."""
+    if REAL_PORT:
+        yield REAL_PORT
+        return
+    with SimulatedBoard(SimBoardConfig(seed=5)) as b:
+        yield b.port
+
+
+def test_any_base_session_reports_and_battery(any_port):
+    with MBase.open(any_port, BaseConfig()) as base:
+        assert base.wait_for_report(2.0) and base.link_up
+        assert 9.0 < base.battery().volts < 15.0
+        stats = base.stats()
+        assert stats.frames_received >= 1 and stats.frames_sent >= 12
+
+
+def test_any_base_drives_a_little_and_stops(any_port):
+    with MBase.open(any_port, BaseConfig(max_speed_m_s=0.15)) as base:
+        base.wait_for_report(2.0)
+        x0 = base.odometry().x_m
+        drive_for(base, 0.1, 0.0, 0.8)
+        wait_until(lambda: base.wheel_speeds().speed_m_s == 0.0, 2.0, 0.02)
+        assert base.odometry().x_m - x0 > 0.01
+
+
+def test_any_base_watchdog_stops_a_silent_caller(any_port):
+    with MBase.open(any_port, BaseConfig(max_speed_m_s=0.15)) as base:
+        base.wait_for_report(2.0)
+        base.set_velocity(0.1, 0.0)
+        wait_until(lambda: base.wheel_speeds().speed_m_s > 0.0, 2.0, 0.02)
+        wait_until(lambda: base.stats().command_timeouts == 1, 1.0)
+        wait_until(lambda: base.wheel_speeds().speed_m_s == 0.0, 2.0, 0.02)
