@@ -1,5 +1,6 @@
 """Tests of the simulated board: its kinematics (pure) and its behaviour on the wire."""
 
+import itertools
 import math
 import os
 import time
@@ -245,3 +246,21 @@ def test_disconnect_and_come_back_on_a_new_pty():
         assert [r for r in collect(port, 0.3) if isinstance(r, MotorReport)]
         port.close()
     assert first.startswith("/dev/pts/") and second.startswith("/dev/pts/")
+
+
+def test_delayed_bytes_arrive_late_but_whole():
+    with SimulatedBoard(SimBoardConfig(report_rate_hz=20)) as board:
+        port = serial.Serial(board.port, 115200, timeout=0.005)
+        collect(port, 0.2)
+        board.set_faults(Faults(delay_s=0.3))
+        t0 = time.monotonic()
+        decoder = FrameDecoder()
+        arrivals = []
+        while time.monotonic() - t0 < 1.0:
+            arrivals += [time.monotonic()] * len(decoder.feed(port.read(256)))
+        port.close()
+    # nothing for 0.3 s (plus up to one report period), then one report every 50 ms, whole
+    assert 0.3 <= arrivals[0] - t0 < 0.3 + 0.05 + 0.02
+    gaps = [b - a for a, b in itertools.pairwise(arrivals)]
+    assert max(gaps) < 0.08
+    assert decoder.stats.bad_checksum == 0 and decoder.stats.frames >= 10
