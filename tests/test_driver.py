@@ -28,6 +28,7 @@ from mbase_driver import (
     SimBoardConfig,
     SimulatedBoard,
 )
+from mbase_driver.capture import TO_BOARD, read_capture
 from mbase_driver.codec import (
     CloseController,
     EnableMotors,
@@ -78,8 +79,9 @@ def drive_for(base: MBase, v: float, w: float, seconds: float) -> None:
     base.stop()
 
 
-def test_session_start_sends_the_protocol_sequence_paced(board):
-    with MBase.open(board.port, FAST):
+def test_session_start_sends_the_protocol_sequence_paced(board, tmp_path):
+    capture = tmp_path / "session.bin"
+    with MBase.open(board.port, replace(FAST, capture=str(capture))):
         pass
     received = board.received()
     cfg = FAST
@@ -91,8 +93,10 @@ def test_session_start_sends_the_protocol_sequence_paced(board):
     assert [r.command for r in received[: len(expected)]] == expected
     # close: STOP, then CLOSE_CONTROLLER
     assert [r.command for r in received[-2:]] == [Stop(), CloseController()]
-    gaps = [b.stamp_s - a.stamp_s for a, b in itertools.pairwise(received)]
-    assert min(gaps) >= 0.0145, "frames less than 15 ms apart"
+    # the capture stamps each write as it returns: the writer keeps 15 ms between them
+    writes = [r.stamp_s for r in read_capture(capture) if r.direction == TO_BOARD]
+    assert len(writes) == len(received)
+    assert min(b - a for a, b in itertools.pairwise(writes)) >= 0.015
 
 
 def test_open_reads_state_in_si(board):
