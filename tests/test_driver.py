@@ -440,3 +440,52 @@ def test_any_base_watchdog_stops_a_silent_caller(any_port):
         wait_until(lambda: base.wheel_speeds().speed_m_s > 0.0, 2.0, 0.02)
         wait_until(lambda: base.stats().command_timeouts == 1, 1.0)
         wait_until(lambda: base.wheel_speeds().speed_m_s == 0.0, 2.0, 0.02)
+
+
+def test_loop_url_opens_and_times_out_without_a_board():
+    with pytest.raises(BaseTimeout, match=r"no mBase report on loop:// within 0.3 s"):
+        MBase.open("loop://", replace(FAST, open_timeout_s=0.3))
+
+
+def test_socket_url_reaches_a_board_behind_a_tcp_bridge(board):
+    """socket://host:port, as ser2net would serve a robot's serial port over the network."""
+    import socket
+
+    import serial
+
+    server = socket.create_server(("127.0.0.1", 0))
+    host, tcp_port = server.getsockname()
+    done = threading.Event()
+
+    def bridge():
+        conn, _ = server.accept()
+        conn.settimeout(0.01)
+        line = serial.Serial(board.port, 115200, timeout=0.01)
+        while not done.is_set():
+            data = line.read(512)
+            if data:
+                conn.sendall(data)
+            try:
+                got = conn.recv(512)
+            except TimeoutError:
+                continue
+            if not got:
+                break
+            line.write(got)
+        line.close()
+        conn.close()
+
+    t = threading.Thread(target=bridge, name="test-tcp-bridge", daemon=True)
+    t.start()
+    try:
+        with MBase.open(f"socket://{host}:{tcp_port}", FAST) as base:
+            drive_for(base, 0.2, 0.0, 0.5)
+            wait_until(lambda: base.odometry().x_m > 0.01, 2.0)
+        assert [type(r.command).__name__ for r in board.received()][:2] == [
+            "OpenController",
+            "Stop",
+        ]
+    finally:
+        done.set()
+        t.join(2)
+        server.close()
