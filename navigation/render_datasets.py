@@ -1,0 +1,152 @@
+"""Labelled corridor images from the simulated camera: corridor, doorplates and positioning.
+
+Each data set is a folder of PNGs and ``labels.jsonl``, one JSON object per image, in the form
+that offline evaluation reads (``mailbot eval ...``) and that a person can write for real photos:
+``{"image": "f.png", "text": "...", "corners": [[x, y] x 4], "roll_deg": .., "heading_deg": ..,
+"offset_m": ..}``, every field but ``image`` optional, plus the full ground truth under
+``"truth"``. The same seed gives the same data, byte for byte.
+
+* ``corridor``: poses anywhere along the corridor; every door edge and plate in the truth.
+* ``doorplates``: the robot 1.3-2.1 m in front of an office door, turned up to 15 degrees
+  away; ``text`` and ``corners`` of that door's plate (corners only when the whole plate is in
+  view), and about one frame in five with glare on the plate (``"glare": true``).
+* ``positioning``: near the home pose, heading within +-15 degrees, lateral offset within
+  +-0.4 m, the camera rolled and pitched by up to 4 degrees on its mount.
+
+Headings and offsets are the camera's: heading = robot yaw + mount yaw (degrees, CCW
+positive, 0 along the corridor), offset = the camera's y in the map (metres, left positive).
+"""
+
+import json
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import asdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from navigation.errors import DatasetWriteError
+from navigation.render import Frame, Renderer, RenderOptions, pose_facing
+from navigation.world import World, default_world
+from vision.mount import CameraMount
+
+__all__ = ["RENDER_KINDS", "write_render_dataset"]
+
+RENDER_KINDS = ("corridor", "doorplates", "positioning")
+
+
+def _options(rng: np.random.Generator, glare: tuple[str, ...] = ()) -> RenderOptions:
+    return RenderOptions(
+        noise_sigma=float(rng.uniform(1.5, 4.0)),
+        gain=float(rng.uniform(0.75, 1.25)),
+        glare=glare,
+        motion_blur_px=float(rng.choice([0.0, 0.0, 0.0, rng.uniform(3, 9)])),
+        motion_blur_deg=float(rng.uniform(-10, 10)),
+    )
+
+
+def _sample(kind: str, world: World, rng: np.random.Generator):
+    mount = CameraMount()
+    extra: dict = {}
+    if kind == "corridor":
+        pose = (float(rng.uniform(0.4, world.length_m - 1.0)),
+                float(rng.uniform(-0.5, 0.5) * world.width_m / 2.5),
+                float(math.radians(rng.uniform(-25, 25))))  # fmt: skip
+        return pose, mount, _options(rng), extra
+    if kind == "doorplates":
+        doors = [d for d in world.doors if d.plate is not None]
+        door = doors[int(rng.integers(len(doors)))]
+        x, y, yaw = pose_facing(world, door, float(rng.uniform(1.3, 2.1)))
+        along = float(rng.uniform(-0.25, 0.25))
+        if door.wall == "end":
+            y += along
+        else:
+            x += along
+        yaw += math.radians(rng.uniform(-15, 15))
+        glare = (door.id,) if rng.random() < 0.2 else ()
+        extra["door"] = door.id
+        return (x, y, yaw), mount, _options(rng, glare), extra
+    # positioning
+    hx, _, hyaw = world.home
+    pose = (hx + float(rng.uniform(-0.2, 0.4)), float(rng.uniform(-0.4, 0.4)),
+            hyaw + math.radians(rng.uniform(-15, 15)))  # fmt: skip
+    mount = CameraMount(roll_rad=math.radians(rng.uniform(-4, 4)),
+                        pitch_rad=math.radians(rng.uniform(-4, 4)))  # fmt: skip
+    return pose, mount, _options(rng), extra
+
+
+def _truth_json(frame: Frame) -> dict:
+    t = frame.truth
+    return {
+        "pose": {"x_m": t.pose[0], "y_m": t.pose[1], "yaw_deg": math.degrees(t.pose[2])},
+        "mount": asdict(t.mount),
+        "door_edges": [asdict(e) for e in t.door_edges],
+        "plates": [asdict(p) for p in t.plates],
+    }
+
+
+def _label(kind: str, name: str, frame: Frame, extra: dict, options: RenderOptions) -> dict:
+    t = frame.truth
+    m = t.mount
+    rec: dict = {"image": name}
+    rec["heading_deg"] = math.degrees(t.pose[2] + m.yaw_rad)
+    rec["offset_m"] = float(t.pose[1] + m.x_m * math.sin(t.pose[2]) + m.y_m * math.cos(t.pose[2]))
+    rec["roll_deg"] = math.degrees(m.roll_rad)
+    rec["pitch_deg"] = math.degrees(m.pitch_rad)
+    if kind == "doorplates":
+        plate = next(p for p in t.plates if p.door_id == extra["door"])
+        rec["door"] = plate.door_id
+        rec["text"] = plate.text
+        rec["glare"] = plate.glare
+        rec["visible"] = plate.visible
+        if plate.visible:
+            rec["corners"] = [list(c) for c in plate.corners_px]
+    rec["motion_blur_px"] = options.motion_blur_px
+    rec["truth"] = _truth_json(frame)
+    return rec
+
+
+def write_render_dataset(
+    kind: str,
+    out_dir: Path,
+    frames: int,
+    seed: int,
+    world: World | None = None,
+    progress: Callable[[Iterable, int], Iterable] | None = None,
+) -> tuple[Path, int]:
+    """Render ``frames`` labelled images of one kind into ``out_dir``.
+
+    Returns:
+        (labels path, number of images).
+
+    Raises:
+        ValueError: an unknown kind, frames < 1, a negative seed.
+        DatasetWriteError: the folder or a file cannot be written.
+    """
+    if kind not in RENDER_KINDS:
+        raise ValueError(f"kind {kind!r}: use one of {', '.join(RENDER_KINDS)}")
+    if frames < 1:
+        raise ValueError(f"frames = {frames}: ask for at least 1 image")
+    if seed < 0:
+        raise ValueError(f"seed = {seed}: use a non-negative integer")
+    world = world or default_world()
+    renderer = Renderer(world, seed=seed)
+    out = Path(out_dir)
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(frames)]
+    records = []
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for i in progress(range(frames), frames) if progress else range(frames):
+            rng = streams[i]
+            pose, mount, options, extra = _sample(kind, world, rng)
+            frame = renderer.render(pose, rng, options, mount)
+            name = f"{kind}_{i:04d}.png"
+            if not cv2.imwrite(str(out / name), frame.image):
+                raise DatasetWriteError(f"{out / name}: OpenCV could not write the image")
+            records.append(_label(kind, name, frame, extra, options))
+        labels = out / "labels.jsonl"
+        labels.write_text("".join(json.dumps(r) + "\n" for r in records))
+    except OSError as err:
+        raise DatasetWriteError(f"{out}: cannot write the data set ({err})") from err
+    return labels, frames

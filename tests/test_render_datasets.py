@@ -1,0 +1,85 @@
+"""Tests of the rendered data sets: reproducible, labelled as evaluation expects."""
+
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from navigation.cli import main
+from navigation.render_datasets import write_render_dataset
+from navigation.world import default_world
+from vision.camera import THESIS_CAMERA
+from vision.mount import CameraMount
+
+
+def records(labels):
+    return [json.loads(line) for line in labels.read_text().splitlines()]
+
+
+def test_same_seed_same_bytes(tmp_path):
+    a, _ = write_render_dataset("corridor", tmp_path / "a", 2, 9)
+    b, _ = write_render_dataset("corridor", tmp_path / "b", 2, 9)
+    c, _ = write_render_dataset("corridor", tmp_path / "c", 2, 10)
+    assert a.read_text() == b.read_text() != c.read_text()
+    for name in ("corridor_0000.png", "corridor_0001.png"):
+        assert (a.parent / name).read_bytes() == (b.parent / name).read_bytes()
+
+
+def test_doorplate_labels_are_the_plate_seen_from_the_pose(tmp_path):
+    labels, n = write_render_dataset("doorplates", tmp_path, 6, 4)
+    world = default_world()
+    recs = records(labels)
+    assert n == len(recs) == 6
+    for r in recs:
+        door = world.door(r["door"])
+        assert r["text"] == door.plate.text
+        pose = r["truth"]["pose"]
+        pc = CameraMount().map_to_camera(world.plate_corners(door), pose["x_m"], pose["y_m"],
+                                         math.radians(pose["yaw_deg"]))  # fmt: skip
+        expected = THESIS_CAMERA.project(pc)
+        if r["visible"]:
+            assert np.allclose(r["corners"], expected)
+            assert (expected >= 0).all() and (expected[:, 0] < 640).all()
+        else:
+            assert "corners" not in r
+        image = cv2.imread(str(tmp_path / r["image"]))
+        assert image.shape == (480, 640, 3)
+    assert any(r["visible"] for r in recs)
+
+
+def test_positioning_labels_are_within_the_ranges(tmp_path):
+    labels, _ = write_render_dataset("positioning", tmp_path, 12, 2)
+    for r in records(labels):
+        assert abs(r["heading_deg"]) <= 15 and abs(r["offset_m"]) <= 0.4
+        assert abs(r["roll_deg"]) <= 4 and abs(r["pitch_deg"]) <= 4
+        assert r["offset_m"] == r["truth"]["pose"]["y_m"]
+
+
+def test_errors():
+    with pytest.raises(ValueError, match="kind 'attic'"):
+        write_render_dataset("attic", "/tmp/x", 1, 0)
+    with pytest.raises(ValueError, match="frames = 0"):
+        write_render_dataset("corridor", "/tmp/x", 0, 0)
+    with pytest.raises(ValueError, match="seed = -2"):
+        write_render_dataset("corridor", "/tmp/x", 1, -2)
+
+
+@pytest.mark.parametrize("kind", ["corridor", "doorplates", "positioning", "chessboard"])
+def test_sim_dataset_command_every_kind(capsys, tmp_path, kind):
+    code = main(["sim", "dataset", "--kind", kind, "--frames", "2", "--seed", "1",
+                 "--out", str(tmp_path), "--json"])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert sum(json.loads(out)["images"].values()) == 2
+    assert len(records(tmp_path / "labels.jsonl")) == 2
+
+
+def test_sim_dataset_with_a_bad_map(capsys, tmp_path):
+    bad = tmp_path / "m.toml"
+    bad.write_text("[corridor]\nlength_m = 6.0\n")
+    code = main(["sim", "dataset", "--kind", "corridor", "--frames", "1", "--map", str(bad),
+                 "--out", str(tmp_path / "o")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1 and err.startswith("error: ") and "m.toml" in err and "width_m" in err
