@@ -5,8 +5,9 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mailbot-installed
-# Debian packages the project needs at run time (OCR arrives with a later issue).
-SYSTEM_PACKAGES :=
+# Debian packages the project needs (OCR arrives with a later issue): python3-venv so that a
+# Debian python3 can make the virtual environment.
+SYSTEM_PACKAGES := python3-venv
 DEMO_OUT := out/demo
 
 .PHONY: all setup system-packages test lint format demo bench clean

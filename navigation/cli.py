@@ -17,16 +17,23 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mbase_driver.errors import MBaseError
-from navigation import cli_base, cli_sim, cli_texture
+from navigation import cli_base, cli_sim, cli_texture, cli_vision
 from navigation.config import default_toml, load_config
 from navigation.errors import NavigationError
 from texture.errors import TextureError
+from vision.errors import VisionError
 
 __all__ = ["build_parser", "main"]
 
-log = logging.getLogger("mailbot")
+_HANDLED = (TextureError, VisionError, NavigationError, MBaseError, OSError, ValueError)
 
-_HANDLED = (TextureError, NavigationError, MBaseError, OSError, ValueError)
+
+def _message(err: BaseException) -> str:
+    if isinstance(err, OSError) and err.filename and err.strerror and type(err) in (
+        OSError, FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError,
+    ):  # fmt: skip
+        return f"{err.filename}: {err.strerror.lower()}; check the path and its permissions"
+    return str(err)
 
 
 def _config_show(args: argparse.Namespace) -> int:
@@ -52,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     cli_texture.add_parsers(groups)
     cli_sim.add_parsers(groups)
     cli_base.add_parsers(groups)
+    cli_vision.add_parsers(groups)
     show = groups.add_parser(
         "config", help="print the default configuration, every key documented",
         description="Print mailbot.toml with every key at its default and what it means.",
@@ -75,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _HANDLED as err:
         if args.debug:
             raise
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {_message(err)}", file=sys.stderr)
         return 1
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from mbase_driver import MBase, SimulatedBoard
 from mbase_driver.capture import replay
 from navigation.cli_common import print_json
+from navigation.errors import UsageError
 
 __all__ = ["add_parsers"]
 
@@ -75,7 +76,7 @@ def _status(args: argparse.Namespace) -> int:
 
 def _drive(args: argparse.Namespace) -> int:
     if not (args.seconds > 0 and math.isfinite(args.seconds)):
-        raise ValueError(f"--for {args.seconds}: give a positive duration in seconds")
+        raise UsageError(f"--for {args.seconds}: give a positive duration in seconds")
     with MBase.open(config=_config(args), sim_config=args.config_data.sim_board) as base:
         start = base.odometry()
         end = time.monotonic() + args.seconds

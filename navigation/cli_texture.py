@@ -1,6 +1,7 @@
 """``mailbot texture ...``: reports, training and classification of surface textures."""
 
 import argparse
+import re
 import time
 from pathlib import Path
 
@@ -9,14 +10,15 @@ from navigation.config import TextureConfig, override
 from texture import plots
 from texture.analysis import AnalysisSettings, analyse
 from texture.dataset import TextureParams, build_dataset, read_grey
-from texture.errors import DatasetError
+from texture.errors import DatasetError, ImageInputError
 from texture.features import resolve_features
-from texture.knn import Standardiser
 from texture.model import TextureModel, classify_blocks, train
 from texture.report import write_report
-from texture.selection import forward_select
 
 __all__ = ["add_parsers"]
+
+
+_CLASS_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 
 
 def _class_pairs(values: list[str] | None, flag: str) -> dict[str, Path]:
@@ -94,13 +96,7 @@ def _train(args: argparse.Namespace) -> int:
     cfg = _settings(args)
     params = _params(cfg)
     data = build_dataset(_class_pairs(args.cls, "--class"), params, progress_bar("features"))
-    columns = None
-    if args.select is not None:
-        if args.select < 1:
-            raise DatasetError(f"--select {args.select}: choose at least 1 feature")
-        Xs = Standardiser.fit(data.X).apply(data.X)
-        columns = forward_select(Xs, data.y, args.select)[-1].features
-    model = train(data, cfg.k, columns)
+    model = train(data, cfg.k, select=args.select)
     model.save(args.model)
     result = {
         "model": str(args.model),
@@ -123,8 +119,13 @@ def _train(args: argparse.Namespace) -> int:
 def _classify(args: argparse.Namespace) -> int:
     model = TextureModel.load(args.model)
     grey = read_grey(args.image)
-    result = classify_blocks(model, grey)
-    out_png = args.out or args.image.with_name(args.image.stem + "_classes.png")
+    try:
+        result = classify_blocks(model, grey)
+    except ImageInputError as err:
+        raise DatasetError(f"{args.image}: {err}") from err
+    # beside the caller, not beside the image: a map in a class folder would be read as a
+    # photograph of that class by the next report
+    out_png = args.out or Path(args.image.stem + "_classes.png")
     plots.plot_class_map(grey, result.labels, result.classes, result.block_px, out_png)
     payload = {
         "image": str(args.image),
@@ -142,11 +143,16 @@ def _classify(args: argparse.Namespace) -> int:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--features", help='"thesis" (default), "full", or names like cor_0,ent_90')
-    p.add_argument("--block", type=int, help="block side in px (default 32)")
-    p.add_argument("--levels", type=int, help="grey levels Ng (default 8)")
-    p.add_argument("--distance", type=int, help="co-occurrence distance in px (default 1)")
-    p.add_argument("--k", type=int, help="neighbours that vote (default 1)")
+    p.add_argument("--features", help='"thesis", "full", or names like cor_0,ent_90 '
+                   "(default: [texture] features, thesis)")  # fmt: skip
+    p.add_argument("--block", type=int, help="block side in px (default: [texture] block_px, 32)")
+    p.add_argument("--levels", type=int, help="grey levels Ng (default: [texture] levels, 8)")
+    p.add_argument(
+        "--distance",
+        type=int,
+        help="co-occurrence distance, px (default: [texture] distance_px, 1)",
+    )
+    p.add_argument("--k", type=int, help="neighbours that vote (default: [texture] k, 1)")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
 
@@ -175,8 +181,11 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="held-out test images, NAME=DIR per class",
     )
     rep.add_argument("--out", type=Path, required=True, help="output folder")
-    rep.add_argument("--folds", type=int, help="cross-validation folds (default 10)")
-    rep.add_argument("--seed", type=int, help="seed of the fold shuffling (default 0)")
+    rep.add_argument("--folds", type=int, help="most cross-validation folds (default: [texture] "
+                     "folds, 10; fewer when a class has fewer photographs)")  # fmt: skip
+    rep.add_argument(
+        "--seed", type=int, help="seed of the fold shuffling (default: [texture] seed, 0)"
+    )
     _common(rep)
     rep.set_defaults(handler=_report)
 
@@ -199,6 +208,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     cl.add_argument("image", type=Path, help="image file")
     cl.add_argument("--model", type=Path, required=True, help="model from `mailbot texture train`")
-    cl.add_argument("--out", type=Path, help="PNG map to write (default IMAGE_classes.png)")
+    cl.add_argument("--out", type=Path,
+                    help="PNG map to write (default: ./<image stem>_classes.png)")  # fmt: skip
     cl.add_argument("--json", action="store_true", help="print JSON on stdout")
     cl.set_defaults(handler=_classify)

@@ -54,6 +54,8 @@ class TextureConfig:
             raise ConfigError(f"[texture] folds = {self.folds}: use at least 2")
         if not 0 < self.confidence < 1:
             raise ConfigError(f"[texture] confidence = {self.confidence}: use a value in (0, 1)")
+        if self.seed < 0:
+            raise ConfigError(f"[texture] seed = {self.seed}: use a non-negative integer")
 
 
 def _positive(section: Any, *names: str) -> None:

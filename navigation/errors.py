@@ -4,6 +4,7 @@ The tree::
 
     NavigationError
      ├── ConfigError(NavigationError, ValueError)    a bad mailbot.toml key or value
+     ├── UsageError(NavigationError, ValueError)     a command-line or call argument out of range
      └── DatasetWriteError(NavigationError, OSError) a simulated data set that cannot be written
 """
 
@@ -18,3 +19,7 @@ class ConfigError(NavigationError, ValueError):
 
 class DatasetWriteError(NavigationError, OSError):
     """A simulated data set cannot be written where it was asked to go."""
+
+
+class UsageError(NavigationError, ValueError):
+    """An argument out of range: a frame count, a seed, a duration."""

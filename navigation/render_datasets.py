@@ -26,7 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navigation.errors import DatasetWriteError
+from navigation.errors import DatasetWriteError, UsageError
 from navigation.render import Frame, Renderer, RenderOptions, pose_facing
 from navigation.world import World, default_world
 from vision.mount import CameraMount
@@ -121,15 +121,15 @@ def write_render_dataset(
         (labels path, number of images).
 
     Raises:
-        ValueError: an unknown kind, frames < 1, a negative seed.
+        UsageError: an unknown kind, frames < 1, a negative seed.
         DatasetWriteError: the folder or a file cannot be written.
     """
     if kind not in RENDER_KINDS:
-        raise ValueError(f"kind {kind!r}: use one of {', '.join(RENDER_KINDS)}")
+        raise UsageError(f"kind {kind!r}: use one of {', '.join(RENDER_KINDS)}")
     if frames < 1:
-        raise ValueError(f"frames = {frames}: ask for at least 1 image")
+        raise UsageError(f"frames = {frames}: ask for at least 1 image")
     if seed < 0:
-        raise ValueError(f"seed = {seed}: use a non-negative integer")
+        raise UsageError(f"seed = {seed}: use a non-negative integer")
     world = world or default_world()
     renderer = Renderer(world, seed=seed)
     out = Path(out_dir)
@@ -137,6 +137,8 @@ def write_render_dataset(
     records = []
     try:
         out.mkdir(parents=True, exist_ok=True)
+        for old in out.glob(f"{kind}_[0-9][0-9][0-9][0-9].png"):
+            old.unlink()  # an earlier run's images: the labels will list only these
         for i in progress(range(frames), frames) if progress else range(frames):
             rng = streams[i]
             pose, mount, options, extra = _sample(kind, world, rng)

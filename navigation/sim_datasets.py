@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navigation.errors import DatasetWriteError
+from navigation.errors import DatasetWriteError, UsageError
 from navigation.surfaces import SURFACES, photograph
 
 __all__ = ["DATASET_KINDS", "DatasetSummary", "texture_image", "write_texture_dataset"]
@@ -48,12 +48,12 @@ def write_texture_dataset(
 
     Raises:
         DatasetWriteError: when the folder or a file cannot be written.
-        ValueError: for frames < 1 or a negative seed.
+        UsageError: for frames < 1 or a negative seed.
     """
     if frames < 1:
-        raise ValueError(f"frames = {frames}: ask for at least 1 image per class")
+        raise UsageError(f"frames = {frames}: ask for at least 1 image per class")
     if seed < 0:
-        raise ValueError(f"seed = {seed}: use a non-negative integer")
+        raise UsageError(f"seed = {seed}: use a non-negative integer")
     out = Path(out_dir)
     children = np.random.SeedSequence(seed).spawn(frames * len(SURFACES))
     jobs = [
@@ -65,6 +65,8 @@ def write_texture_dataset(
     try:
         for name in SURFACES:
             (out / name).mkdir(parents=True, exist_ok=True)
+            for old in (out / name).glob(f"{name}_[0-9][0-9][0-9][0-9].png"):
+                old.unlink()  # an earlier run's images: the labels will list only these
         for name, i, image_seed in progress(jobs, len(jobs)) if progress else jobs:
             rel = f"{name}/{name}_{i:04d}.png"
             if not cv2.imwrite(str(out / rel), texture_image(name, image_seed)):

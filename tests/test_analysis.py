@@ -198,9 +198,12 @@ def test_k_outside_the_data_is_refused(data, k):
         analyse(data, AnalysisSettings(k=k))
 
 
-def test_folds_larger_than_the_smallest_class_are_refused(data):
-    smallest = N // 2
-    with pytest.raises(DatasetError, match=rf"cross-validation: {smallest + 1} folds") as info:
-        analyse(data, AnalysisSettings(folds=smallest + 1))
-    assert f"2 to {smallest}" in str(info.value)
-    assert isinstance(info.value.__cause__, ValueError)
+def test_folds_are_at_most_the_images_of_the_smallest_class(data):
+    result = analyse(data, AnalysisSettings(folds=50))
+    images = min(len(np.unique(data.groups[data.y == c])) for c in range(len(data.classes)))
+    assert all(cv.folds == min(50, images) for cv in result.cv.values())
+
+
+def test_fewer_than_two_folds_are_refused(data):
+    with pytest.raises(DatasetError, match="folds = 1: cross-validation needs at least 2"):
+        analyse(data, AnalysisSettings(folds=1))

@@ -407,7 +407,7 @@ def test_error_bad_select(capsys, tmp_path, texture_train):
             "--select",
             "0",
         ],
-        "--select 0",
+        "select = 0: choose 1 to 20",
     )
 
 

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from sklearn.model_selection import LeaveOneOut, StratifiedKFold, cross_val_score
 from sklearn.neighbors import KNeighborsClassifier
 
+from texture.errors import ParameterError
 from texture.knn import Standardiser, cross_validate, holdout_error, loo_error, wilson_interval
 
 Z95 = 1.959963984540054  # two-sided 95 % quantile of the standard normal, 1.959964
@@ -288,15 +289,25 @@ def test_grouped_folds_keep_images_whole_and_stop_the_leak():
     assert min(split) < 8
 
 
-def test_too_few_images_per_class_falls_back_to_ungrouped_folds():
+def test_fewer_images_than_folds_keeps_images_whole_with_fewer_folds():
     X, y, groups = image_copies(n_images=8, copies=8)  # 4 images per class
     assert min(len(np.unique(groups[y == c])) for c in (0, 1)) == 4
+    result = cross_validate(X, y, groups, k=1, folds=10, seed=0)
+    assert result.grouped is True and result.folds == 4
+    assert len(result.fold_errors) == 4
+    # an image bootstrap interval comes with grouped folds, and it contains the error
+    low, high = result.image_ci
+    assert low <= result.pooled.error <= high
+
+
+def test_a_class_with_a_single_image_falls_back_to_ungrouped_folds():
+    X, y, groups = image_copies(n_images=8, copies=8)
+    groups = groups.copy()
+    groups[y == 0] = groups[y == 0][0]  # every class-0 block from one photograph
     result = cross_validate(X, y, groups, k=1, folds=5, seed=0)
-    assert result.grouped is False
-    assert result.selected == ()
-    # Ungrouped folds split the images, so the copies leak and 1-NN is always right.
+    assert result.grouped is False and result.image_ci is None
+    # ungrouped folds split the images, so the copies leak and 1-NN is always right
     assert result.pooled.error == 0.0
-    assert cross_validate(X, y, groups, k=1, folds=4, seed=0).grouped is True
 
 
 def test_select_gets_the_training_part_standardised_and_its_choice_is_reported():
@@ -361,12 +372,24 @@ def test_cross_validate_pooled_confusion_and_interval():
     assert result.pooled.confidence == 0.95
 
 
-@pytest.mark.parametrize("folds", [1, 6])
-def test_cross_validate_rejects_folds_that_do_not_fit(folds):
+def test_cross_validate_rejects_fewer_than_two_folds():
+    X = np.arange(11.0)
+    y = np.array([0] * 6 + [1] * 5)
+    with pytest.raises(ParameterError, match="folds = 1: cross-validation needs at least 2"):
+        cross_validate(X, y, folds=1)
+
+
+def test_cross_validate_uses_at_most_as_many_folds_as_the_smallest_class():
     X = np.arange(11.0)
     y = np.array([0] * 6 + [1] * 5)  # smallest class: 5
-    with pytest.raises(ValueError, match=rf"{folds} folds .* 2 to 5"):
-        cross_validate(X, y, folds=folds)
+    assert cross_validate(X, y, folds=6).folds == 5
+
+
+def test_cross_validate_rejects_a_class_of_one_sample():
+    X = np.arange(6.0)
+    y = np.array([0] * 5 + [1])
+    with pytest.raises(ParameterError, match="a class has 1 sample"):
+        cross_validate(X, y, folds=3)
 
 
 def test_cross_validate_rejects_k_as_large_as_the_data():

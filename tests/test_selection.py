@@ -51,7 +51,10 @@ def gaussian_classes(seed: int, d: int, n_classes: int, n_per_class: int = 40):
     rng = np.random.default_rng(seed)
     X, y = [], []
     for c in range(n_classes):
-        mixing = rng.normal(size=(d, d)) + 2 * np.eye(d)
+        # a well-conditioned mixing (rotation times scales 0.5..2): the closed form and the
+        # brute force agree to 1e-9 only away from singular covariances
+        q, _ = np.linalg.qr(rng.normal(size=(d, d)))
+        mixing = q * rng.uniform(0.5, 2.0, d)
         X.append(rng.normal(size=(n_per_class, d)) @ mixing + rng.normal(0, 1.5, d))
         y.append(np.full(n_per_class, c))
     return np.vstack(X), np.concatenate(y)

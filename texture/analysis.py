@@ -23,7 +23,9 @@ from texture.knn import (
 )
 from texture.selection import Ranked, forward_select, rank_pairs, rank_singles
 
-__all__ = ["AnalysisSettings", "LooResult", "SfsStep", "TextureAnalysis", "analyse"]
+__all__ = [
+    "AnalysisSettings", "LooResult", "SfsStep", "TextureAnalysis", "analyse", "standardised",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,11 @@ class TextureAnalysis:
     settings: AnalysisSettings
 
 
+def standardised(data: TextureDataset) -> np.ndarray:
+    """The data set's features standardised with its own statistics (it is the training set)."""
+    return Standardiser.fit(data.X).apply(data.X)
+
+
 def _sfs_selector(size: int) -> Callable[[np.ndarray, np.ndarray], tuple[int, ...]]:
     def select(X: np.ndarray, y: np.ndarray) -> tuple[int, ...]:
         return forward_select(X, y, size)[-1].features
@@ -131,18 +138,22 @@ def analyse(
         DatasetError: a test set whose classes or features differ from the training set's, or
             settings the data cannot support (k or folds too large).
     """
-    Xs = Standardiser.fit(data.X).apply(data.X)
     y = data.y
     n = len(y)
     if not 1 <= settings.k < n:
         raise DatasetError(f"k = {settings.k} must be at least 1 and below the {n} samples")
+    if settings.folds < 2:
+        raise DatasetError(f"folds = {settings.folds}: cross-validation needs at least 2 folds")
+    if test is not None:
+        _check_test_set(data, test)  # before the long work, not after it
+    Xs = standardised(data)
     singles = rank_singles(Xs, y)
-    pairs = rank_pairs(Xs, y) if Xs.shape[1] >= 2 else []
+    pairs = rank_pairs(Xs, y)
     sfs_ranked = forward_select(Xs, y, settings.sfs_max)
 
     def loo(features: tuple[int, ...], source: str) -> LooResult:
         e = loo_error(Xs[:, list(features)], y, settings.k)
-        return LooResult(features, e, round(e * n), n, source)
+        return LooResult(features, e, round(e * n), n, source)  # e is a count over n
 
     candidates: dict[tuple[int, ...], LooResult] = {}
     for r in singles[: settings.top_1d]:
@@ -177,7 +188,6 @@ def analyse(
 
     tests: dict[str, Evaluation] = {}
     if test is not None:
-        _check_test_set(data, test)
         y_test = np.array([data.classes.index(test.classes[c]) for c in test.y])
         cols = list(selected)
         tests = {

@@ -9,7 +9,7 @@ with m_i the class means and S_i the class covariances (unbiased, ddof = 1).
 
 Singular covariances. A feature that is constant within a class, or two features that are
 exactly collinear, make S_i singular and the log term infinite or undefined. Where the smallest
-eigenvalue of S_1, S_2 or S is below ``1e-12`` times the largest diagonal entry of S (or S is
+eigenvalue of S_1, S_2 or S is below ``1e-10`` times the largest diagonal entry of S (or S is
 zero), all three get the same ridge ``lambda I`` with ``lambda = 1e-6 * max(mean diag(S),
 1e-12)`` before the distance is taken, and the result says ``regularised = True``. The distance
 is then large but finite where the classes really do differ, and 0 where both are the same
@@ -29,7 +29,7 @@ from texture.errors import DatasetError
 
 __all__ = ["ClassStats", "bhattacharyya", "class_stats", "subset_distances"]
 
-_SINGULAR_REL = 1e-12
+_SINGULAR_REL = 1e-10
 _RIDGE_REL = 1e-6
 
 

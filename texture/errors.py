@@ -6,7 +6,8 @@ The tree::
      ├── ImageInputError(TextureError, ValueError)   an image of the wrong dtype, shape or size
      ├── DatasetError(TextureError, ValueError)      folders, files and classes of a data set
      ├── FeatureNameError(TextureError, ValueError)  an unknown feature name
-     └── ModelError(TextureError, ValueError)        a model file that cannot be used
+     ├── ModelError(TextureError, ValueError)        a model file that cannot be used
+     └── ParameterError(TextureError, ValueError)    an argument the data cannot support (k, folds)
 
 Every message names the offending value and says what to do about it.
 """
@@ -30,3 +31,7 @@ class FeatureNameError(TextureError, ValueError):
 
 class ModelError(TextureError, ValueError):
     """A saved texture model is unreadable, of another version, or does not fit the input."""
+
+
+class ParameterError(TextureError, ValueError):
+    """An argument out of range or one the data cannot support: k, folds, shapes, levels."""

@@ -10,6 +10,7 @@
 * :func:`holdout_error`: train on one set, test on another.
 """
 
+import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from math import sqrt
@@ -18,6 +19,10 @@ import numpy as np
 from scipy.stats import norm
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 from sklearn.neighbors import KNeighborsClassifier, NearestNeighbors
+
+from texture.errors import ParameterError
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "CrossValidation",
@@ -62,47 +67,22 @@ def _check(X: np.ndarray, y: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray
         X = X[:, None]
     y = np.asarray(y)
     if X.ndim != 2 or len(X) != len(y):
-        raise ValueError(f"samples {X.shape} and labels {y.shape} do not match")
+        raise ParameterError(f"samples {X.shape} and labels {y.shape} do not match")
     if k < 1 or k >= len(X):
-        raise ValueError(f"k = {k} must be at least 1 and less than the {len(X)} samples")
+        raise ParameterError(f"k = {k} must be at least 1 and less than the {len(X)} samples")
     if not np.isfinite(X).all():
-        raise ValueError("samples hold NaN or infinite values")
+        raise ParameterError("samples hold NaN or infinite values")
     return X, y
-
-
-# Below this many features a k-d tree answers the neighbour queries faster; above it, one matrix
-# product per chunk of samples (BLAS) does.
-_TREE_MAX_FEATURES = 10
-_CHUNK_BYTES = 64 << 20
-
-
-def _loo_neighbours_brute(X: np.ndarray, k: int) -> np.ndarray:
-    """Indices (n, k) of the k nearest other samples, by squared distances from matrix products."""
-    n = len(X)
-    sq = np.einsum("ij,ij->i", X, X)
-    rows = max(1, _CHUNK_BYTES // (8 * n))
-    out = np.empty((n, k), dtype=np.intp)
-    for start in range(0, n, rows):
-        stop = min(n, start + rows)
-        # |a - b|^2 = |a|^2 - 2 a.b + |b|^2; |a|^2 is the same along a row, so it can be left out.
-        d2 = X[start:stop] @ X.T
-        d2 *= -2.0
-        d2 += sq[None, :]
-        d2[np.arange(stop - start), np.arange(start, stop)] = np.inf  # leave the sample out
-        if k == 1:
-            out[start:stop, 0] = d2.argmin(axis=1)
-        else:
-            part = np.argpartition(d2, k - 1, axis=1)[:, :k]
-            order = np.argsort(np.take_along_axis(d2, part, axis=1), axis=1, kind="stable")
-            out[start:stop] = np.take_along_axis(part, order, axis=1)
-    return out
 
 
 def loo_error(X: np.ndarray, y: np.ndarray, k: int = 1) -> float:
     """Leave-one-out error rate N_e / N of the k-NN rule.
 
-    Every sample is classified by its k nearest other samples, found in one query of all
-    samples (a k-d tree for up to 10 features, blocked matrix products above that).
+    Every sample is classified by its k nearest other samples, all found in one query of
+    scikit-learn's NearestNeighbors (a k-d tree in few dimensions, blocked distances in many).
+    This equals ``cross_val_score(KNeighborsClassifier(k), X, y, cv=LeaveOneOut())`` whenever
+    no two samples are at exactly the same distance from a sample at its k-th place; where
+    they are, which of them counts is arbitrary in both.
 
     Args:
         X: samples, float array (n, d) or (n,).
@@ -113,11 +93,8 @@ def loo_error(X: np.ndarray, y: np.ndarray, k: int = 1) -> float:
         The fraction of samples that their k nearest other samples misclassify.
     """
     X, y = _check(X, y, k)
-    if X.shape[1] <= _TREE_MAX_FEATURES:
-        index = NearestNeighbors(n_neighbors=k).fit(X)
-        _, neighbours = index.kneighbors()  # without X: no sample is its own neighbour
-    else:
-        neighbours = _loo_neighbours_brute(X, k)
+    index = NearestNeighbors(n_neighbors=k).fit(X)
+    _, neighbours = index.kneighbors()  # without X: no sample is its own neighbour
     predicted = _vote(y[neighbours], int(y.max()) + 1)
     return float(np.mean(predicted != y))
 
@@ -131,11 +108,11 @@ def knn_predict(X_train: np.ndarray, y_train: np.ndarray, X: np.ndarray, k: int 
 def wilson_interval(errors: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval for an error rate of ``errors`` out of ``n`` trials."""
     if n <= 0:
-        raise ValueError(f"n = {n} trials: an interval needs at least one trial")
+        raise ParameterError(f"n = {n} trials: an interval needs at least one trial")
     if not 0 <= errors <= n:
-        raise ValueError(f"errors = {errors} must lie between 0 and n = {n}")
+        raise ParameterError(f"errors = {errors} must lie between 0 and n = {n}")
     if not 0 < confidence < 1:
-        raise ValueError(f"confidence = {confidence} must lie strictly between 0 and 1")
+        raise ParameterError(f"confidence = {confidence} must lie strictly between 0 and 1")
     z = float(norm.ppf(0.5 + confidence / 2))
     p = errors / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
@@ -179,20 +156,51 @@ class CrossValidation:
     """Result of :func:`cross_validate`.
 
     Attributes:
-        pooled: the error over all held-out predictions, with its interval.
+        pooled: the error over all held-out predictions, with its Wilson interval, which treats
+            every block as an independent trial (too narrow when blocks of one image agree).
         fold_errors: error rate of each fold.
+        folds: the number of folds used (the asked-for number, or fewer when a class has
+            fewer images or samples than that).
         grouped: True when folds kept each source image whole (no block of a test image was
-            trained on); False when there were too few images per class for that.
+            trained on); False when a class had a single image.
+        image_ci: with grouped folds, a bootstrap interval of the error over images (images
+            resampled within each class), which allows for blocks of one image being alike;
+            None otherwise.
         selected: per fold, the feature indices the selection chose (empty if none ran).
     """
 
     pooled: Evaluation
     fold_errors: tuple[float, ...]
+    folds: int
     grouped: bool
+    image_ci: tuple[float, float] | None
     selected: tuple[tuple[int, ...], ...]
 
 
 Selector = Callable[[np.ndarray, np.ndarray], Sequence[int]]
+
+
+def _image_bootstrap(
+    wrong: np.ndarray, y: np.ndarray, groups: np.ndarray, confidence: float, seed: int
+) -> tuple[float, float]:
+    """Percentile interval of the error with images resampled, within each class."""
+    rng = np.random.default_rng(seed)
+    images = np.unique(groups)
+    err = np.array([wrong[groups == g].sum() for g in images], dtype=float)
+    cnt = np.array([(groups == g).sum() for g in images], dtype=float)
+    cls = np.array([y[groups == g][0] for g in images])
+    draws = 2000
+    tot_err = np.zeros(draws)
+    tot_cnt = np.zeros(draws)
+    for c in np.unique(cls):
+        members = np.flatnonzero(cls == c)
+        pick = rng.choice(members, size=(draws, len(members)), replace=True)
+        tot_err += err[pick].sum(axis=1)
+        tot_cnt += cnt[pick].sum(axis=1)
+    rates = tot_err / tot_cnt
+    tail = (1 - confidence) / 2 * 100
+    low, high = np.percentile(rates, [tail, 100 - tail])
+    return float(low), float(high)
 
 
 def cross_validate(
@@ -209,36 +217,48 @@ def cross_validate(
 
     In every fold the standardiser (and ``select``, if given) is fitted on the training part
     only, so nothing of the test part leaks into the model. With ``groups`` (the source image of
-    each block) and at least ``folds`` images in every class, the folds keep images whole:
-    blocks of one photograph are alike, and testing on blocks of a photograph that was also
-    trained on is what made the thesis's estimate optimistic.
+    each block) and at least two images in every class, the folds keep images whole, with as
+    many folds as the smallest class has images if that is fewer than ``folds``: blocks of one
+    photograph are alike, and testing on blocks of a photograph that was also trained on is
+    what made the thesis's estimate optimistic.
 
     Args:
         X: raw (unstandardised) features (n, d).
         y: class labels 0 .. n_classes-1.
         groups: source image index of each sample, or None.
         k: neighbours that vote.
-        folds: number of folds, at least 2 and at most the size of the smallest class.
-        seed: shuffles the folds reproducibly.
+        folds: the most folds to use, at least 2.
+        seed: shuffles the folds (and the bootstrap) reproducibly.
         select: optional function (X_train_standardised, y_train) -> feature indices.
-        confidence: level of the Wilson interval.
+        confidence: level of the intervals.
+
+    Raises:
+        ParameterError: fewer than 2 folds asked for, or a class with a single sample.
     """
     X, y = _check(X, y, k)
     n_classes = int(y.max()) + 1
+    if folds < 2:
+        raise ParameterError(f"folds = {folds}: cross-validation needs at least 2 folds")
     smallest = int(np.bincount(y).min())
-    if folds < 2 or folds > smallest:
-        raise ValueError(
-            f"{folds} folds do not fit: use 2 to {smallest} (the size of the smallest class)"
-        )
     grouped = False
     if groups is not None:
-        per_class = [len(np.unique(groups[y == c])) for c in range(n_classes)]
-        grouped = min(per_class) >= folds
+        per_class = min(len(np.unique(groups[y == c])) for c in range(n_classes))
+        grouped = per_class >= 2
     if grouped:
-        splitter = StratifiedGroupKFold(n_splits=folds, shuffle=True, random_state=seed)
+        used = min(folds, per_class)
+        splitter = StratifiedGroupKFold(n_splits=used, shuffle=True, random_state=seed)
         splits = list(splitter.split(X, y, groups))
     else:
-        splits = list(StratifiedKFold(folds, shuffle=True, random_state=seed).split(X, y))
+        used = min(folds, smallest)
+        if used < 2:
+            raise ParameterError(
+                f"a class has {smallest} sample(s): cross-validation needs at least 2 per class"
+            )
+        splits = list(StratifiedKFold(used, shuffle=True, random_state=seed).split(X, y))
+    if used < folds:
+        log.info("cross-validation with %d folds instead of %d (the smallest class has %d %s)",
+                 used, folds, per_class if grouped else smallest,
+                 "images" if grouped else "samples")  # fmt: skip
     predicted = np.empty_like(y)
     fold_errors, chosen = [], []
     for train, test in splits:
@@ -251,7 +271,8 @@ def cross_validate(
         predicted[test] = knn_predict(Xtr[:, cols], y[train], Xte[:, cols], kk)
         fold_errors.append(float(np.mean(predicted[test] != y[test])))
     pooled = _evaluation(y, predicted, n_classes, confidence)
-    return CrossValidation(pooled, tuple(fold_errors), grouped, tuple(chosen))
+    image_ci = _image_bootstrap(predicted != y, y, groups, confidence, seed) if grouped else None
+    return CrossValidation(pooled, tuple(fold_errors), used, grouped, image_ci, tuple(chosen))
 
 
 def holdout_error(
@@ -268,12 +289,12 @@ def holdout_error(
     X_test = X_test[:, None] if X_test.ndim == 1 else X_test
     y_test = np.asarray(y_test)
     if X_test.ndim != 2 or len(X_test) != len(y_test) or X_test.shape[1] != X_train.shape[1]:
-        raise ValueError(
+        raise ParameterError(
             f"test samples {X_test.shape} and labels {y_test.shape} do not match the "
             f"{X_train.shape[1]} training features"
         )
     if not np.isfinite(X_test).all():
-        raise ValueError("test samples hold NaN or infinite values")
+        raise ParameterError("test samples hold NaN or infinite values")
     scaler = Standardiser.fit(X_train)
     predicted = knn_predict(scaler.apply(X_train), y_train, scaler.apply(X_test), k)
     n_classes = int(max(y_train.max(), np.max(y_test))) + 1

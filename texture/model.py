@@ -16,6 +16,7 @@ from texture.dataset import TextureDataset, TextureParams
 from texture.errors import ModelError
 from texture.features import block_features, resolve_features
 from texture.knn import Standardiser, knn_predict
+from texture.selection import forward_select
 
 __all__ = ["BlockClassification", "TextureModel", "classify_blocks", "train"]
 
@@ -91,32 +92,47 @@ class TextureModel:
             ) from err
         except (OSError, ValueError, KeyError) as err:
             raise ModelError(
-                f"{path}: not a texture model ({err}); train one with `mailbot texture train`"
+                f"{path}: not a texture model (.npz from `mailbot texture train`); train one"
             ) from err
-        if meta.get("format") != FORMAT:
-            raise ModelError(
-                f"{path}: model format {meta.get('format')!r}, expected {FORMAT!r}; retrain it"
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+            raise ModelError(f"{path}: model format {found!r}, expected {FORMAT!r}; retrain it")
+        try:
+            params = TextureParams(
+                int(meta["block_px"]),
+                int(meta["levels"]),
+                int(meta["distance_px"]),
+                resolve_features(meta["features"]),
+                bool(meta["equalise"]),
             )
-        params = TextureParams(
-            int(meta["block_px"]),
-            int(meta["levels"]),
-            int(meta["distance_px"]),
-            resolve_features(meta["features"]),
-            bool(meta["equalise"]),
-        )
-        return cls(
-            params,
-            tuple(meta["classes"]),
-            tuple(int(c) for c in meta["columns"]),
-            Standardiser(arrays["mean"], arrays["scale"]),
-            arrays["X"],
-            arrays["y"],
-            int(meta["k"]),
-        )
+            columns = tuple(int(c) for c in meta["columns"])
+            model = cls(
+                params,
+                tuple(str(c) for c in meta["classes"]),
+                columns,
+                Standardiser(arrays["mean"], arrays["scale"]),
+                arrays["X"],
+                arrays["y"],
+                int(meta["k"]),
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise ModelError(f"{path}: damaged model ({err!r}); retrain it") from err
+        n = len(columns)
+        shapes_ok = (
+            model.X.ndim == 2 and model.X.shape[1] == n and len(model.y) == len(model.X)
+            and model.standardiser.mean.shape == (n,) and model.standardiser.scale.shape == (n,)
+            and all(0 <= c < len(params.features) for c in columns)
+        )  # fmt: skip
+        if not shapes_ok:
+            raise ModelError(f"{path}: damaged model (array shapes do not agree); retrain it")
+        return model
 
 
 def train(
-    dataset: TextureDataset, k: int = 1, columns: Sequence[int] | None = None
+    dataset: TextureDataset,
+    k: int = 1,
+    columns: Sequence[int] | None = None,
+    select: int | None = None,
 ) -> TextureModel:
     """Fit the standardiser on the training data and keep it for kNN.
 
@@ -124,17 +140,26 @@ def train(
         dataset: the training data.
         k: neighbours that vote, 1 .. n_samples - 1.
         columns: feature columns to use; all by default.
+        select: instead of ``columns``, keep this many features chosen by forward selection
+            with the Bhattacharyya criterion on the training data.
+
+    Raises:
+        ModelError: k or select out of range, or both columns and select given.
     """
-    cols = tuple(range(dataset.X.shape[1])) if columns is None else tuple(int(c) for c in columns)
     if not 1 <= k < dataset.n_samples:
-        raise ModelError(
-            f"k = {k} must be at least 1 and less than the {dataset.n_samples} samples"
-        )
+        raise ModelError(f"k = {k} must be at least 1 and below the {dataset.n_samples} samples")
+    if select is not None:
+        if columns is not None:
+            raise ModelError("give feature columns or a number to select, not both")
+        if not 1 <= select <= dataset.X.shape[1]:
+            raise ModelError(f"select = {select}: choose 1 to {dataset.X.shape[1]} of the features")
+        X_all = Standardiser.fit(dataset.X).apply(dataset.X)
+        columns = forward_select(X_all, dataset.y, select)[-1].features
+    cols = tuple(range(dataset.X.shape[1])) if columns is None else tuple(int(c) for c in columns)
     X = dataset.X[:, cols]
     scaler = Standardiser.fit(X)
-    return TextureModel(
-        dataset.params, dataset.classes, cols, scaler, scaler.apply(X), dataset.y, k
-    )
+    Xs = scaler.apply(X)
+    return TextureModel(dataset.params, dataset.classes, cols, scaler, Xs, dataset.y, k)
 
 
 @dataclass(frozen=True)

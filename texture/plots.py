@@ -37,18 +37,21 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def plot_bd_1d(ranked: Sequence[Ranked], names: Sequence[str], path: Path) -> Path:
-    """Bar chart of every single feature's distance, in feature order (Fig. 5.27)."""
+def plot_bd_1d(
+    ranked: Sequence[Ranked], names: Sequence[str], path: Path, highlight: int = 3
+) -> Path:
+    """Bar chart of every single feature's distance, in feature order (Fig. 5.27); the best
+    ``highlight`` in red."""
     bd = np.zeros(len(names))
     for r in ranked:
         bd[r.features[0]] = r.bd
-    best = {r.features[0] for r in ranked[:3]}
+    best = {r.features[0] for r in ranked[:highlight]}
     fig, ax = plt.subplots(figsize=(max(6.0, 0.3 * len(names)), 4))
     colours = ["tab:red" if f in best else "tab:blue" for f in range(len(names))]
     ax.bar(np.arange(1, len(names) + 1), bd, color=colours)
     ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=90, fontsize=7)
     ax.set_ylabel("Bhattacharyya distance")
-    ax.set_title("Single features (best three in red)")
+    ax.set_title(f"Single features (best {highlight} in red)")
     return _save(fig, path)
 
 
@@ -128,14 +131,16 @@ def plot_block_grid(grey_u8: np.ndarray, block_px: int, title: str, path: Path) 
     return _save(fig, path)
 
 
-def plot_preprocessing(grey_u8: np.ndarray, levels: int, title: str, path: Path) -> Path:
-    """The image, equalised, and quantised to ``levels`` grey levels (Fig. 5.25)."""
-    eq = equalise(grey_u8)
+def plot_preprocessing(
+    grey_u8: np.ndarray, levels: int, title: str, equalise_histogram: bool, path: Path
+) -> Path:
+    """The image, equalised (if the analysis did), and quantised to ``levels`` (Fig. 5.25)."""
+    eq = equalise(grey_u8) if equalise_histogram else grey_u8
     q = quantise(eq, levels)
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
     for ax, img, sub, vmax in (
         (axes[0], grey_u8, "as recorded", 255),
-        (axes[1], eq, "histogram equalised", 255),
+        (axes[1], eq, "histogram equalised" if equalise_histogram else "not equalised", 255),
         (axes[2], q, f"quantised, Ng = {levels}", levels - 1),
     ):
         ax.imshow(img, cmap="gray", vmin=0, vmax=vmax)

@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 
 from texture import plots
-from texture.analysis import TextureAnalysis
+from texture.analysis import TextureAnalysis, standardised
 from texture.dataset import TextureDataset, read_grey
-from texture.knn import CrossValidation, Evaluation, Standardiser
+from texture.knn import CrossValidation, Evaluation
 
 __all__ = ["report_dict", "write_report"]
 
@@ -37,8 +37,10 @@ def _evaluation(e: Evaluation, classes: tuple[str, ...]) -> dict[str, Any]:
 
 def _cv(cv: CrossValidation, data: TextureDataset) -> dict[str, Any]:
     out = _evaluation(cv.pooled, data.classes)
-    out["folds"] = list(cv.fold_errors)
+    out["folds"] = cv.folds
+    out["fold_errors"] = list(cv.fold_errors)
     out["grouped_by_image"] = cv.grouped
+    out["image_ci"] = None if cv.image_ci is None else list(cv.image_ci)
     if cv.selected:
         out["selected_per_fold"] = [_names(data, s) for s in cv.selected]
     return out
@@ -99,7 +101,7 @@ def report_dict(
         "test": (
             {
                 "n_samples": test.n_samples,
-                **{name: _evaluation(e, data.classes) for name, e in analysis.test.items()},
+                "results": {n: _evaluation(e, data.classes) for n, e in analysis.test.items()},
             }
             if test is not None
             else None
@@ -119,8 +121,16 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f} %"
 
 
-def _subset(names: list[str]) -> str:
-    return ", ".join(names) if len(names) <= 6 else f"all {len(names)} features"
+def _ridge(row: dict[str, Any]) -> str:
+    return " (ridge)" if row["regularised"] else ""
+
+
+def _subset(names: list[str], n_features: int) -> str:
+    if len(names) == n_features > 6:
+        return f"all {n_features} features"
+    if len(names) > 6:
+        return f"{len(names)} features: {', '.join(names[:6])}, ..."
+    return ", ".join(names)
 
 
 def _markdown(rep: dict[str, Any], figures: list[Path]) -> str:
@@ -139,7 +149,7 @@ def _markdown(rep: dict[str, Any], figures: list[Path]) -> str:
         "|---:|---|---:|",
     ]
     lines += [
-        f"| {i} | {r['features'][0]} | {r['bd']:.3f}{' (ridge)' if r['regularised'] else ''} |"
+        f"| {i} | {r['features'][0]} | {r['bd']:.3f}{_ridge(r)} |"
         for i, r in enumerate(rep["bd_1d"], 1)
     ]
     lines += [
@@ -150,7 +160,7 @@ def _markdown(rep: dict[str, Any], figures: list[Path]) -> str:
         "|---:|---|---:|",
     ]
     lines += [
-        f"| {i} | {', '.join(r['features'])} | {r['bd']:.3f} |"
+        f"| {i} | {', '.join(r['features'])} | {r['bd']:.3f}{_ridge(r)} |"
         for i, r in enumerate(rep["bd_2d"][:20], 1)
     ]
     lines += [
@@ -173,39 +183,57 @@ def _markdown(rep: dict[str, Any], figures: list[Path]) -> str:
         "|---|---|---:|---:|",
     ]
     lines += [
-        f"| {_subset(r['features'])} | {r['source']} | {_pct(r['error'])} | "
+        f"| {_subset(r['features'], len(rep['features']))} | {r['source']} | {_pct(r['error'])} | "
         f"{r['errors']} / {r['n']} |"
         for r in rep["loo"]
     ]
+    level = f"{100 * rep['settings']['confidence']:g} %"
+    grouped = all(cv["grouped_by_image"] for cv in rep["cv"].values())
     lines += [
         "",
         "Leave-one-out tests each block against all others, including blocks of the same "
         "photograph, and the subsets were chosen on the same data, so it is optimistic (as the "
-        "thesis notes). The estimates below are not:",
+        "thesis notes).",
         "",
         "## Stratified cross-validation",
         "",
-        "| method | folds | grouped by image | error | 95 % interval |",
-        "|---|---:|---|---:|---|",
+        (
+            "The folds keep every photograph whole (no block of a test photograph was trained "
+            "on), and the standardisation and any feature selection are fitted on the training "
+            "folds only. The block interval treats blocks as independent; the image interval "
+            "(a bootstrap over photographs) does not, and is the one to trust."
+            if grouped
+            else "**A class has a single photograph, so the folds split photographs: blocks "
+            "of one photograph were both trained and tested on, and these errors are as "
+            "optimistic as leave-one-out.** Record more photographs per class."
+        ),
+        "",
+        f"| method | folds | grouped by image | error | {level} interval (blocks) | "
+        f"{level} interval (images) |",
+        "|---|---:|---|---:|---|---|",
     ]
     for name, cv in rep["cv"].items():
+        image = (
+            "-"
+            if cv["image_ci"] is None
+            else (f"{_pct(cv['image_ci'][0])} - {_pct(cv['image_ci'][1])}")
+        )
         lines.append(
-            f"| {name} | {len(cv['folds'])} | {'yes' if cv['grouped_by_image'] else 'no'} | "
-            f"{_pct(cv['error'])} | {_pct(cv['ci'][0])} - {_pct(cv['ci'][1])} |"
+            f"| {name} | {cv['folds']} | {'yes' if cv['grouped_by_image'] else 'no'} | "
+            f"{_pct(cv['error'])} | {_pct(cv['ci'][0])} - {_pct(cv['ci'][1])} | {image} |"
         )
     if rep["test"]:
         lines += [
             "",
             f"## Independent test set ({rep['test']['n_samples']} blocks)",
             "",
-            "| features | error | 95 % interval |",
+            f"| features | error | {level} interval |",
             "|---|---:|---|",
         ]
-        for name, e in rep["test"].items():
-            if isinstance(e, dict):
-                lines.append(
-                    f"| {name} | {_pct(e['error'])} | {_pct(e['ci'][0])} - {_pct(e['ci'][1])} |"
-                )
+        for name, e in rep["test"]["results"].items():
+            lines.append(
+                f"| {name} | {_pct(e['error'])} | {_pct(e['ci'][0])} - {_pct(e['ci'][1])} |"
+            )
     lines += ["", "## Figures", ""]
     lines += [f"![{f.stem}]({f.name})" for f in figures]
     return "\n".join(lines) + "\n"
@@ -226,7 +254,7 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     rep = report_dict(data, analysis, test)
     names = data.params.features
-    Xs = Standardiser.fit(data.X).apply(data.X)
+    Xs = standardised(data)
     written: list[Path] = []
 
     written.append(_write_csv(out / "bd_1d.csv", ["feature", "bd", "regularised"], [
@@ -242,7 +270,7 @@ def write_report(
         [len(s["features"]), " ".join(s["features"]), s["bd"], s["loo_error"]] for s in rep["sfs"]
     ]))  # fmt: skip
     written.append(_write_csv(out / "cv_folds.csv", ["method", "fold", "error"], [
-        [name, i, e] for name, cv in rep["cv"].items() for i, e in enumerate(cv["folds"], 1)
+        [name, i, e] for name, cv in rep["cv"].items() for i, e in enumerate(cv["fold_errors"], 1)
     ]))  # fmt: skip
     written.append(_write_csv(out / "samples.csv", ["class", "image", "x", "y", *names], [
         [data.classes[c], data.images[g].name, int(o[0]), int(o[1]), *row]
@@ -250,7 +278,7 @@ def write_report(
     ]))  # fmt: skip
 
     figures = [
-        plots.plot_bd_1d(analysis.bd_1d, names, out / "bd_1d.png"),
+        plots.plot_bd_1d(analysis.bd_1d, names, out / "bd_1d.png", analysis.settings.top_1d),
     ]
     top_single = [r.features[0] for r in analysis.bd_1d[: max(1, analysis.settings.top_1d)]]
     figures.append(plots.plot_densities(Xs, data.y, data.classes, top_single, names,
@@ -264,6 +292,7 @@ def write_report(
         first = data.images[int(data.groups[np.flatnonzero(data.y == c)[0]])]
         grey = read_grey(first)
         figures.append(plots.plot_preprocessing(grey, data.params.levels, f"{name} ({first.name})",
+                                                data.params.equalise,
                                                 out / f"preprocessing_{name}.png"))  # fmt: skip
         figures.append(plots.plot_block_grid(grey, data.params.block_px, f"{name}: {first.name}",
                                              out / f"blocks_{name}.png"))  # fmt: skip
