@@ -29,6 +29,11 @@ def _class_pairs(values: list[str] | None, flag: str) -> dict[str, Path]:
             raise DatasetError(
                 f"{flag} {value!r}: write it as {flag} NAME=DIR, e.g. floor=img/floor"
             )
+        if not _CLASS_NAME.fullmatch(name):
+            raise DatasetError(
+                f"{flag} {value!r}: a class name is letters, digits, '_', '-' or '.' (it names "
+                "report files), e.g. floor"
+            )
         if name in pairs:
             raise DatasetError(f"{flag} {name} is given twice; give each class once")
         pairs[name] = Path(folder)
@@ -92,7 +97,15 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _writable_parent(path: Path, flag: str) -> None:
+    if not path.parent.is_dir():
+        raise DatasetError(
+            f"{flag} {path}: the folder {path.parent} does not exist; create it first"
+        )
+
+
 def _train(args: argparse.Namespace) -> int:
+    _writable_parent(args.model, "--model")
     cfg = _settings(args)
     params = _params(cfg)
     data = build_dataset(_class_pairs(args.cls, "--class"), params, progress_bar("features"))

@@ -447,3 +447,59 @@ def test_usage_error_exits_2(capsys):
         main(["texture", "report"])
     assert stop.value.code == 2
     assert "--class" in capsys.readouterr().err
+
+
+def test_error_class_name_that_cannot_name_a_file(capsys, tmp_path, texture_train):
+    assert_error(
+        capsys,
+        ["texture", "report", "--class", f"floor/x={texture_train / 'floor'}", "--class",
+         f"ceiling={texture_train / 'ceiling'}", "--out", str(tmp_path / "o")],
+        "floor/x", "a class name is letters",
+    )  # fmt: skip
+
+
+def test_error_model_folder_missing_is_found_before_training(capsys, tmp_path, texture_train):
+    assert_error(
+        capsys,
+        ["texture", "train", *classes(texture_train), "--model", str(tmp_path / "no" / "m.npz")],
+        "the folder", "does not exist",
+    )  # fmt: skip
+
+
+def test_classify_writes_its_map_beside_the_caller(capsys, tmp_path, texture_train, monkeypatch):
+    model = tmp_path / "m.npz"
+    assert run(capsys, "texture", "train", *classes(texture_train), "--model", str(model))[0] == 0
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    image = texture_train / "floor" / "floor_0000.png"
+    code, _, err = run(capsys, "texture", "classify", str(image), "--model", str(model))
+    assert code == 0, err
+    assert (work / "floor_0000_classes.png").exists()
+    assert not (texture_train / "floor" / "floor_0000_classes.png").exists()
+
+
+def test_report_says_whether_folds_kept_photographs_whole(capsys, tmp_path, texture_train):
+    out = tmp_path / "rep"
+    code, _, err = run(capsys, "texture", "report", *classes(texture_train), "--out", str(out))
+    assert code == 0, err
+    rep = json.loads((out / "report.json").read_text())
+    # two photographs per class: two folds, each keeping photographs whole
+    assert {cv["folds"] for cv in rep["cv"].values()} == {2}
+    assert all(cv["grouped_by_image"] and len(cv["image_ci"]) == 2 for cv in rep["cv"].values())
+    assert "keep every photograph whole" in (out / "report.md").read_text()
+
+
+def test_report_warns_when_a_class_has_one_photograph(capsys, tmp_path, texture_train):
+    one = tmp_path / "one"
+    one.mkdir()
+    (one / "a.png").write_bytes((texture_train / "floor" / "floor_0000.png").read_bytes())
+    out = tmp_path / "rep"
+    code, _, err = run(capsys, "texture", "report", "--class", f"floor={one}", "--class",
+                       f"ceiling={texture_train / 'ceiling'}", "--out", str(out))  # fmt: skip
+    assert code == 0, err
+    md = (out / "report.md").read_text()
+    assert "A class has a single photograph" in md
+    assert not json.loads((out / "report.json").read_text())["cv"]["all features"][
+        "grouped_by_image"
+    ]

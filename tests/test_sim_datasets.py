@@ -56,3 +56,10 @@ def test_unwritable_destination(tmp_path):
     blocker.write_text("not a folder")
     with pytest.raises(DatasetWriteError, match="cannot write the data set"):
         write_texture_dataset(blocker / "out", frames=1, seed=0)
+
+
+def test_a_second_run_replaces_the_first_runs_images(tmp_path):
+    write_texture_dataset(tmp_path, frames=3, seed=1)
+    write_texture_dataset(tmp_path, frames=1, seed=2)
+    assert sorted(p.name for p in (tmp_path / "floor").iterdir()) == ["floor_0000.png"]
+    assert len((tmp_path / "labels.jsonl").read_text().splitlines()) == 2
