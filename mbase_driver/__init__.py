@@ -15,6 +15,7 @@ from mbase_driver.errors import (
     BaseTimeout,
     CaptureError,
     CodecError,
+    CommandError,
     MBaseError,
     PortError,
 )
@@ -29,6 +30,7 @@ __all__ = [
     "BatteryState",
     "CaptureError",
     "CodecError",
+    "CommandError",
     "Faults",
     "IrReading",
     "IrState",

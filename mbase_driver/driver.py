@@ -55,7 +55,7 @@ from mbase_driver.codec import (
     TransVel,
 )
 from mbase_driver.config import BaseConfig, SimBoardConfig
-from mbase_driver.errors import BaseTimeout, CodecError, MBaseError, PortError
+from mbase_driver.errors import BaseTimeout, CodecError, CommandError, MBaseError, PortError
 from mbase_driver.link import open_port
 from mbase_driver.sim_board import BATTERY_V_PER_COUNT, IR_V_PER_COUNT, WHEEL_MM_S_PER_RAW
 from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
@@ -297,10 +297,10 @@ class MBase:
             The (speed, turn rate) actually commanded, after clamping and the wire's rounding.
 
         Raises:
-            ValueError: for a speed or turn rate that is not a finite number.
+            CommandError: for a speed or turn rate that is not a finite number.
         """
         if not (math.isfinite(v_m_s) and math.isfinite(w_rad_s)):
-            raise ValueError(f"velocity ({v_m_s}, {w_rad_s}) must be finite numbers")
+            raise CommandError(f"velocity ({v_m_s}, {w_rad_s}) must be finite numbers")
         c = self.config
         v = min(max(v_m_s, -c.max_speed_m_s), c.max_speed_m_s)
         w = min(max(w_rad_s, -c.max_turn_rad_s), c.max_turn_rad_s)

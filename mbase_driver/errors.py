@@ -4,6 +4,7 @@ The tree::
 
     MBaseError
      ├── CodecError(MBaseError, ValueError)             a value that the wire format cannot carry
+     ├── CommandError(MBaseError, ValueError)           a velocity that is not a finite number
      ├── BaseConfigError(MBaseError, ValueError)        a driver or simulator setting out of range
      ├── PortError(MBaseError, ConnectionError)         a port that cannot be opened or was lost
      ├── BaseTimeout(MBaseError, TimeoutError)          the board did not answer in time
@@ -19,6 +20,10 @@ class MBaseError(Exception):
 
 class CodecError(MBaseError, ValueError):
     """A command or report field is out of the range its wire field can carry."""
+
+
+class CommandError(MBaseError, ValueError):
+    """A command the driver refuses before it reaches the wire (NaN or infinite velocities)."""
 
 
 class BaseConfigError(MBaseError, ValueError):

@@ -21,6 +21,7 @@ from mbase_driver import (
     BaseConfig,
     BaseConfigError,
     BaseTimeout,
+    CommandError,
     Faults,
     IrReading,
     MBase,
@@ -146,7 +147,7 @@ def test_velocity_is_clamped_to_the_limits(board):
 
 
 def test_non_finite_velocity_is_refused(board):
-    with MBase.open(board.port, FAST) as base, pytest.raises(ValueError, match="finite"):
+    with MBase.open(board.port, FAST) as base, pytest.raises(CommandError, match="finite"):
         base.set_velocity(math.nan, 0.0)
 
 
