@@ -90,7 +90,7 @@ def _report(args: argparse.Namespace) -> int:
             f"{data.n_samples} blocks, classes {', '.join(data.classes)}; best single feature "
             f"{summary['best_1d']['features'][0]} (BD {analysis.bd_1d[0].bd:.2f}); best LOO error "
             f"{100 * best_loo.error:.1f} % with {', '.join(summary['best_loo']['features'][:6])}; "
-            f"{cfg.folds}-fold CV error {100 * cv_all.error:.1f} % "
+            f"{analysis.cv['all features'].folds}-fold CV error {100 * cv_all.error:.1f} % "
             f"[{100 * cv_all.ci_low:.1f}, {100 * cv_all.ci_high:.1f}]"
         )
         print(f"report: {Path(args.out) / 'report.md'}")
