@@ -8,13 +8,14 @@ into the board (away from a camera that faces it); inner corner ``r * cols + c``
 camera frame (OpenCV's: x right, y down, z forward), ``p_cam = R(rvec) p_board + tvec``, metres.
 
 The rendering is exact: for every output pixel, ``CameraModel.distort_maps`` gives where it
-samples the ideal (distortion-free) image; the pixel's footprint there is sampled on a
-``supersample x supersample`` grid (by the local Jacobian of the map), every sample's ray is
+samples the ideal (distortion-free) image; near an edge the pixel's footprint there is sampled
+``supersample x supersample`` times (by the local Jacobian of the map), every sample's ray is
 intersected with the board plane and the board's reflectance looked up analytically, and the
 samples are averaged (box-filter antialiasing). So the true corners are the camera model's
-projections of the board points, to the accuracy of the box filter, and the lens distortion is
-the model's. Then what a camera adds: uneven lighting (a gradient and a vignette), a mild
-Gaussian blur of the optics, Gaussian sensor noise, rounding to ``uint8``.
+projections of the board points, to the accuracy of the box filter (1 / supersample^2 px along a
+pixel row), and the lens distortion is the model's. Then what a camera adds: uneven lighting (a
+gradient and a vignette), a mild Gaussian blur of the optics, Gaussian sensor noise, rounding to
+``uint8``.
 
 :func:`random_board_pose` draws poses as a person calibrating would hold the board: 0.4-1.2 m
 away, tilted up to 45 deg in any direction, turned in its plane by up to 20 deg, anywhere in the
@@ -35,7 +36,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navigation.errors import DatasetWriteError
+from navigation.errors import DatasetWriteError, UsageError
 from navigation.sim_datasets import DatasetSummary
 from vision.camera import THESIS_CAMERA, CameraModel
 
@@ -149,13 +150,13 @@ def _check_pattern(pattern: tuple[int, int], square_mm: float) -> tuple[int, int
     try:
         cols, rows = (int(v) for v in pattern)
     except (TypeError, ValueError) as err:
-        raise ValueError(
+        raise UsageError(
             f"pattern {pattern!r}: give (cols, rows) inner corners, e.g. (9, 6)"
         ) from err
     if cols < 2 or rows < 2:
-        raise ValueError(f"pattern {cols}x{rows}: a board needs at least 2 x 2 inner corners")
+        raise UsageError(f"pattern {cols}x{rows}: a board needs at least 2 x 2 inner corners")
     if not (square_mm > 0 and math.isfinite(square_mm)):
-        raise ValueError(f"square_mm = {square_mm}: give the side of a square in mm, > 0")
+        raise UsageError(f"square_mm = {square_mm}: give the side of a square in mm, > 0")
     return cols, rows
 
 
@@ -199,7 +200,7 @@ def random_board_pose(
     turned by up to ``max_roll_deg`` about its normal.
 
     Raises:
-        ValueError: when no pose in ``_POSE_ATTEMPTS`` tries keeps the sheet in view (a board
+        UsageError: when no pose in ``_POSE_ATTEMPTS`` tries keeps the sheet in view (a board
             too large for the camera at these distances).
     """
     cols, rows = _check_pattern(pattern, square_mm)
@@ -236,7 +237,7 @@ def random_board_pose(
         )
         if np.all(in_image) and np.all(radius <= r_limit):
             return pose
-    raise ValueError(
+    raise UsageError(
         f"no pose in {_POSE_ATTEMPTS} tries keeps a {cols}x{rows} board of {square_mm} mm "
         f"squares in view at {distance_m} m; use a smaller board or larger distances"
     )
@@ -253,16 +254,59 @@ def _reflectance(X: np.ndarray, Y: np.ndarray, pattern: tuple[int, int], s: floa
     return np.where(squares & ((i + j) % 2 == 0), _BLACK, out)
 
 
-def _ideal_samples(camera: CameraModel, supersample: int) -> tuple[np.ndarray, np.ndarray]:
-    """Ideal-image coordinates of the sub-pixel samples of every output pixel, (H, W, S*S) each."""
+def _radiance(
+    xs: np.ndarray, ys: np.ndarray, H_inv: np.ndarray, pattern: tuple[int, int], s: float,
+    background: float,
+) -> np.ndarray:  # fmt: skip
+    """What the ideal image shows at ideal pixels (xs, ys): the sheet, or the wall behind it."""
+    bx = H_inv[0, 0] * xs + H_inv[0, 1] * ys + H_inv[0, 2]
+    by = H_inv[1, 0] * xs + H_inv[1, 1] * ys + H_inv[1, 2]
+    bw = H_inv[2, 0] * xs + H_inv[2, 1] * ys + H_inv[2, 2]
+    front = bw > 1e-12  # the ray meets the board's plane in front of the camera
+    safe_w = np.where(front, bw, 1.0)
+    refl = _reflectance(bx / safe_w, by / safe_w, pattern, s)
+    return np.where(front & ~np.isnan(refl), refl, background)
+
+
+def _sample_offsets(supersample: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel offsets (in pixels, centred) of the S * S samples of a pixel.
+
+    One sample in every cell of an S x S grid, placed so that the samples also have S * S
+    different x and different y offsets (a multi-jittered pattern without the jitter): an edge
+    along a pixel row or column is resolved to 1 / S^2 of a pixel, not the 1 / S of a plain grid.
+    """
+    i, j = (a.ravel() for a in np.meshgrid(np.arange(supersample), np.arange(supersample)))
+    ou = (i + (j + 0.5) / supersample) / supersample - 0.5
+    ov = (j + (i + 0.5) / supersample) / supersample - 0.5
+    return ou, ov
+
+
+def _render_radiance(
+    camera: CameraModel, H_inv: np.ndarray, pattern: tuple[int, int], s: float,
+    background: float, supersample: int,
+) -> np.ndarray:  # fmt: skip
+    """The lens's image of the scene, box-filtered over every pixel, (H, W) float.
+
+    Each pixel is first sampled at its centre; where that differs from a neighbour's (an edge
+    of a square, of the sheet or of the board's plane is near), its footprint in the ideal image
+    (the distort map and its local Jacobian) is sampled ``supersample`` ** 2 times and averaged.
+    A pixel whose 3 x 3 neighbourhood agrees is uniform as long as the squares are wider than
+    about 2 px, so this is the same as sampling every pixel, at a tenth of the cost.
+    """
     mx, my = (m.astype(np.float64) for m in camera.distort_maps())
-    dxu, dxv = np.gradient(mx, axis=1), np.gradient(mx, axis=0)
-    dyu, dyv = np.gradient(my, axis=1), np.gradient(my, axis=0)
-    o = (np.arange(supersample) + 0.5) / supersample - 0.5
-    ou, ov = (a.ravel() for a in np.meshgrid(o, o))
-    xs = mx[..., None] + dxu[..., None] * ou + dxv[..., None] * ov
-    ys = my[..., None] + dyu[..., None] * ou + dyv[..., None] * ov
-    return xs, ys
+    image = _radiance(mx, my, H_inv, pattern, s, background)
+    if supersample == 1:
+        return image
+    kernel = np.ones((3, 3), np.uint8)
+    near_edge = cv2.dilate(image, kernel) != cv2.erode(image, kernel)
+    at = np.nonzero(near_edge)
+    ou, ov = _sample_offsets(supersample)
+    dxu, dxv = np.gradient(mx, axis=1)[at], np.gradient(mx, axis=0)[at]
+    dyu, dyv = np.gradient(my, axis=1)[at], np.gradient(my, axis=0)[at]
+    xs = mx[at][:, None] + dxu[:, None] * ou + dxv[:, None] * ov
+    ys = my[at][:, None] + dyu[:, None] * ou + dyv[:, None] * ov
+    image[at] = _radiance(xs, ys, H_inv, pattern, s, background).mean(axis=1)
+    return image
 
 
 def _lighting(camera: CameraModel, imaging: Imaging) -> np.ndarray:
@@ -282,7 +326,7 @@ def render_chessboard(
     imaging: Imaging | None = None,
     rng: np.random.Generator | None = None,
     *,
-    supersample: int = 4,
+    supersample: int = 8,
 ) -> ChessboardView:
     """Photograph a chessboard at ``pose`` with ``camera`` (its intrinsics and lens distortion).
 
@@ -299,33 +343,22 @@ def render_chessboard(
         The view: uint8 grey image (H, W) and the true corners in OpenCV's order.
 
     Raises:
-        ValueError: for a bad pattern, square size or supersampling factor, or noise without rng.
+        UsageError: for a bad pattern, square size or supersampling factor, or noise without rng.
     """
     cols, rows = _check_pattern(pattern, square_mm)
     if supersample < 1:
-        raise ValueError(f"supersample = {supersample}: use at least 1 sample per pixel")
+        raise UsageError(f"supersample = {supersample}: use at least 1 sample per pixel")
     imaging = imaging or Imaging.exact()
     if imaging.noise_sigma > 0 and rng is None:
-        raise ValueError("imaging.noise_sigma > 0 needs an rng (np.random.default_rng(seed))")
+        raise UsageError("imaging.noise_sigma > 0 needs an rng (np.random.default_rng(seed))")
     s = square_mm / 1000.0
     R, t = pose.rotation, np.asarray(pose.tvec_m, dtype=np.float64)
     # Ideal pixels (x, y, 1) ~ H (X, Y, 1) for board points; the third coordinate of
     # H^-1 (x, y, 1) is 1 / depth, positive for points in front of the camera.
     ideal_K = camera.without_distortion().K
     H_inv = np.linalg.inv(ideal_K @ np.column_stack([R[:, 0], R[:, 1], t]))
-    xs, ys = _ideal_samples(camera, supersample)
-    bx = H_inv[0, 0] * xs + H_inv[0, 1] * ys + H_inv[0, 2]
-    by = H_inv[1, 0] * xs + H_inv[1, 1] * ys + H_inv[1, 2]
-    bw = H_inv[2, 0] * xs + H_inv[2, 1] * ys + H_inv[2, 2]
-    front = bw > 1e-12
-    safe_w = np.where(front, bw, 1.0)
-    refl = _reflectance(bx / safe_w, by / safe_w, (cols, rows), s)
-    refl[~front] = np.nan
-    on_board = ~np.isnan(refl)
-    coverage = on_board.mean(axis=-1)
-    board_sum = np.where(on_board, refl, 0.0).mean(axis=-1)
     background = imaging.background / imaging.exposure * _WHITE
-    radiance = board_sum + (1.0 - coverage) * background
+    radiance = _render_radiance(camera, H_inv, (cols, rows), s, background, supersample)
     image = radiance * _lighting(camera, imaging)
     if imaging.blur_sigma_px > 0:
         image = cv2.GaussianBlur(image, (0, 0), imaging.blur_sigma_px)
@@ -389,12 +422,12 @@ def write_chessboard_dataset(
 
     Raises:
         DatasetWriteError: when the folder or a file cannot be written.
-        ValueError: for frames < 1, a negative seed, or a bad pattern or square size.
+        UsageError: for frames < 1, a negative seed, or a bad pattern or square size.
     """
     if frames < 1:
-        raise ValueError(f"frames = {frames}: ask for at least 1 image")
+        raise UsageError(f"frames = {frames}: ask for at least 1 image")
     if seed < 0:
-        raise ValueError(f"seed = {seed}: use a non-negative integer")
+        raise UsageError(f"seed = {seed}: use a non-negative integer")
     pattern = _check_pattern(pattern, square_mm)
     out = Path(out_dir)
     seeds = [int(c.generate_state(1)[0]) for c in np.random.SeedSequence(seed).spawn(frames)]
@@ -402,6 +435,8 @@ def write_chessboard_dataset(
     labels = []
     try:
         out.mkdir(parents=True, exist_ok=True)
+        for old in out.glob("chessboard_[0-9][0-9][0-9][0-9].png"):
+            old.unlink()  # an earlier run's images: the labels will list only these
         for i, view_seed in progress(jobs, len(jobs)) if progress else jobs:
             rel = f"chessboard_{i:04d}.png"
             view = chessboard_view(view_seed, camera, pattern, square_mm)
