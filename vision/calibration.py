@@ -455,9 +455,10 @@ def calibrate(
     ]
     used = [i for i, d in enumerate(detections) if d.found]
     if len(used) < MIN_VIEWS:
+        why = _why_not(views)
         raise CalibrationError(
             f"{len(used)} of {len(detections)} views usable, calibration needs at least "
-            f"{MIN_VIEWS}: {_why_not(views)}"
+            f"{MIN_VIEWS}" + (f": {why}" if why else "; take more views of the board")
         )
     obj = [pattern.object_points().astype(np.float32)] * len(used)
     img = [detections[i].corners_px.astype(np.float32) for i in used]
