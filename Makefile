@@ -5,9 +5,9 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mailbot-installed
-# Debian packages the project needs (OCR arrives with a later issue): python3-venv so that a
-# Debian python3 can make the virtual environment.
-SYSTEM_PACKAGES := python3-venv
+# Debian packages the project needs: python3-venv so that a Debian python3 can make the virtual
+# environment; Tesseract with its English and Spanish models for reading doorplates.
+SYSTEM_PACKAGES := python3-venv tesseract-ocr tesseract-ocr-eng tesseract-ocr-spa
 DEMO_OUT := out/demo
 
 .PHONY: all setup system-packages test lint format demo bench clean

@@ -7,9 +7,10 @@ that offline evaluation reads (``mailbot eval ...``) and that a person can write
 ``"truth"``. The same seed gives the same data, byte for byte.
 
 * ``corridor``: poses anywhere along the corridor; every door edge and plate in the truth.
-* ``doorplates``: the robot 1.3-2.1 m in front of an office door, turned up to 15 degrees
-  away; ``text`` and ``corners`` of that door's plate (corners only when the whole plate is in
-  view), and about one frame in five with glare on the plate (``"glare": true``).
+* ``doorplates``: the robot 0.8-2.0 m in front of an office door, turned up to 30 degrees
+  away, light varied; ``text`` and ``corners`` of that door's plate (corners only when the whole
+  plate is in view: closer than about 1.2 m a level camera at 1.2 m cuts its top off), and
+  about one frame in five with glare on the plate (``"glare": true``).
 * ``positioning``: near the home pose, heading within +-15 degrees, lateral offset within
   +-0.4 m, the camera rolled and pitched by up to 4 degrees on its mount.
 
@@ -36,12 +37,17 @@ __all__ = ["RENDER_KINDS", "write_render_dataset"]
 RENDER_KINDS = ("corridor", "doorplates", "positioning")
 
 
-def _options(rng: np.random.Generator, glare: tuple[str, ...] = ()) -> RenderOptions:
+def _options(
+    rng: np.random.Generator, glare: tuple[str, ...] = (), moving: bool = True
+) -> RenderOptions:
+    """Varied exposure and noise; motion blur in one frame of four while moving (the robot
+    stands still to read a plate)."""
+    blur = float(rng.choice([0.0, 0.0, 0.0, rng.uniform(3, 9)]))
     return RenderOptions(
         noise_sigma=float(rng.uniform(1.5, 4.0)),
-        gain=float(rng.uniform(0.75, 1.25)),
+        gain=float(rng.uniform(0.6, 1.4)),
         glare=glare,
-        motion_blur_px=float(rng.choice([0.0, 0.0, 0.0, rng.uniform(3, 9)])),
+        motion_blur_px=blur if moving else 0.0,
         motion_blur_deg=float(rng.uniform(-10, 10)),
     )
 
@@ -57,16 +63,16 @@ def _sample(kind: str, world: World, rng: np.random.Generator):
     if kind == "doorplates":
         doors = [d for d in world.doors if d.plate is not None]
         door = doors[int(rng.integers(len(doors)))]
-        x, y, yaw = pose_facing(world, door, float(rng.uniform(1.3, 2.1)))
+        x, y, yaw = pose_facing(world, door, float(rng.uniform(0.8, 2.0)))
         along = float(rng.uniform(-0.25, 0.25))
         if door.wall == "end":
             y += along
         else:
             x += along
-        yaw += math.radians(rng.uniform(-15, 15))
+        yaw += math.radians(rng.uniform(-30, 30))
         glare = (door.id,) if rng.random() < 0.2 else ()
         extra["door"] = door.id
-        return (x, y, yaw), mount, _options(rng, glare), extra
+        return (x, y, yaw), mount, _options(rng, glare, moving=False), extra
     # positioning
     hx, _, hyaw = world.home
     pose = (hx + float(rng.uniform(-0.2, 0.4)), float(rng.uniform(-0.4, 0.4)),
