@@ -7,10 +7,11 @@ that offline evaluation reads (``mailbot eval ...``) and that a person can write
 ``"truth"``. The same seed gives the same data, byte for byte.
 
 * ``corridor``: poses anywhere along the corridor; every door edge and plate in the truth.
-* ``doorplates``: the robot 0.8-2.0 m in front of an office door, turned up to 30 degrees
-  away, light varied; ``text`` and ``corners`` of that door's plate (corners only when the whole
-  plate is in view: closer than about 1.2 m a level camera at 1.2 m cuts its top off), and
-  about one frame in five with glare on the plate (``"glare": true``).
+* ``doorplates``: the robot 0.8-2.0 m from an office door's plate, seeing it up to 30 degrees
+  off its normal, looking at it, light varied; ``text`` and ``corners`` of that door's plate
+  (corners only when the whole plate is in view: closer than about 1.2 m a level camera at
+  1.2 m cuts its top off), and about one frame in five with glare on the plate
+  (``"glare": true``).
 * ``positioning``: near the home pose, heading within +-15 degrees, lateral offset within
   +-0.4 m, the camera rolled and pitched by up to 4 degrees on its mount.
 
@@ -28,7 +29,7 @@ import cv2
 import numpy as np
 
 from navigation.errors import DatasetWriteError, UsageError
-from navigation.render import Frame, Renderer, RenderOptions, pose_facing
+from navigation.render import Frame, Renderer, RenderOptions
 from navigation.world import World, default_world
 from vision.mount import CameraMount
 
@@ -52,6 +53,20 @@ def _options(
     )
 
 
+def _view_of_plate(world: World, door, distance_m: float, angle_rad: float):
+    """A robot pose ``distance_m`` (horizontally) from a plate, ``angle_rad`` off its normal,
+    looking at it; kept 0.25 m inside the corridor."""
+    c = world.plate_corners(door).mean(axis=0)
+    normal = {"left": (0.0, -1.0), "right": (0.0, 1.0), "end": (-1.0, 0.0)}[door.wall]
+    ca, sa = math.cos(angle_rad), math.sin(angle_rad)
+    n = (normal[0] * ca - normal[1] * sa, normal[0] * sa + normal[1] * ca)
+    x, y = c[0] + distance_m * n[0], c[1] + distance_m * n[1]
+    margin = 0.25
+    x = min(max(x, margin), world.length_m - margin)
+    y = min(max(y, -world.width_m / 2 + margin), world.width_m / 2 - margin)
+    return x, y, math.atan2(c[1] - y, c[0] - x)
+
+
 def _sample(kind: str, world: World, rng: np.random.Generator):
     mount = CameraMount()
     extra: dict = {}
@@ -63,13 +78,10 @@ def _sample(kind: str, world: World, rng: np.random.Generator):
     if kind == "doorplates":
         doors = [d for d in world.doors if d.plate is not None]
         door = doors[int(rng.integers(len(doors)))]
-        x, y, yaw = pose_facing(world, door, float(rng.uniform(0.8, 2.0)))
-        along = float(rng.uniform(-0.25, 0.25))
-        if door.wall == "end":
-            y += along
-        else:
-            x += along
-        yaw += math.radians(rng.uniform(-30, 30))
+        pose = _view_of_plate(world, door, float(rng.uniform(0.8, 2.0)),
+                              math.radians(rng.uniform(-30, 30)))  # fmt: skip
+        x, y, yaw = pose
+        yaw += math.radians(rng.uniform(-3, 3))
         glare = (door.id,) if rng.random() < 0.2 else ()
         extra["door"] = door.id
         return (x, y, yaw), mount, _options(rng, glare, moving=False), extra
