@@ -5,6 +5,7 @@ The tree::
     NavigationError
      ├── ConfigError(NavigationError, ValueError)    a bad mailbot.toml key or value
      ├── UsageError(NavigationError, ValueError)     a command-line or call argument out of range
+     ├── DatasetError(NavigationError, ValueError)   a data set to evaluate that cannot be used
      └── DatasetWriteError(NavigationError, OSError) a simulated data set that cannot be written
 """
 
@@ -15,6 +16,11 @@ class NavigationError(Exception):
 
 class ConfigError(NavigationError, ValueError):
     """A configuration file, key or value that cannot be used."""
+
+
+class DatasetError(NavigationError, ValueError):
+    """A folder of images to evaluate that cannot be used: empty, a labels file that is not
+    JSON lines, names a missing image or has a malformed field."""
 
 
 class DatasetWriteError(NavigationError, OSError):

@@ -125,9 +125,10 @@ def _has_langs(path: Path, lang: str) -> bool:
     return all((path / f"{code}.traineddata").is_file() for code in lang.split("+"))
 
 
-@lru_cache(maxsize=1)
-def _tesseract_reported_dir() -> str | None:
-    """The tessdata directory the ``tesseract`` program reports, if it is installed."""
+@lru_cache(maxsize=4)
+def _tesseract_reported_dir(prefix: str | None = None) -> str | None:
+    """The tessdata directory the ``tesseract`` program reports, if it is installed. Cached per
+    value of TESSDATA_PREFIX (``prefix``), which changes what the program reports."""
     exe = shutil.which("tesseract")
     if exe is None:
         return None
@@ -158,7 +159,7 @@ def find_tessdata(lang: str = TESSERACT_LANG, tessdata: str | Path | None = None
         if os.environ.get("TESSDATA_PREFIX"):
             prefix = Path(os.environ["TESSDATA_PREFIX"])
             places += [prefix, prefix / "tessdata"]  # Tesseract 4/5 and 3 conventions
-        reported = _tesseract_reported_dir()
+        reported = _tesseract_reported_dir(os.environ.get("TESSDATA_PREFIX"))
         if reported:
             places.append(Path(reported))
         places += [Path(p) for p in _TESSDATA_PLACES]

@@ -1,0 +1,52 @@
+"""Tests of `mailbot eval doorplates` on a small simulated set with exact labels."""
+
+import json
+
+import pytest
+
+from navigation.eval_doorplates import cer, evaluate_doorplates
+from navigation.render_datasets import write_render_dataset
+from navigation.world import default_world
+
+
+def test_character_error_rate_by_hand():
+    assert cer("DR. ALVARO", "DR. ÁLVARO") == pytest.approx(1 / 10)
+    assert cer("", "ABC") == 1.0 and cer("ABC", "ABC") == 0.0
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    data = tmp_path_factory.mktemp("plates")
+    write_render_dataset("doorplates", data, 12, 3)
+    out = tmp_path_factory.mktemp("eval")
+    return data, out, evaluate_doorplates(data, out, default_world(), ("template",), workers=2)
+
+
+def test_summary_against_the_labels(results):
+    data, out, r = results
+    labels = [json.loads(line) for line in (data / "labels.jsonl").read_text().splitlines()]
+    s = r["summary"]
+    assert s["views"] == 12
+    assert s["plates_to_find"] == sum(1 for x in labels if "corners" in x and not x["glare"])
+    assert s["recall"] >= 0.9 and s["median_corner_error_px"] < 2
+    for record in r["images"]:
+        if record.get("corner_error_px") is not None:
+            assert record["corner_error_px"] >= 0
+    assert (out / "report.md").read_text().startswith("# Doorplate evaluation")
+    assert "<table" in (out / "index.html").read_text()
+    saved = json.loads((out / "results.json").read_text())
+    assert set(saved) == {"images", "summary"} and len(saved["images"]) == 12
+    for record in saved["images"]:
+        assert (out / record["annotated"]).exists()
+
+
+def test_malformed_corners_are_refused(tmp_path):
+    import cv2
+    import numpy as np
+
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((480, 640, 3), np.uint8))
+    (tmp_path / "labels.jsonl").write_text('{"image": "a.png", "corners": [[1, 2], [3]]}\n')
+    from navigation.errors import DatasetError
+
+    with pytest.raises(DatasetError, match=r"a\.png: corners = "):
+        evaluate_doorplates(tmp_path, tmp_path / "o", default_world(), ("template",), workers=1)

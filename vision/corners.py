@@ -1,0 +1,443 @@
+"""Harris corners: the response det(C) - k trace(C)^2, a threshold and non-maximum suppression.
+
+The thesis's detector (section 3.6.1, eq. 3.7-3.11), step by step::
+
+    1. optionally smooth the image with a Gaussian (``derivative_sigma``);
+    2. derivatives Ix, Iy by the 3 x 3 Sobel kernels divided by 8, so that they are the
+       slope in grey levels per pixel of the (Sobel-smoothed) image;
+    3. the structure matrix C = [<Ix^2> <IxIy>; <IxIy> <Iy^2>], where <.> is a Gaussian
+       window of ``sigma`` px (weights summing to 1), or a box of ``box_px`` x ``box_px``;
+    4. R = det(C) - k trace(C)^2, k in 0.04-0.15 (the thesis's range);
+    5. corners: local maxima of R within a (2 nms_px + 1)^2 window, above a threshold
+       (relative to the largest response, or absolute), optionally refined to sub-pixel by a
+       parabola through each peak and its neighbours.
+
+R is in (grey levels / px)^4: positive at corners, negative along edges, near zero where the
+image is flat. With ``box_px = b`` the response is OpenCV's up to a constant:
+``cv2.cornerHarris(grey, b, 3, k) == 16 / 255**4 * harris_response(grey, k, box_px=b)``
+(OpenCV scales its 3 x 3 Sobel derivatives by 1 / (4 b 255) -- twice the slope, over b, in
+units of the full grey range -- and sums the b x b window without normalising it; the b^2
+cancel, leaving C times (2 / 255)^2 and R times (2 / 255)^4). A Gaussian window, the thesis's,
+has no OpenCV counterpart. Borders are reflected (OpenCV's BORDER_REFLECT_101) in both.
+
+Non-maximum suppression follows ``skimage.feature.corner_peaks``: candidates are the pixels
+equal to the maximum of their window and above the threshold; they are visited from the
+strongest down, and each kept corner suppresses the others within ``nms_px`` (Chebyshev
+distance), so plateaus give one corner. Corners within ``border_px`` of the image's edge are
+dropped.
+
+Images are numpy arrays as OpenCV gives them: uint8 grey (H, W) or BGR (H, W, 3), or float32 /
+float64 grey in grey levels. Points are (x, y) = (column, row) in pixels.
+
+Example::
+
+    corners = harris_corners(grey, k=0.04, sigma=1.5, threshold_rel=0.01, nms_px=3)
+    for (x, y), r in zip(corners.points_px, corners.responses):
+        ...
+
+Errors: :class:`vision.errors.ImageError` for an image of the wrong type, dtype or shape,
+:class:`vision.errors.ParameterError` for a parameter out of its range; both messages say what
+to pass instead.
+"""
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from vision.errors import ImageError, ParameterError
+
+__all__ = [
+    "HARRIS_K_RANGE",
+    "Corners",
+    "as_grey",
+    "harris_corners",
+    "harris_response",
+    "image_gradients",
+    "non_max_suppression",
+]
+
+HARRIS_K_RANGE = (0.04, 0.15)  # the thesis's range for k (eq. 3.11)
+_MAX_SIGMA_PX = 32.0
+
+
+@dataclass(frozen=True)
+class Corners:
+    """Corners found in an image, strongest first.
+
+    Attributes:
+        points_px: (N, 2) float64, (x, y) pixels; sub-pixel when asked for.
+        responses: (N,) float64, the Harris response R at each corner's pixel,
+            (grey levels / px)^4.
+        threshold: the response a corner had to exceed.
+    """
+
+    points_px: np.ndarray
+    responses: np.ndarray
+    threshold: float
+
+    def __post_init__(self) -> None:
+        for name in ("points_px", "responses"):
+            getattr(self, name).setflags(write=False)
+
+    def __len__(self) -> int:
+        return len(self.responses)
+
+
+def as_grey(image: np.ndarray, name: str = "image") -> np.ndarray:
+    """The image as a contiguous grey array: uint8 stays uint8, floats become float32.
+
+    Args:
+        image: uint8 grey (H, W), uint8 BGR (H, W, 3) or BGRA (H, W, 4), or float32 / float64
+            grey (H, W) in grey levels; at least 3 x 3 px.
+        name: what to call the image in an error message.
+
+    Raises:
+        ImageError: another type, dtype or shape, NaN or infinite values; the message says
+            what to pass instead.
+    """
+    if not isinstance(image, np.ndarray):
+        raise ImageError(
+            f"{name} is a {type(image).__name__}; give a numpy array (e.g. from cv2.imread)"
+        )
+    if image.dtype == np.uint8:
+        if image.ndim == 3 and image.shape[2] == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        elif image.ndim == 3 and image.shape[2] == 4:
+            image = cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY)
+        elif image.ndim != 2:
+            raise ImageError(
+                f"{name} has shape {image.shape}; give grey (H, W) or BGR (H, W, 3) uint8"
+            )
+    elif image.dtype in (np.float32, np.float64):
+        if image.ndim != 2:
+            raise ImageError(
+                f"{name} is a {image.dtype} array of shape {image.shape}; a float image must be"
+                " grey (H, W); convert colour with cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)"
+            )
+        if not np.isfinite(image).all():
+            raise ImageError(f"{name} has NaN or infinite values; replace them (np.nan_to_num)")
+        image = image.astype(np.float32, copy=False)
+    else:
+        raise ImageError(
+            f"{name} is {image.dtype}; give uint8 (e.g. cv2.convertScaleAbs or "
+            "np.clip(image, 0, 255).astype(np.uint8)) or float32 grey levels"
+        )
+    if min(image.shape[:2]) < 3:
+        raise ImageError(f"{name} is {image.shape[1]} x {image.shape[0]} px; give at least 3 x 3")
+    return np.ascontiguousarray(image)
+
+
+def _check_k(k: float) -> float:
+    lo, hi = HARRIS_K_RANGE
+    if isinstance(k, bool) or not isinstance(k, int | float | np.floating) or not lo <= k <= hi:
+        raise ParameterError(f"k = {k!r}; give a number in {lo}-{hi} (the thesis's eq. 3.11)")
+    return float(k)
+
+
+def _check_sigma(name: str, sigma: float, allow_zero: bool) -> float:
+    ok = isinstance(sigma, int | float | np.floating) and not isinstance(sigma, bool)
+    if ok:
+        ok = math.isfinite(sigma) and (sigma >= 0 if allow_zero else sigma > 0)
+        ok = ok and sigma <= _MAX_SIGMA_PX
+    if not ok:
+        low = "0" if allow_zero else "more than 0"
+        raise ParameterError(
+            f"{name} = {sigma!r}; give a number of pixels from {low} to {_MAX_SIGMA_PX:g}"
+        )
+    return float(sigma)
+
+
+def _check_int(name: str, value: int, lowest: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lowest:
+        raise ParameterError(f"{name} = {value!r}; give a whole number of pixels >= {lowest}")
+    return int(value)
+
+
+def _gaussian(img: np.ndarray, sigma: float) -> np.ndarray:
+    ksize = 2 * math.ceil(3 * sigma) + 1
+    return cv2.GaussianBlur(img, (ksize, ksize), sigma, borderType=cv2.BORDER_REFLECT_101)
+
+
+def image_gradients(
+    image: np.ndarray, derivative_sigma: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The derivatives Ix, Iy the detector uses: 3 x 3 Sobel divided by 8.
+
+    Args:
+        image: uint8 grey or BGR, or float32/float64 grey in grey levels (see the module).
+        derivative_sigma: Gaussian pre-smoothing before the derivatives, px (0: none).
+
+    Returns:
+        (Ix, Iy), float32 (H, W) each, grey levels per px.
+
+    Raises:
+        ImageError: an image of the wrong type, dtype or shape.
+        ParameterError: derivative_sigma out of range.
+    """
+    grey = as_grey(image)
+    derivative_sigma = _check_sigma("derivative_sigma", derivative_sigma, allow_zero=True)
+    if derivative_sigma > 0:
+        grey = _gaussian(grey.astype(np.float32), derivative_sigma)
+    border = cv2.BORDER_REFLECT_101
+    ix = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3, scale=0.125, borderType=border)
+    iy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3, scale=0.125, borderType=border)
+    return ix, iy
+
+
+def _check_gradients(gradients, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    ok = isinstance(gradients, tuple | list) and len(gradients) == 2
+    ok = ok and all(
+        isinstance(g, np.ndarray) and g.dtype == np.float32 and g.shape == shape[:2]
+        for g in gradients
+    )
+    if not ok:
+        raise ImageError(
+            f"gradients must be (Ix, Iy), two float32 arrays of the image's shape {shape[:2]}; "
+            "pass image_gradients(image)"
+        )
+    return gradients[0], gradients[1]
+
+
+def harris_response(
+    image: np.ndarray,
+    k: float = 0.04,
+    sigma: float = 1.5,
+    *,
+    box_px: int | None = None,
+    derivative_sigma: float = 0.0,
+    gradients: tuple[np.ndarray, np.ndarray] | None = None,
+    stride: int = 1,
+) -> np.ndarray:
+    """The Harris response R = det(C) - k trace(C)^2 at every pixel (or every second one).
+
+    Args:
+        image: uint8 grey or BGR, or float32/float64 grey in grey levels (see the module).
+        k: Harris's k, 0.04-0.15; larger k gives fewer, sharper corners.
+        sigma: the Gaussian window's standard deviation, px (ignored when ``box_px`` is set).
+        box_px: a box window of box_px x box_px instead (OpenCV's ``blockSize``), >= 1.
+        derivative_sigma: Gaussian pre-smoothing before the derivatives, px (0: none).
+        gradients: (Ix, Iy) of this image from :func:`image_gradients`, when the caller has
+            them already (they are not changed; ``derivative_sigma`` is then theirs).
+        stride: 2 for the response at every second pixel of every second row only, from the
+            same full-resolution derivatives: the products are shrunk by ``cv2.pyrDown``
+            (whose 5-tap binomial is a Gaussian of 1 px) and the rest of the Gaussian window
+            applied at half size; about twice as fast. Needs a Gaussian window, sigma >= 1.
+
+    Returns:
+        float32 (H, W), or ((H + 1) // 2, (W + 1) // 2) with stride 2 (element (i, j) is
+        pixel (2 j, 2 i)); (grey levels / px)^4.
+
+    Raises:
+        ImageError: an image of the wrong type, dtype or shape, or gradients that do not
+            match it.
+        ParameterError: k, sigma, box_px, derivative_sigma or stride out of range.
+    """
+    k = _check_k(k)
+    if box_px is None:
+        sigma = _check_sigma("sigma", sigma, allow_zero=False)
+    else:
+        box_px = _check_int("box_px", box_px, 1)
+    if stride not in (1, 2) or isinstance(stride, bool):
+        raise ParameterError(f"stride = {stride!r}; give 1 (every pixel) or 2 (every second)")
+    if stride == 2 and (box_px is not None or sigma < 1.0):
+        raise ParameterError(
+            f"stride 2 needs a Gaussian window of sigma >= 1 px (got sigma = {sigma}, "
+            f"box_px = {box_px}); use stride 1"
+        )
+    if gradients is None:
+        ix, iy = image_gradients(image, derivative_sigma)
+        own = True  # ours to overwrite
+    else:
+        ix, iy = _check_gradients(gradients, as_grey(image).shape)
+        own = False
+    border = cv2.BORDER_REFLECT_101
+    # In place where we may: on some machines every full-frame temporary costs page faults
+    # worth a fifth of the arithmetic.
+    b = cv2.multiply(ix, iy)
+    a = cv2.multiply(ix, ix, dst=ix if own else None)
+    c = cv2.multiply(iy, iy, dst=iy if own else None)
+    if stride == 2:
+        # pyrDown's binomial has variance 1 px^2; the rest of the window, sigma^2 - 1, is
+        # applied at half size, where a pixel is two
+        rest = math.sqrt(sigma * sigma - 1.0) / 2
+        a, b, c = (cv2.pyrDown(p, borderType=border) for p in (a, b, c))
+        if rest > 0.05:
+            ksize = 2 * math.ceil(3 * rest) + 1
+            for p in (a, b, c):
+                cv2.GaussianBlur(p, (ksize, ksize), rest, dst=p, borderType=border)
+    else:
+        for p in (a, b, c):
+            if box_px is None:
+                ksize = 2 * math.ceil(3 * sigma) + 1
+                cv2.GaussianBlur(p, (ksize, ksize), sigma, dst=p, borderType=border)
+            else:
+                cv2.blur(p, (box_px, box_px), dst=p, borderType=border)
+    trace = cv2.add(a, c)
+    cv2.multiply(trace, trace, dst=trace, scale=k)
+    cv2.multiply(b, b, dst=b)
+    response = cv2.multiply(a, c, dst=a)
+    cv2.subtract(response, b, dst=response)
+    cv2.subtract(response, trace, dst=response)
+    return response
+
+
+def non_max_suppression(
+    response: np.ndarray,
+    nms_px: int = 3,
+    *,
+    threshold_rel: float | None = 0.01,
+    threshold_abs: float | None = None,
+    border_px: int | None = None,
+) -> tuple[np.ndarray, float]:
+    """Local maxima of a response map, as ``skimage.feature.corner_peaks`` finds them.
+
+    Args:
+        response: float (H, W) map, e.g. from :func:`harris_response`.
+        nms_px: suppression radius: a kept peak suppresses every other within this Chebyshev
+            distance, px, >= 1.
+        threshold_rel: a peak must exceed this fraction (0-1) of the largest response.
+        threshold_abs: and this absolute value (default 0: only positive responses, i.e.
+            corners rather than edges).
+        border_px: peaks closer than this to the image's edge are dropped (default nms_px).
+
+    Returns:
+        ((N, 2) int64 (x, y) of the peaks, strongest first; the threshold used).
+
+    Raises:
+        ImageError: a response that is not a finite 2-D float array.
+        ParameterError: a radius or threshold out of range.
+    """
+    if (
+        not isinstance(response, np.ndarray)
+        or response.ndim != 2
+        or response.dtype.kind != "f"
+        or not np.isfinite(response).all()
+    ):
+        raise ImageError("response must be a finite 2-D float array; pass harris_response(...)")
+    return _nms(response, nms_px, threshold_rel, threshold_abs, border_px)
+
+
+def _nms(
+    response: np.ndarray,
+    nms_px: int,
+    threshold_rel: float | None,
+    threshold_abs: float | None,
+    border_px: int | None,
+) -> tuple[np.ndarray, float]:
+    nms_px = _check_int("nms_px", nms_px, 1)
+    border_px = nms_px if border_px is None else _check_int("border_px", border_px, 0)
+    if threshold_rel is not None and not (
+        isinstance(threshold_rel, int | float | np.floating) and 0 <= threshold_rel < 1
+    ):
+        raise ParameterError(f"threshold_rel = {threshold_rel!r}; give a fraction in [0, 1)")
+    if threshold_abs is not None and not (
+        isinstance(threshold_abs, int | float | np.floating) and math.isfinite(threshold_abs)
+    ):
+        raise ParameterError(f"threshold_abs = {threshold_abs!r}; give a finite number")
+    threshold = 0.0 if threshold_abs is None else float(threshold_abs)
+    if threshold_rel is not None:
+        threshold = max(threshold, float(threshold_rel) * float(response.max()))
+    size = 2 * nms_px + 1
+    response = response.astype(np.float32, copy=False)
+    local_max = cv2.dilate(response, np.ones((size, size), np.uint8))
+    peak = cv2.compare(response, local_max, cv2.CMP_GE)  # uint8 masks: fewer page faults
+    cv2.bitwise_and(peak, cv2.compare(response, threshold, cv2.CMP_GT), dst=peak)
+    h, w = response.shape
+    if border_px > 0:
+        peak[:border_px] = peak[h - border_px :] = 0
+        peak[:, :border_px] = peak[:, w - border_px :] = 0
+    found = cv2.findNonZero(peak)  # row-major, as np.nonzero, and many times faster
+    if found is None:
+        return np.zeros((0, 2), np.int64), threshold
+    found = found.reshape(-1, 2).astype(np.intp)  # (N, 1, 2) in OpenCV 4, (N, 2) in 5
+    xs, ys = found[:, 0], found[:, 1]
+    order = np.argsort(-response[ys, xs], kind="stable")
+    xs, ys = xs[order], ys[order]
+    keep = np.ones(len(xs), bool)
+    # Plateaus (equal neighbours) are the only peaks within nms_px of each other: suppress
+    # greedily, strongest first, as corner_peaks does.
+    for i in range(len(xs)):
+        if keep[i]:
+            near = (np.abs(xs[i + 1 :] - xs[i]) <= nms_px) & (np.abs(ys[i + 1 :] - ys[i]) <= nms_px)
+            keep[i + 1 :] &= ~near
+    return np.stack([xs[keep], ys[keep]], axis=1).astype(np.int64), threshold
+
+
+def _subpixel(response: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """A parabola through each peak and its two neighbours, per axis; offsets within +-0.5."""
+    h, w = response.shape
+    x, y = xy[:, 0], xy[:, 1]
+    xl, xr = np.clip(x - 1, 0, w - 1), np.clip(x + 1, 0, w - 1)
+    yu, yd = np.clip(y - 1, 0, h - 1), np.clip(y + 1, 0, h - 1)
+    c = response[y, x].astype(np.float64)
+    out = xy.astype(np.float64)
+    for axis, (lo, hi) in enumerate(((response[y, xl], response[y, xr]),
+                                     (response[yu, x], response[yd, x]))):  # fmt: skip
+        lo, hi = lo.astype(np.float64), hi.astype(np.float64)
+        curv = lo - 2 * c + hi
+        with np.errstate(divide="ignore", invalid="ignore"):
+            off = np.where(curv < 0, 0.5 * (lo - hi) / curv, 0.0)
+        out[:, axis] += np.clip(off, -0.5, 0.5)
+    return out
+
+
+def harris_corners(
+    image: np.ndarray,
+    k: float = 0.04,
+    sigma: float = 1.5,
+    *,
+    threshold_rel: float | None = 0.01,
+    threshold_abs: float | None = None,
+    nms_px: int = 3,
+    border_px: int | None = None,
+    max_corners: int | None = None,
+    subpixel: bool = True,
+    derivative_sigma: float = 0.0,
+    gradients: tuple[np.ndarray, np.ndarray] | None = None,
+    stride: int = 1,
+) -> Corners:
+    """Harris corners of an image: thresholded, non-maximum-suppressed peaks of the response.
+
+    Args:
+        image: uint8 grey or BGR, or float32/float64 grey (see the module).
+        k: Harris's k, 0.04-0.15.
+        sigma: the Gaussian window, px.
+        threshold_rel: fraction of the largest response a corner must exceed (None: no
+            relative threshold).
+        threshold_abs: absolute response a corner must exceed, (grey levels / px)^4 (None: 0).
+            A corner between areas D grey levels apart, blurred by about a pixel, has a
+            response of about 1.4e3 (D / 40)^4.
+        nms_px: suppression radius, px.
+        border_px: corners nearer the image's edge are dropped (default nms_px).
+        max_corners: keep only this many, the strongest (None: all).
+        subpixel: refine each corner by a parabola through the response (else whole pixels).
+        derivative_sigma: Gaussian pre-smoothing before the derivatives, px (0: none).
+        gradients: (Ix, Iy) from :func:`image_gradients`, to reuse them.
+        stride: 2 to look for corners at every second pixel (see :func:`harris_response`);
+            nms_px and border_px are still full-image pixels, rounded to the coarser grid,
+            and the points full-image pixels (sub-pixel from the coarse response).
+
+    Returns:
+        :class:`Corners`, strongest first.
+
+    Raises:
+        ImageError: an image of the wrong type, dtype or shape.
+        ParameterError: a parameter out of range.
+    """
+    if max_corners is not None:
+        max_corners = _check_int("max_corners", max_corners, 1)
+    response = harris_response(
+        image, k, sigma, derivative_sigma=derivative_sigma, gradients=gradients, stride=stride
+    )
+    nms_px = _check_int("nms_px", nms_px, 1)
+    border_px = nms_px if border_px is None else _check_int("border_px", border_px, 0)
+    if stride == 2:
+        nms_px, border_px = max(1, round(nms_px / 2)), -(-border_px // 2)
+    xy, threshold = _nms(response, nms_px, threshold_rel, threshold_abs, border_px)
+    if max_corners is not None:
+        xy = xy[:max_corners]
+    responses = response[xy[:, 1], xy[:, 0]].astype(np.float64)
+    points = _subpixel(response, xy) if subpixel and len(xy) else xy.astype(np.float64)
+    return Corners(points.reshape(-1, 2) * stride, responses, threshold)
