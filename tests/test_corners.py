@@ -114,6 +114,28 @@ def test_response_turns_with_the_image(seed, box):
     assert np.allclose(np.rot90(r), turned, rtol=1e-4, atol=1e-4 * np.abs(r).max())
 
 
+def test_stride_two_is_the_response_at_every_second_pixel():
+    img = smooth_noise(7, shape=(120, 160))
+    full = harris_response(img, 0.05, 1.5)
+    coarse = harris_response(img, 0.05, 1.5, stride=2)
+    assert coarse.shape == (60, 80)
+    # the window is the same Gaussian (pyrDown's binomial then the rest of it), up to the
+    # binomial's being only nearly Gaussian
+    sub = full[::2, ::2][2:-2, 2:-2]  # at the image's edge the two reflect differently
+    coarse = coarse[2:-2, 2:-2]
+    assert np.corrcoef(coarse.ravel(), sub.ravel())[0, 1] > 0.995
+    assert np.abs(coarse - sub).max() < 0.06 * np.abs(sub).max()
+
+
+def test_corners_at_stride_two_are_full_image_pixels_near_the_others():
+    img = rectangle(30.3, 25.6, 90.7, 70.2)
+    fine = harris_corners(img, threshold_rel=0.01)
+    coarse = harris_corners(img, threshold_rel=0.01, stride=2)
+    assert len(coarse) == len(fine) == 4
+    d = np.linalg.norm(fine.points_px[:, None] - coarse.points_px[None], axis=2).min(axis=1)
+    assert d.max() < 1.0
+
+
 # --- corners and non-maximum suppression -----------------------------------------------------
 
 
@@ -230,6 +252,9 @@ def test_bad_images_say_how_to_fix_them(image, words):
         ({"box_px": 0}, ">= 1"),
         ({"box_px": 2.5}, "whole number"),
         ({"derivative_sigma": -1.0}, "from 0"),
+        ({"stride": 3}, "1 .every pixel. or 2"),
+        ({"stride": 2, "box_px": 3}, "use stride 1"),
+        ({"stride": 2, "sigma": 0.8}, "sigma >= 1"),
     ],
 )
 def test_bad_response_parameters_say_what_to_give(kwargs, words):

@@ -378,6 +378,7 @@ def test_a_camera_or_params_of_the_wrong_type(kwargs, words):
         ("harris_threshold_rel", 1.0),
         ("harris_threshold_abs", -1.0),
         ("harris_nms_px", 0),
+        ("harris_stride", 3),
         ("max_corners", 3),
         ("corner_scale", 2.0),
         ("max_refine", 0),

@@ -12,7 +12,9 @@ This module does that, precisely and safely::
         ...  # found.reason says why there is none
 
 1. **Corners**: Harris corners (:mod:`vision.corners`) above an absolute and a relative
-   threshold, the strongest 200 (optionally found on the image shrunk by ``corner_scale``).
+   threshold, the strongest 200; by default the response is evaluated at every second pixel
+   from full-resolution derivatives (``harris_stride``), twice as fast and as good here,
+   since step 4 makes up the last pixel (``corner_scale`` shrinks the image itself too).
 2. **Sides**: pairs of corners whose segment could be a side of a plate (near-horizontal for
    the top and bottom, near-vertical for the left and right, of a plausible length) and is
    *supported by edges*: along most of its length the gradient is strong and perpendicular
@@ -116,7 +118,7 @@ class PlateParams:
             (100: about a corner between areas 20 grey levels apart; R grows as contrast^4).
         max_corners: how many of the strongest corners to consider.
         corner_scale: look for corners and rectangles on the image shrunk by this factor
-            (0.5: about four times faster, for plates at least 20 px high; refinement is
+            (0.5: faster again, but fewer small or low-contrast plates found; refinement is
             always at full resolution); 1 for the full image.
         max_refine: how many rectangle hypotheses, best supported first, to look at closely
             (the rest are not).
@@ -145,10 +147,10 @@ class PlateParams:
     """
 
     harris_k: float = 0.04
-    harris_sigma: float = 1.5
+    harris_sigma: float = 1.2
     harris_threshold_rel: float = 0.0005
     harris_threshold_abs: float = 100.0
-    harris_nms_px: int = 3
+    harris_nms_px: int = 2
     harris_stride: int = 2
     max_corners: int = 200
     corner_scale: float = 1.0
@@ -295,21 +297,18 @@ def _segment_support(
     h, w = gx.shape
     d = p1 - p0
     length = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
-    n = np.stack([d[:, 1], -d[:, 0]], axis=1) / length[:, None]
+    nx, ny = d[:, 1] / length, -d[:, 0] / length
     u = np.linspace(0.12, 0.88, samples)
     offsets = np.arange(-reach_px, reach_px + 1, dtype=np.float64)
-    pts = (
-        p0[:, None, None, :]
-        + u[None, :, None, None] * d[:, None, None, :]
-        + offsets[None, None, :, None] * n[:, None, None, :]
-    )  # (M, samples, offsets, 2)
-    xi = np.clip(np.rint(pts[..., 0]).astype(np.intp), 0, w - 1)
-    yi = np.clip(np.rint(pts[..., 1]).astype(np.intp), 0, h - 1)
-    ax, ay = gx[yi, xi], gy[yi, xi]
-    across = np.abs(ax * n[:, None, None, 0] + ay * n[:, None, None, 1])
-    mag = np.hypot(ax, ay)
-    cos_min = math.cos(math.radians(params.edge_angle_deg))
-    hit = ((mag >= params.edge_min) & (across >= cos_min * mag)).any(axis=2)
+    # (M, samples, offsets): points along each segment and across it, to the nearest pixel
+    x = (p0[:, 0, None] + u * d[:, 0, None])[:, :, None] + offsets * nx[:, None, None]
+    y = (p0[:, 1, None] + u * d[:, 1, None])[:, :, None] + offsets * ny[:, None, None]
+    at = np.clip(y + 0.5, 0, h - 1).astype(np.intp) * w + np.clip(x + 0.5, 0, w - 1).astype(np.intp)
+    ax, ay = np.take(gx.reshape(-1), at), np.take(gy.reshape(-1), at)
+    across = ax * nx[:, None, None] + ay * ny[:, None, None]
+    mag2 = ax * ax + ay * ay
+    cos2 = math.cos(math.radians(params.edge_angle_deg)) ** 2
+    hit = ((mag2 >= params.edge_min**2) & (across * across >= cos2 * mag2)).any(axis=2)
     return hit.mean(axis=1)
 
 
