@@ -46,22 +46,13 @@ from plate_crops import (  # the labelled plates the tests use too
     flat_plate,
 )
 
+from navigation.eval_doorplates import levenshtein
 from vision.directory import Directory, MatchKind
 from vision.errors import OcrUnavailable
 from vision.ocr import OcrEngine, find_tessdata, make_engine
 
 PYTESSERACT = "pytesseract spa+eng"
 TESSEROCR = "tesserocr spa+eng"
-
-
-def levenshtein(a: str, b: str) -> int:
-    prev = list(range(len(b) + 1))
-    for i, ca in enumerate(a, 1):
-        cur = [i]
-        for j, cb in enumerate(b, 1):
-            cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (ca != cb)))
-        prev = cur
-    return prev[-1]
 
 
 class Tally:

@@ -29,7 +29,7 @@ from navigation.world import World
 from vision.directory import canonical
 from vision.doorplate import rectify_plate
 
-__all__ = ["FIELDS", "evaluate_doorplates"]
+__all__ = ["FIELDS", "cer", "evaluate_doorplates", "levenshtein"]
 
 FIELDS = (Field("text", "text"), Field("corners", "any"), Field("glare", "bool"),
           Field("visible", "bool"))  # fmt: skip
@@ -51,7 +51,8 @@ def _check_corners(items: tuple[Labelled, ...]) -> None:
             )
 
 
-def _levenshtein(a: str, b: str) -> int:
+def levenshtein(a: str, b: str) -> int:
+    """Edit distance: insertions, deletions and substitutions, each 1."""
     prev = list(range(len(b) + 1))
     for i, ca in enumerate(a, 1):
         cur = [i]
@@ -63,7 +64,7 @@ def _levenshtein(a: str, b: str) -> int:
 
 def cer(read: str, truth: str) -> float:
     """Character error rate: edit distance over the truth's length."""
-    return _levenshtein(read, truth) / max(1, len(truth))
+    return levenshtein(read, truth) / max(1, len(truth))
 
 
 @dataclass(frozen=True)
