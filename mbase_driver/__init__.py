@@ -4,10 +4,12 @@
 * :class:`MBase`: the driver (session, pacing, coalescing, watchdogs, reconnects).
 * :class:`SimulatedBoard`: the board, over a pseudo-terminal, with fault injection.
 * :mod:`mbase_driver.capture`: raw byte capture and its replay.
+* :mod:`mbase_driver.clock`: real time, and virtual time in lock-step for simulations.
 
 Errors derive from :class:`MBaseError` (see :mod:`mbase_driver.errors`).
 """
 
+from mbase_driver.clock import Clock, VirtualClock
 from mbase_driver.config import BaseConfig, SimBoardConfig
 from mbase_driver.driver import MBase, ReportCallback
 from mbase_driver.errors import (
@@ -29,6 +31,7 @@ __all__ = [
     "BaseTimeout",
     "BatteryState",
     "CaptureError",
+    "Clock",
     "CodecError",
     "CommandError",
     "Faults",
@@ -43,5 +46,6 @@ __all__ = [
     "ReportCallback",
     "SimBoardConfig",
     "SimulatedBoard",
+    "VirtualClock",
     "WheelSpeeds",
 ]

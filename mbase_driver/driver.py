@@ -32,6 +32,7 @@ import serial
 
 from mbase_driver import codec
 from mbase_driver.capture import TO_BOARD, TO_HOST, CaptureWriter
+from mbase_driver.clock import Clock
 from mbase_driver.codec import (
     AnalogReport,
     CloseController,
@@ -80,9 +81,12 @@ class MBase:
     its pty is opened like any device.
     """
 
-    def __init__(self, config: BaseConfig, url: str | None = None) -> None:
+    def __init__(
+        self, config: BaseConfig, url: str | None = None, clock: Clock | None = None
+    ) -> None:
         self.config = config
         self.url = url or config.port
+        self._clock = clock or Clock()
         self._sim = None
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
@@ -97,7 +101,7 @@ class MBase:
         self._moving = False
         self._last_sent_s = 0.0
         self._last_motion_sent_s = 0.0
-        self._last_command_s = time.monotonic()
+        self._last_command_s = self._clock.now()
         self._last_report_s = 0.0
         self._motor_event = threading.Event()
         self._link_up = False
@@ -122,20 +126,24 @@ class MBase:
     @classmethod
     def open(
         cls, url: str | None = None, config: BaseConfig = BaseConfig(),
-        sim_config: SimBoardConfig | None = None,
+        sim_config: SimBoardConfig | None = None, clock: Clock | None = None,
     ) -> "MBase":  # fmt: skip
         """Open the port, run the session start, and start the threads.
+
+        ``clock`` is real time by default; a :class:`~mbase_driver.clock.VirtualClock` runs
+        the driver (and a ``sim://`` board) in virtual time.
 
         Raises:
             PortError: the port cannot be opened.
             BaseTimeout: no motor report within ``open_timeout_s`` (names the port).
         """
-        base = cls(config, url)
+        base = cls(config, url, clock)
         try:
             if base.url.startswith("sim://"):
                 from mbase_driver.sim_board import SimulatedBoard
 
-                base._sim = SimulatedBoard(sim_config or SimBoardConfig()).start()
+                board = SimulatedBoard(sim_config or SimBoardConfig(), clock=base._clock)
+                base._sim = board.start()
                 base._port_url = base._sim.port
             else:
                 base._port_url = base.url
@@ -159,7 +167,7 @@ class MBase:
 
     def close(self, timeout_s: float = 2.0) -> None:
         """Send STOP and CLOSE_CONTROLLER, stop the threads, close the port (idempotent)."""
-        deadline = time.monotonic() + timeout_s
+        deadline = time.monotonic() + timeout_s  # real: the threads' joins
         with self._lock:
             already = self._closing
             if not already and self._link_up:
@@ -167,13 +175,13 @@ class MBase:
                 self._current_motion = (Stop(),)
                 self._moving = False
                 self._queue.append(CloseController())
-                self._wake.notify_all()
+                self._clock.notify(self._wake)
         if not already and self._link_up:
-            self._wait_sent(min(deadline, time.monotonic() + 0.5))
+            self._wait_sent(self._clock.now() + min(0.5, timeout_s))
         with self._lock:
             self._closing = True
             self._link_up = False
-            self._wake.notify_all()
+            self._clock.notify(self._wake)
         self._motor_event.set()
         for t in self._threads:
             t.join(max(0.0, deadline - time.monotonic()))
@@ -195,19 +203,22 @@ class MBase:
             self._port = None
 
     def _start_threads(self) -> None:
-        for name, target in (
-            ("mbase-reader", self._read_loop),
-            ("mbase-writer", self._write_loop),
-            ("mbase-watchdog", self._watch_loop),
+        # the writer and the watchdog act on time and take part in virtual time; the reader
+        # acts on bytes, which the clock accounts for (see mbase_driver.clock)
+        for name, target, timed in (
+            ("mbase-reader", self._read_loop, False),
+            ("mbase-writer", self._write_loop, True),
+            ("mbase-watchdog", self._watch_loop, True),
         ):
-            t = threading.Thread(target=self._guard(target), name=name, daemon=True)
+            t = threading.Thread(target=self._guard(target, timed), name=name, daemon=True)
             self._threads.append(t)
             t.start()
 
-    def _guard(self, target: Callable[[], None]) -> Callable[[], None]:
+    def _guard(self, target: Callable[[], None], timed: bool) -> Callable[[], None]:
         def run() -> None:
             try:
-                target()
+                with self._clock.participant() if timed else contextlib.nullcontext():
+                    target()
             except BaseException as err:
                 log.exception("%s failed", threading.current_thread().name)
                 self._thread_errors.append(err)
@@ -241,13 +252,15 @@ class MBase:
         with contextlib.suppress(*_PORT_ERRORS):
             port.reset_input_buffer()
             port.reset_output_buffer()
+        self._clock.discard(TO_HOST)  # what the board said before is thrown away
         self._motor_event.clear()
         with self._lock:
             self._decoder = FrameDecoder()
             self._port = port
-            self._wake.notify_all()
+            self._clock.notify(self._wake)
         received_before = self._counts["bytes_received"]
-        if not self._motor_event.wait(self.config.open_timeout_s) or self._closing:
+        got_report = self._clock.wait_event(self._motor_event, self.config.open_timeout_s)
+        if not got_report or self._closing:
             got = self._counts["bytes_received"] - received_before
             with self._lock:
                 if self._port is port:
@@ -257,7 +270,7 @@ class MBase:
                 f"no mBase report on {self.url} within {self.config.open_timeout_s:g} s "
                 f"({detail}); check the cable, the port name and that the base is switched on"
             )
-        now = time.monotonic()
+        now = self._clock.now()
         with self._lock:
             self._queue.extend(self._session_commands())
             self._on_wire.clear()
@@ -266,8 +279,8 @@ class MBase:
             self._moving = False
             self._last_command_s = now
             self._last_report_s = now
-            self._wake.notify_all()
-        if not self._wait_sent(time.monotonic() + 2.0):
+            self._clock.notify(self._wake)
+        if not self._wait_sent(self._clock.now() + 2.0):
             raise BaseTimeout(f"{self.url}: the session commands could not be written in 2 s")
         with self._lock:
             self._link_up = True
@@ -279,10 +292,10 @@ class MBase:
         """Wait until the writer has sent everything queued; False at the deadline."""
         with self._lock:
             while self._queue or self._motion:
-                left = deadline - time.monotonic()
+                left = deadline - self._clock.now()
                 if left <= 0 or self._port is None or self._closing:
                     return False
-                self._wake.wait(min(left, 0.01))
+                self._clock.wait(self._wake, min(left, 0.01))
         return True
 
     # --- commands ------------------------------------------------------------------------
@@ -308,13 +321,13 @@ class MBase:
         deg_s = round(math.degrees(w))
         motion = (TransVel(mm_s), RotVel(deg_s))
         with self._lock:
-            self._last_command_s = time.monotonic()
+            self._last_command_s = self._clock.now()
             self._current_motion = motion
             self._moving = mm_s != 0 or deg_s != 0
             # newest wins: replace whatever motion is pending (a pending stop included) with
             # the frames the board has not got yet
             self._motion = [m for m in motion if self._on_wire.get(type(m)) != m]
-            self._wake.notify_all()
+            self._clock.notify(self._wake)
         return mm_s / 1000, math.radians(deg_s)
 
     def stop(self) -> None:
@@ -323,18 +336,18 @@ class MBase:
             self._stop_locked()
 
     def _stop_locked(self) -> None:
-        self._last_command_s = time.monotonic()
+        self._last_command_s = self._clock.now()
         self._current_motion = (Stop(),)
         self._moving = False
         self._motion = [Stop()]
-        self._wake.notify_all()
+        self._clock.notify(self._wake)
 
     def send(self, command: Command) -> None:
         """Queue any other command (SET_ODOM, RESET_ORIGO, PID gains, ...), sent in order."""
         codec.encode_command(command)  # fail here, in the caller, on a bad value
         with self._lock:
             self._queue.append(command)
-            self._wake.notify_all()
+            self._clock.notify(self._wake)
 
     # --- state -----------------------------------------------------------------------------
 
@@ -358,7 +371,7 @@ class MBase:
     def wait_for_report(self, timeout_s: float) -> bool:
         """Wait for the next motor report; False if none arrived in time."""
         self._motor_event.clear()
-        return self._motor_event.wait(timeout_s) and not self._closing
+        return self._clock.wait_event(self._motor_event, timeout_s) and not self._closing
 
     def subscribe(self, callback: ReportCallback) -> Callable[[], None]:
         """Call ``callback(stamp_s, report)`` for every report, from the reader thread.
@@ -395,8 +408,8 @@ class MBase:
             self._close_port()
             self._queue.clear()
             self._motion = []
-            self._next_attempt_s = time.monotonic() + self._backoff_s
-            self._wake.notify_all()
+            self._next_attempt_s = self._clock.now() + self._backoff_s
+            self._clock.notify(self._wake)
         if was_up:
             log.warning("mBase link on %s lost: %s", self.url, reason)
 
@@ -405,7 +418,7 @@ class MBase:
             port = self._port
             if port is None:
                 with self._lock:
-                    self._wake.wait(0.02)
+                    self._clock.wait(self._wake, 0.02)
                 continue
             try:
                 data = port.read(max(1, port.in_waiting))
@@ -420,9 +433,10 @@ class MBase:
                 self._capture.write(TO_HOST, data)
             for payload in self._decoder.feed(data):
                 self._handle(payload)
+            self._clock.received(len(data), TO_HOST)
 
     def _handle(self, payload: bytes) -> None:
-        now = time.monotonic()
+        now = self._clock.now()
         try:
             report = codec.decode_report(payload)
         except CodecError as err:
@@ -482,7 +496,7 @@ class MBase:
                 while True:
                     if self._closing and not (self._queue or self._motion):
                         return
-                    now = time.monotonic()
+                    now = self._clock.now()
                     slot = self._last_sent_s + pacing
                     port = self._port
                     if port is not None and now >= slot:
@@ -492,7 +506,7 @@ class MBase:
                         wait = self._last_motion_sent_s + self.config.refresh_s - now
                     else:
                         wait = slot - now if port is not None else 0.05
-                    self._wake.wait(max(0.0005, min(wait, 0.05)))
+                    self._clock.wait(self._wake, max(0.0005, min(wait, 0.05)))
                     if self._closing and port is None:
                         return
                 is_motion = isinstance(command, TransVel | RotVel | Stop)
@@ -502,7 +516,8 @@ class MBase:
             except _PORT_ERRORS as err:
                 self._link_lost(port, f"write failed ({err})")
                 continue
-            sent = time.monotonic()
+            sent = self._clock.now()
+            self._clock.sent(len(data), TO_BOARD)
             if self._capture is not None:
                 self._capture.write(TO_BOARD, data)
             with self._lock:
@@ -515,14 +530,14 @@ class MBase:
                         self._on_wire[type(command)] = command
                 self._counts["frames_sent"] += 1
                 self._counts["bytes_sent"] += len(data)
-                self._wake.notify_all()
+                self._clock.notify(self._wake)
 
     def _watch_loop(self) -> None:
         c = self.config
         while not self._closing:
-            time.sleep(0.01)
-            now = time.monotonic()
             with self._lock:
+                self._clock.wait(self._wake, 0.01)
+                now = self._clock.now()
                 up = self._link_up
                 if up and self._moving and now - self._last_command_s > c.command_timeout_s:
                     log.warning(
@@ -536,7 +551,7 @@ class MBase:
                     self._stop_locked()
             if silent:
                 # give the STOP its slot on the line, then drop the link and reconnect
-                self._wait_sent(time.monotonic() + 2 * c.pacing_s + 0.005)
+                self._wait_sent(self._clock.now() + 2 * c.pacing_s + 0.005)
                 self._link_lost(None, f"no report for more than {c.report_timeout_s:g} s")
             elif (
                 not up and not self._closing and self._port is None and self._started
@@ -550,7 +565,7 @@ class MBase:
         except (MBaseError, *_PORT_ERRORS) as err:
             with self._lock:
                 self._backoff_s = min(self._backoff_s * 2, self.config.reconnect_max_s)
-                self._next_attempt_s = time.monotonic() + self._backoff_s
+                self._next_attempt_s = self._clock.now() + self._backoff_s
             log.info(
                 "reconnect to %s failed (%s); next try in %.1f s", self.url, err, self._backoff_s
             )

@@ -17,10 +17,8 @@ import contextlib
 import logging
 import math
 import os
-import select
 import tempfile
 import threading
-import time
 import tty
 from collections import deque
 from collections.abc import Callable
@@ -30,6 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from mbase_driver import codec
+from mbase_driver.capture import TO_BOARD, TO_HOST
+from mbase_driver.clock import Clock
 from mbase_driver.codec import (
     AnalogReport,
     Command,
@@ -128,8 +128,10 @@ class SimulatedBoard:
         cfg: SimBoardConfig = SimBoardConfig(),
         ir_source: Callable[[Pose2D], IrReading] | None = None,
         start_pose: Pose2D = Pose2D(0.0, 0.0, 0.0),
+        clock: Clock | None = None,
     ) -> None:
         self.cfg = cfg
+        self._clock = clock or Clock()
         self._ir_source = ir_source or (lambda pose: IrReading())
         self._kin = Kinematics(cfg)
         self._kin.set_true_pose(start_pose)
@@ -149,6 +151,8 @@ class SimulatedBoard:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
+        self._dt = 1.0 / cfg.physics_rate_hz
+        self._next_step_s = self._clock.now()
 
     # --- life cycle -----------------------------------------------------------------------
 
@@ -212,11 +216,13 @@ class SimulatedBoard:
             self._close_pty()
             with contextlib.suppress(OSError):
                 self._link.unlink()
-            self._down_until = time.monotonic() + down_s
+            self._down_until = self._clock.now() + down_s
             self._out.clear()
 
     def true_pose(self) -> Pose2D:
+        """The robot's true pose now."""
         with self._lock:
+            self._catch_up(self._clock.now())
             return self._kin.true_pose()
 
     def odometry(self) -> Pose2D:
@@ -252,46 +258,57 @@ class SimulatedBoard:
 
     def _run(self) -> None:
         try:
-            self._loop()
+            with self._clock.participant():
+                self._loop()
         except BaseException as err:  # reported by stop()
             log.exception("simulated board thread failed")
             self._error = err
 
+    def _catch_up(self, now: float) -> None:
+        """Step the kinematics up to ``now`` in fixed steps (called with the lock held), so
+        that the motion is the same whoever asks and when."""
+        while self._next_step_s <= now:
+            self._kin.step(self._dt)
+            self._next_step_s += self._dt
+
     def _loop(self) -> None:
-        dt = 1.0 / self.cfg.physics_rate_hz
         period = 1.0 / self.cfg.report_rate_hz
-        now = time.monotonic()
-        next_step, next_report = now, now
+        now = self._clock.now()
+        next_report = now
+        with self._lock:
+            self._next_step_s = now
         while not self._stop.is_set():
-            now = time.monotonic()
+            now = self._clock.now()
             with self._lock:
                 pty = self._pty
                 if pty is None and self._down_until and now >= self._down_until:
                     self._down_until = 0.0
                     self._connect()
                     pty = self._pty
-            if pty is None:
-                time.sleep(0.01)
-                continue
-            wait = max(0.0, min(next_step, next_report) - now)
-            try:
-                ready, _, _ = select.select([pty.master], [], [], wait)
-            except (OSError, ValueError):
-                continue  # the pty was closed under us by disconnect()
-            if ready:
-                self._read(pty)
-            now = time.monotonic()
-            with self._lock:
-                while next_step <= now:
-                    self._kin.step(dt)
-                    next_step += dt
+                self._catch_up(now)
                 if now >= next_report:
                     next_report += period
                     if next_report < now:
                         next_report = now + period
-                    if not self._faults.silent:
+                    if pty is not None and not self._faults.silent:
                         self._queue_reports(now)
                 self._flush(now)
+                # in real time the kinematics step at their rate, for whoever looks at the
+                # truth; in virtual time they catch up when asked
+                due = [next_report, *((self._out[0][0],) if self._out else ())]
+                if not self._clock.virtual:
+                    due.append(self._next_step_s)
+                if pty is None:
+                    due.append(self._down_until or now + 0.01)
+            if pty is None:
+                self._clock.sleep(max(0.0, min(due) - now))
+                continue
+            try:
+                ready = self._clock.wait_readable([pty.master], max(0.0, min(due) - now))
+            except (OSError, ValueError):
+                continue  # the pty was closed under us by disconnect()
+            if ready:
+                self._read(pty)
 
     def _read(self, pty: _Pty) -> None:
         try:
@@ -300,7 +317,9 @@ class SimulatedBoard:
             return
         except OSError:
             return  # EIO: nobody holds the slave open right now
+        self._clock.received(len(data), TO_BOARD)
         with self._lock:
+            self._catch_up(self._clock.now())  # commands act from the moment they arrive
             faults = self._faults
             if faults.deaf:
                 return
@@ -313,7 +332,7 @@ class SimulatedBoard:
                     self._bad_commands += 1
                     log.debug("simulated board ignores %s", err)
                     continue
-                self._received.append(ReceivedCommand(time.monotonic(), command))
+                self._received.append(ReceivedCommand(self._clock.now(), command))
                 self._apply(command)
 
     def _apply(self, c: Command) -> None:
@@ -373,7 +392,7 @@ class SimulatedBoard:
         while self._out and self._out[0][0] <= now:
             _, data = self._out.popleft()
             try:
-                os.write(self._pty.master, data)
+                self._clock.sent(os.write(self._pty.master, data), TO_HOST)
             except BlockingIOError:
                 pass  # nobody reads: a serial line loses the bytes too
             except OSError:
