@@ -1,0 +1,516 @@
+"""The delivery mission, closed loop: the state machine of :mod:`navigation.mission_fsm` driven
+by odometry, the camera and the plate reader, commanding the base through the driver.
+
+One thread runs :meth:`Mission.run`: every ``tick_s`` it reads the odometry, looks for what
+preempts the current state (emergency stop, cancel, link lost, an obstacle, the state's
+timeout), then lets the state act: a velocity command and, when its goal is reached, the event
+that moves the mission on. The same code runs on the robot (a real camera, ``MBase`` on
+``/dev/ttyUSB0``, real time) and in :mod:`navigation.simulate` (a rendered camera, the simulated
+board, virtual time).
+
+What each state does:
+
+* **centring**: a camera frame every ``centring_frame_s``; its heading and lateral offset
+  correct the pose fused with odometry (:class:`navigation.controllers.PoseFuser`); the
+  centre-line law crawls onto the line; centred when the estimate is within the tolerances
+  after at least ``min_fixes`` frames that measured both.
+* **cruising**: follow the centre line to the next door not yet read (from the map, in order),
+  correcting the pose from a frame every ``cruising_frame_s``, and stop at its x.
+* **turning to a door**: turn to face its wall, back off to the reading distance.
+* **reading the plate**: ``reading_frames`` frames, each read (plate, OCR, directory); the
+  person most frames agree on (a majority) wins: the recipient, or another office; no
+  majority, glare or no plate is *unreadable*.
+* **re-approaching**: move sideways along the wall by ``reapproach_step_m`` (alternately
+  either way) and face the plate again: a new angle, for a highlight moves with the
+  viewpoint; at most ``max_reapproaches`` times per door.
+* **turning back**: back onto the centre line at the door's x, facing along the corridor.
+* **delivering**: stopped, announce, wait for the mail to be taken (or the state's timeout).
+* **returning home**: drive back to the home pose.
+* **waiting** for an obstacle to clear (``obstacle_clear_s`` without one) or for the link;
+  then resume what was interrupted, re-planned from where the robot is.
+
+Every transition is kept (:class:`navigation.mission_log.TransitionRecord`) and logged with its
+cause and time; an observer can watch ticks, frames and reads (for progress and run folders).
+"""
+
+import logging
+import math
+import threading
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mbase_driver import MBase
+from mbase_driver.clock import Clock
+from navigation.controllers import (
+    STOP,
+    Command,
+    ControlParams,
+    FusionParams,
+    Pose,
+    PoseFuser,
+    at_stop,
+    at_target,
+    centring_command,
+    doors_along,
+    drive_to_command,
+    is_centred,
+    is_facing,
+    line_follow_command,
+    reading_pose,
+    turn_command,
+    vision_measurements,
+    wrap_angle,
+)
+from navigation.errors import ConfigError
+from navigation.mission_fsm import ENDS, TABLE, TIMEOUTS_S, Event, State, Transition, step
+from navigation.mission_log import ReadRecord, TransitionRecord
+from navigation.reading import PlateReader, Reading
+from navigation.world import Door, World
+from vision.positioning import CorridorView, corridor_view
+
+__all__ = ["Mission", "MissionObserver", "MissionOutcome", "MissionParams"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class MissionParams:
+    """How the mission behaves (SI units).
+
+    Attributes:
+        control: the control laws' limits, gains and tolerances.
+        fusion: the pose fusion's noise model.
+        tick_s: the control period.
+        centring_frame_s, cruising_frame_s: time between camera frames while centring and
+            while cruising.
+        min_fixes: frames measuring both heading and offset before the robot may be centred.
+        reading_distance_m: horizontal distance from the plate to read it from.
+        reading_frames: frames read and voted on at a door.
+        reading_frame_s: time between them.
+        max_reapproaches: re-approaches per door before it is given up.
+        reapproach_step_m: how far along the wall each re-approach moves.
+        obstacle_clear_s: how long the IR sensors must see nothing before going on.
+        timeouts_s: per state, seconds before its timeout (default: mission_fsm.TIMEOUTS_S).
+    """
+
+    control: ControlParams = field(default_factory=ControlParams)
+    fusion: FusionParams = field(default_factory=FusionParams)
+    tick_s: float = 0.1
+    centring_frame_s: float = 0.3
+    cruising_frame_s: float = 0.6
+    min_fixes: int = 4
+    reading_distance_m: float = 1.5
+    reading_frames: int = 3
+    reading_frame_s: float = 0.3
+    max_reapproaches: int = 2
+    reapproach_step_m: float = 0.3
+    obstacle_clear_s: float = 1.0
+    timeouts_s: tuple[tuple[State, float], ...] = tuple(TIMEOUTS_S.items())
+
+    def __post_init__(self) -> None:
+        for name in ("tick_s", "centring_frame_s", "cruising_frame_s", "reading_distance_m",
+                     "reading_frame_s", "reapproach_step_m", "obstacle_clear_s"):  # fmt: skip
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"[mission] {name} = {value!r}: give a positive number")
+        for name in ("min_fixes", "reading_frames"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ConfigError(f"[mission] {name} = {value!r}: give a whole number >= 1")
+        if not isinstance(self.max_reapproaches, int) or self.max_reapproaches < 0:
+            raise ConfigError(
+                f"[mission] max_reapproaches = {self.max_reapproaches!r}: give a whole number >= 0"
+            )
+
+    def timeout_s(self, state: State) -> float:
+        return dict(self.timeouts_s).get(state, math.inf)
+
+
+class MissionObserver:
+    """Hooks for watching a mission (progress, run folders); each does nothing by default."""
+
+    def on_transition(self, record: TransitionRecord) -> None: ...
+
+    def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None: ...
+
+    def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None: ...
+
+    def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None: ...
+
+    def on_centred(self, t_s: float, estimate: Pose) -> None: ...
+
+
+@dataclass(frozen=True)
+class MissionOutcome:
+    """How a mission ended.
+
+    Attributes:
+        state: DONE, FAILED or CANCELLED.
+        success: delivered (DONE).
+        reason: the cause of the last transition.
+        door_id: the door it delivered at (None unless delivered).
+        transitions: every transition, in order.
+        readings: every vote at a door, in order.
+        time_s: mission time, start to end.
+    """
+
+    state: State
+    success: bool
+    reason: str
+    door_id: str | None
+    transitions: tuple[TransitionRecord, ...]
+    readings: tuple[ReadRecord, ...]
+    time_s: float
+
+
+_Leg = tuple[str, object]  # ("turn", yaw_rad) or ("drive", (x_m, y_m))
+
+
+class Mission:
+    """A delivery to ``recipient`` (a person of the world's directory).
+
+    Args:
+        world: the map (doors, plates, home).
+        recipient: the person's name as in the map's people.
+        base: an open driver.
+        camera: takes a frame now (uint8 BGR or grey, the camera model's size).
+        reader: reads plates against the world's directory.
+        clock: the driver's clock.
+        params: the mission's parameters.
+        mail_taken: whether the recipient has taken the mail (a button on the robot).
+        observer: hooks for progress and records.
+        start_pose: where the robot starts in the map; its y and yaw are only roughly known
+            (vision corrects them); the world's home pose by default.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        recipient: str,
+        base: MBase,
+        camera: Callable[[], np.ndarray],
+        reader: PlateReader,
+        clock: Clock,
+        params: MissionParams = MissionParams(),
+        mail_taken: Callable[[], bool] = lambda: False,
+        observer: MissionObserver | None = None,
+        start_pose: tuple[float, float, float] | None = None,
+    ) -> None:
+        self.world = world
+        self.recipient = recipient
+        self.base = base
+        self.camera = camera
+        self.reader = reader
+        self.clock = clock
+        self.params = params
+        self.mail_taken = mail_taken
+        self.observer = observer or MissionObserver()
+        self.state = State.IDLE
+        self._start = start_pose or world.home
+        # the start's y and yaw are unknown to the robot: it assumes the centre line
+        self.fuser = PoseFuser((self._start[0], 0.0, 0.0), params.fusion)
+        self._cancel = threading.Event()
+        self._estop = threading.Event()
+        self._transitions: list[TransitionRecord] = []
+        self._readings: list[ReadRecord] = []
+        self._t0 = 0.0
+        self._entered = 0.0
+        self._resume: State | None = None
+        self._pending: list[Door] = []
+        self._door: Door | None = None
+        self._attempts: dict[str, int] = {}
+        self._legs: list[_Leg] = []
+        self._next_frame = 0.0
+        self._fixes = 0
+        self._votes: list[Reading] = []
+        self._clear_since: float | None = None
+        self._delivered_at: str | None = None
+
+    # --- from other threads ----------------------------------------------------------------
+
+    def cancel(self) -> None:
+        """End the mission at the next tick (the base is stopped)."""
+        self._cancel.set()
+
+    def emergency_stop(self) -> None:
+        """Stop the base now and end the mission."""
+        self._estop.set()
+        self.base.stop()
+
+    # --- the loop ------------------------------------------------------------------------
+
+    def run(self) -> MissionOutcome:
+        """Carry the mission out; returns when it is done, failed or cancelled."""
+        self._t0 = self.clock.now()
+        self._go(Event.START, f"recipient {self.recipient}")
+        next_tick = self.clock.now()
+        try:
+            while self.state not in ENDS:
+                self._tick()
+                next_tick += self.params.tick_s
+                self.clock.sleep(max(0.0, next_tick - self.clock.now()))
+        finally:
+            self.base.stop()
+        last = self._transitions[-1]
+        return MissionOutcome(
+            self.state, self.state == State.DONE, last.why,
+            self._delivered_at if self.state == State.DONE else None,
+            tuple(self._transitions), tuple(self._readings), self.clock.now() - self._t0,
+        )  # fmt: skip
+
+    def _now(self) -> float:
+        return self.clock.now() - self._t0
+
+    def _go(self, event: Event, detail: str = "") -> None:
+        source = self.state
+        target, row = step(source, event, self._resume)
+        self._enter(target, row, detail)
+
+    def _enter(self, target: State, row: Transition, detail: str) -> None:
+        source = self.state
+        waiting = (State.WAITING_OBSTACLE, State.WAITING_LINK)
+        if target in waiting and source not in waiting:
+            self._resume = source
+        record = TransitionRecord(round(self._now(), 3), source.name, row.event.name,
+                                  target.name, row.why, detail)  # fmt: skip
+        self._transitions.append(record)
+        log.info("%.1f s: %s -> %s (%s: %s%s)", record.t_s, source.name, target.name,
+                 row.event.value, row.why, f"; {detail}" if detail else "")  # fmt: skip
+        self.observer.on_transition(record)
+        self.state = target
+        self._entered = self.clock.now()
+        self._legs = []
+        self._next_frame = self.clock.now()
+        self._clear_since = None
+        if target in (State.READING, State.DELIVERING, *ENDS,
+                      State.WAITING_OBSTACLE, State.WAITING_LINK):  # fmt: skip
+            self.base.stop()
+        getattr(self, f"_enter_{target.name.lower()}", lambda: None)()
+
+    def _tick(self) -> None:
+        odom = self.base.odometry()
+        pose = self.fuser.predict(odom) if odom is not None else self.fuser.pose
+        odom_pose = Pose(0.0, 0.0, 0.0) if odom is None else Pose(odom.x_m, odom.y_m, odom.yaw_rad)
+        self.observer.on_tick(self._now(), self.state, pose, odom_pose)
+        if self._estop.is_set():
+            return self._go(Event.ESTOP)
+        if self._cancel.is_set():
+            return self._go(Event.CANCEL)
+        if self.state != State.WAITING_LINK and not self.base.link_up:
+            return self._go(Event.LINK_LOST, "the driver stopped the base")
+        ir = self.base.ir()
+        obstacle = ir is not None and ir.obstacle
+        if obstacle and (self.state, Event.OBSTACLE) in TABLE:
+            seen = ir.analog_obstacle + ir.digital_obstacle
+            return self._go(Event.OBSTACLE, "IR sensor " + ", ".join(
+                str(i) for i, o in enumerate(seen) if o))  # fmt: skip
+        if self.clock.now() - self._entered > self.params.timeout_s(self.state):
+            return self._go(Event.TIMEOUT, f"after {self.params.timeout_s(self.state):g} s")
+        handler = getattr(self, f"_do_{self.state.name.lower()}")
+        command = handler(pose, odom, obstacle)
+        if command is not None and self.state not in ENDS:
+            self.base.set_velocity(command.v_m_s, command.w_rad_s)
+
+    # --- vision ----------------------------------------------------------------------------
+
+    def _look(self, odom, period_s: float) -> None:
+        """A camera frame now and then; its heading and offset correct the pose."""
+        if self.clock.now() < self._next_frame or odom is None:
+            return
+        self._next_frame = self.clock.now() + period_s
+        image = self.camera()
+        view = corridor_view(image)
+        heading, offset = vision_measurements(view)
+        if heading is not None or offset is not None:
+            self.fuser.correct(odom, heading, offset)
+        if heading is not None and offset is not None:
+            self._fixes += 1
+        self.observer.on_view(self._now(), self.state, image, view)
+
+    # --- legs: turn, then drive, then turn -----------------------------------------------
+
+    def _route(self, pose: Pose, xy: tuple[float, float], final_yaw: float) -> list[_Leg]:
+        """Turn towards the point (or away from it, to back up), drive there, turn to yaw."""
+        dx, dy = xy[0] - pose.x_m, xy[1] - pose.y_m
+        if math.hypot(dx, dy) <= 2 * self.params.control.position_tolerance_m:
+            return [("turn", final_yaw)]
+        bearing = math.atan2(dy, dx)
+        if abs(wrap_angle(bearing - pose.yaw_rad)) > math.radians(100):
+            bearing = wrap_angle(bearing + math.pi)  # behind: back up
+        return [("turn", bearing), ("drive", xy), ("turn", final_yaw)]
+
+    def _follow_legs(self, pose: Pose) -> Command | None:
+        """The command of the current leg; None when every leg is done."""
+        c = self.params.control
+        while self._legs:
+            kind, goal = self._legs[0]
+            if kind == "turn":
+                if not is_facing(pose.yaw_rad, goal, c):
+                    return turn_command(pose.yaw_rad, goal, c)
+            elif not at_target(pose, goal, c):
+                return drive_to_command(pose, goal, c)
+            self._legs.pop(0)
+        return None
+
+    # --- the states ------------------------------------------------------------------------
+
+    def _do_idle(self, pose, odom, obstacle) -> Command:
+        return STOP
+
+    def _enter_centring(self) -> None:
+        self._fixes = 0
+        self._pending = list(doors_along(self.world, self.world.home[0] - 1e-6))
+        for door in self._pending:
+            self._attempts[door.id] = 0
+
+    def _do_centring(self, pose, odom, obstacle) -> Command:
+        self._look(odom, self.params.centring_frame_s)
+        pose = self.fuser.pose
+        if self._fixes >= self.params.min_fixes and is_centred(pose, self.params.control):
+            self.observer.on_centred(self._now(), pose)
+            self._go(Event.CENTRED, f"y {pose.y_m * 100:+.1f} cm, yaw "
+                     f"{math.degrees(pose.yaw_rad):+.2f} deg (estimated)")  # fmt: skip
+            return None
+        return centring_command(pose, self.params.control)
+
+    def _do_cruising(self, pose, odom, obstacle) -> Command | None:
+        if not self._pending:
+            self._go(Event.NO_MORE_DOORS, "every door read")
+            return None
+        self._look(odom, self.params.cruising_frame_s)
+        pose = self.fuser.pose
+        door = self._pending[0]
+        stop_x = reading_pose(self.world, door, self.params.reading_distance_m).stop_x_m
+        if at_stop(pose, stop_x, self.params.control):
+            self._door = door
+            self._go(Event.AT_DOOR, f"door {door.id} at x {pose.x_m:.2f} m")
+            return None
+        return line_follow_command(pose, self.params.control, stop_x_m=stop_x)
+
+    def _enter_turning(self) -> None:
+        rp = reading_pose(self.world, self._door, self.params.reading_distance_m)
+        self._legs = self._route(self.fuser.pose, (rp.pose.x_m, rp.pose.y_m), rp.pose.yaw_rad)
+
+    def _do_turning(self, pose, odom, obstacle) -> Command | None:
+        command = self._follow_legs(pose)
+        if command is None:
+            self._go(Event.FACING_DOOR, f"door {self._door.id}")
+        return command
+
+    def _enter_reading(self) -> None:
+        self._votes = []
+
+    def _do_reading(self, pose, odom, obstacle) -> Command | None:
+        if self.clock.now() < self._next_frame:
+            return STOP
+        self._next_frame = self.clock.now() + self.params.reading_frame_s
+        image = self.camera()
+        reading = self.reader.read(image)
+        self._votes.append(reading)
+        self.observer.on_read(self._now(), self._door, image, reading)
+        if len(self._votes) < self.params.reading_frames:
+            return STOP
+        return self._vote()
+
+    def _vote(self) -> None:
+        door = self._door
+        people = Counter(r.match.person.name for r in self._votes
+                         if r.kind == "match" and r.match.person is not None)  # fmt: skip
+        kinds = Counter(r.kind for r in self._votes)
+        n = len(self._votes)
+        best = people.most_common(1)
+        texts = [r.text for r in self._votes if r.text]
+        text = Counter(texts).most_common(1)[0][0] if texts else ""
+        if best and best[0][1] * 2 > n:
+            person, votes = best[0]
+            status = "match"
+        else:
+            person, votes = None, 0
+            status = kinds.most_common(1)[0][0] if kinds else "no plate"
+            status = "ambiguous" if status == "match" else status
+        score = max((r.match.score for r in self._votes if r.match is not None), default=0.0)
+        self._readings.append(ReadRecord(round(self._now(), 3), door.id, status, text, person,
+                                         float(score), votes, n))  # fmt: skip
+        if person is None:
+            self._go(Event.UNREADABLE, f"door {door.id}: " + ", ".join(
+                f"{k} x{v}" for k, v in kinds.most_common()))  # fmt: skip
+        elif person == self.recipient:
+            self._delivered_at = door.id
+            self._go(Event.RIGHT_NAME, f"door {door.id}: {person} ({votes}/{n})")
+        else:
+            self._go(Event.OTHER_NAME, f"door {door.id}: {person} ({votes}/{n})")
+
+    def _enter_reapproaching(self) -> None:
+        door = self._door
+        self._attempts[door.id] = self._attempts.get(door.id, 0) + 1
+        k = self._attempts[door.id]
+        if k > self.params.max_reapproaches:
+            return
+        rp = reading_pose(self.world, door, self.params.reading_distance_m)
+        side = 1 if k % 2 else -1
+        shift = side * self.params.reapproach_step_m * ((k + 1) // 2)
+        xy = (rp.pose.x_m + shift, rp.pose.y_m)
+        plate = self.world.plate_corners(door).mean(axis=0)
+        face = math.atan2(plate[1] - xy[1], plate[0] - xy[0])
+        self._legs = self._route(self.fuser.pose, xy, face)
+
+    def _do_reapproaching(self, pose, odom, obstacle) -> Command | None:
+        door = self._door
+        if self._attempts[door.id] > self.params.max_reapproaches:
+            self._go(Event.RETRIES_EXHAUSTED, f"door {door.id}: "
+                     f"{self.params.max_reapproaches} re-approaches")  # fmt: skip
+            return None
+        command = self._follow_legs(pose)
+        if command is None:
+            self._go(Event.IN_POSITION, f"door {door.id}, attempt {self._attempts[door.id]}")
+        return command
+
+    def _enter_turning_back(self) -> None:
+        if self._door is not None and self._pending and self._pending[0] is self._door:
+            self._pending.pop(0)
+        x = self.fuser.pose.x_m if self._door is None else self._door.center_m
+        self._legs = self._route(self.fuser.pose, (x, 0.0), 0.0)
+
+    def _do_turning_back(self, pose, odom, obstacle) -> Command | None:
+        command = self._follow_legs(pose)
+        if command is None:
+            self._go(Event.BACK_ON_LINE, f"x {pose.x_m:.2f} m")
+        return command
+
+    def _enter_delivering(self) -> None:
+        log.warning("mail for %s: please take it (door %s)", self.recipient, self._door.id)
+
+    def _do_delivering(self, pose, odom, obstacle) -> Command | None:
+        if self.mail_taken():
+            self._go(Event.TAKEN, f"at door {self._door.id}")
+            return None
+        return STOP
+
+    def _enter_returning(self) -> None:
+        hx, hy, hyaw = self.world.home
+        self._legs = self._route(self.fuser.pose, (hx, hy), hyaw)
+
+    def _do_returning(self, pose, odom, obstacle) -> Command | None:
+        command = self._follow_legs(pose)
+        if command is None:
+            self._go(Event.AT_HOME, f"recipient {self.recipient} on no door")
+        return command
+
+    def _do_waiting_obstacle(self, pose, odom, obstacle) -> Command | None:
+        now = self.clock.now()
+        if obstacle:
+            self._clear_since = None
+        elif self._clear_since is None:
+            self._clear_since = now
+        elif now - self._clear_since >= self.params.obstacle_clear_s:
+            self._go(Event.CLEARED, f"clear for {self.params.obstacle_clear_s:g} s")
+            return None
+        return STOP
+
+    def _do_waiting_link(self, pose, odom, obstacle) -> Command | None:
+        if self.base.link_up:
+            self._go(Event.LINK_BACK)
+        return None

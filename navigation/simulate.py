@@ -1,0 +1,389 @@
+"""Simulated deliveries: the simulated board on a real pty, the production driver, the rendered
+camera, the mission; in virtual time (faster than real time, the same on every run) or live.
+
+    scenario = make_scenario(default_world(), seed=3)           # randomised, or exact fields
+    record = run_delivery(scenario)                             # a MissionRecord
+    records = run_trials(default_world(), trials=100, seed=0)   # randomised trials
+
+A scenario fixes everything a run depends on: the world (names on the plates), the recipient,
+the start pose, the lighting, which plate shows a highlight and from where, whether the
+recipient is in to take the mail, an obstacle and when it stands in the way, a link outage.
+Randomised scenarios (``make_scenario``) draw the start heading (+-15 deg) and lateral offset
+(+-0.4 m), the recipient, the exposure and noise, the occupants' names (from a pool with
+accents and Ñ), and, in one trial of five, a highlight on the recipient's plate.
+
+The highlight is a specular reflection of a ceiling lamp: seen from the head-on reading
+position (within ``glare_reach_m`` of the plate's normal) and not from the side, so the
+mission's re-approach, which moves along the wall, gets rid of it, as on a real glossy plate.
+"""
+
+import contextlib
+import itertools
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mbase_driver import (
+    BaseConfig,
+    Faults,
+    IrReading,
+    MBase,
+    Pose2D,
+    SimBoardConfig,
+    SimulatedBoard,
+)
+from mbase_driver.clock import Clock, VirtualClock
+from navigation.controllers import Pose, compose
+from navigation.errors import UsageError
+from navigation.mission import Mission, MissionObserver, MissionParams
+from navigation.mission_fsm import State
+from navigation.mission_log import KeyFrame, MissionRecord, TrackPoint, TransitionRecord
+from navigation.reading import PlateReader, Reading, directory_from_world
+from navigation.render import Renderer, RenderOptions
+from navigation.world import Door, Person, World
+from vision.positioning import CorridorView
+
+__all__ = [
+    "Obstacle",
+    "Scenario",
+    "make_scenario",
+    "run_delivery",
+    "run_trials",
+]
+
+log = logging.getLogger(__name__)
+
+_FIRST = ("Álvaro", "María", "Iñigo", "Sofía", "Begoña", "Joaquín", "Ramón", "Lucía",
+          "Núria", "Andrés", "Inés", "José", "Ángela", "Martín", "Elena", "Óscar", "Carmen",
+          "Ignacio")  # fmt: skip
+_LAST = ("Muñoz", "Núñez", "Ibáñez", "Peña", "Castaño", "Ordóñez", "García", "Martínez",
+         "López", "Jiménez", "Sánchez", "Gómez", "Díaz", "Hernández", "Ruiz", "Álvarez",
+         "Rodríguez", "Fernández", "Moreno", "Romero")  # fmt: skip
+_TITLES = ("Dr.", "Ing.", "Prof.", "Lic.", "Dra.")
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """Something in the robot's way: a point at (x_m, y_m) from ``from_s`` to ``until_s``
+    (mission time), seen by the IR sensors within ``range_m`` ahead."""
+
+    x_m: float
+    y_m: float
+    from_s: float = 0.0
+    until_s: float = math.inf
+    range_m: float = 0.5
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a simulated delivery depends on.
+
+    Attributes:
+        world: the map, with the names on its plates.
+        recipient: the person to deliver to (need not be on any door).
+        start_pose: the true start pose in the map (x_m, y_m, yaw_rad).
+        options: how the camera takes pictures (exposure, noise).
+        glare_door: a door whose plate shows a highlight from head on, or None.
+        glare_reach_m: how far from the plate's normal the highlight is seen.
+        present: the recipient is in and takes the mail (else nobody confirms).
+        take_after_s: how long the recipient takes to come for the mail.
+        obstacle: something in the way for a while, or None.
+        link_outage: (from_s, seconds) when the board goes silent, or None.
+        seed: the seed of the camera noise and the board's slip.
+    """
+
+    world: World
+    recipient: str
+    start_pose: tuple[float, float, float]
+    options: RenderOptions = RenderOptions()
+    glare_door: str | None = None
+    glare_reach_m: float = 0.12
+    present: bool = True
+    take_after_s: float = 3.0
+    obstacle: Obstacle | None = None
+    link_outage: tuple[float, float] | None = None
+    seed: int = 0
+
+    @property
+    def expected_door(self) -> str | None:
+        """The door of the recipient's office, from the map; None when on no door."""
+        rooms = {p.name: p.room for p in self.world.people}
+        room = rooms.get(self.recipient)
+        return next((d.id for d in self.world.doors if d.plate and d.room == room), None)
+
+
+def _random_names(world: World, rng: np.random.Generator) -> World:
+    """The world with new occupants' names on its plates (titles, accents, Ñ)."""
+    doors, people = [], []
+    firsts = rng.permutation(len(_FIRST))
+    lasts = rng.permutation(len(_LAST))
+    k = 0
+    for door in world.doors:
+        if door.plate is None:
+            doors.append(door)
+            continue
+        first, last = _FIRST[firsts[k]], _LAST[lasts[k]]
+        title = _TITLES[int(rng.integers(len(_TITLES)))]
+        k += 1
+        people.append(Person(f"{first} {last}", title, door.room))
+        text = f"{title} {first} {last}".upper()
+        doors.append(replace(door, plate=replace(door.plate, text=text)))
+    return replace(world, doors=tuple(doors), people=tuple(people))
+
+
+def make_scenario(
+    world: World, seed: int, recipient: str | None = None, *, randomise_names: bool = True
+) -> Scenario:
+    """A randomised scenario (see the module docstring); the same seed, the same scenario.
+
+    Args:
+        world: the map.
+        seed: a non-negative integer.
+        recipient: the person; drawn from the map's people when None (after new names).
+        randomise_names: put new occupants' names on the plates (not when a recipient is
+            given).
+
+    Raises:
+        UsageError: a negative or non-integer seed.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise UsageError(f"seed = {seed!r}: use a non-negative whole number")
+    rng = np.random.default_rng(seed)
+    if randomise_names and recipient is None:
+        world = _random_names(world, rng)
+    if recipient is None:
+        recipient = world.people[int(rng.integers(len(world.people)))].name
+    hx, hy, hyaw = world.home
+    start = (hx, hy + float(rng.uniform(-0.4, 0.4)), hyaw + math.radians(rng.uniform(-15, 15)))
+    options = RenderOptions(noise_sigma=float(rng.uniform(1.5, 3.5)),
+                            gain=float(rng.uniform(0.75, 1.25)),
+                            ambient=float(rng.uniform(0.45, 0.65)),
+                            lamp=float(rng.uniform(0.45, 0.65)))  # fmt: skip
+    glare = rng.random() < 0.2
+    s = Scenario(world, recipient, start, options, seed=seed)
+    return replace(s, glare_door=s.expected_door if glare else None)
+
+
+class _Camera:
+    """Renders what the camera sees from the board's true pose, with the scenario's light and
+    the highlight where it is seen."""
+
+    def __init__(self, scenario: Scenario, board: SimulatedBoard) -> None:
+        self.scenario = scenario
+        self.board = board
+        self.renderer = Renderer(scenario.world, seed=scenario.seed)
+        self.rng = np.random.default_rng(scenario.seed + 1)
+        door = scenario.glare_door
+        self.glare: Door | None = None if door is None else scenario.world.door(door)
+
+    def __call__(self) -> np.ndarray:
+        p = self.board.true_pose()
+        options = self.scenario.options
+        if (
+            self.glare is not None
+            and abs(p.x_m - self.glare.center_m) <= self.scenario.glare_reach_m
+        ):
+            options = replace(options, glare=(self.glare.id,))
+        return self.renderer.render((p.x_m, p.y_m, p.yaw_rad), self.rng, options).image
+
+
+def _ir_source(scenario: Scenario, clock: Clock, t0: list[float]) -> Callable:
+    """The IR sensors: an obstacle within range ahead (+-25 deg) reads high."""
+    ob = scenario.obstacle
+
+    def read(pose: Pose2D) -> IrReading:
+        if ob is None:
+            return IrReading()
+        t = clock.now() - t0[0]
+        dx, dy = ob.x_m - pose.x_m, ob.y_m - pose.y_m
+        bearing = math.remainder(math.atan2(dy, dx) - pose.yaw_rad, math.tau)
+        ahead = math.hypot(dx, dy) <= ob.range_m and abs(bearing) <= math.radians(25)
+        if ob.from_s <= t < ob.until_s and ahead:
+            return IrReading((200, 2600, 200), (0, 0))
+        return IrReading()
+
+    return read
+
+
+class _Recorder(MissionObserver):
+    """Keeps the track (true, odometry, estimate), key frames and progress lines; silences the
+    board during the scenario's link outage."""
+
+    def __init__(
+        self, board: SimulatedBoard, start: Pose, progress: Callable[[str], None] | None,
+        outage: tuple[float, float] | None = None,
+    ) -> None:  # fmt: skip
+        self.board = board
+        self.outage = outage
+        self.start = start
+        self.progress = progress
+        self.track: list[TrackPoint] = []
+        self.keyframes: list[KeyFrame] = []
+        self.centring_error: tuple[float, float] | None = None
+        self._views = 0
+
+    def _say(self, text: str) -> None:
+        if self.progress is not None:
+            self.progress(text)
+
+    def on_transition(self, record: TransitionRecord) -> None:
+        p = self.board.true_pose()
+        detail = f" ({record.detail})" if record.detail else ""
+        where = f"true x {p.x_m:.2f} y {p.y_m:+.2f} yaw {math.degrees(p.yaw_rad):+.1f}"
+        self._say(f"{record.t_s:7.1f} s  {record.source} -> {record.target}: {record.why}"
+                  f"{detail}  [{where}]")  # fmt: skip
+
+    def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None:
+        if self.outage is not None:  # the board falls silent for a while
+            start, length = self.outage
+            self.board.set_faults(Faults(silent=start <= t_s < start + length))
+        p = self.board.true_pose()
+        o = compose(self.start, odom)
+        self.track.append(TrackPoint(t_s, state.name, (p.x_m, p.y_m, p.yaw_rad),
+                                     (o.x_m, o.y_m, o.yaw_rad),
+                                     (estimate.x_m, estimate.y_m, estimate.yaw_rad)))  # fmt: skip
+
+    def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None:
+        self._views += 1
+        if state == State.CENTRING and self._views == 1:
+            self._keep(t_s, "centring", "first view: " + _describe(view), image, view)
+
+    def on_centred(self, t_s: float, estimate: Pose) -> None:
+        p = self.board.true_pose()
+        self.centring_error = (abs(p.yaw_rad), abs(p.y_m))
+
+    def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None:
+        person = reading.match.person.name if reading.match and reading.match.person else "-"
+        caption = f"door {door.id}: {reading.kind}"
+        self.keyframes.append(KeyFrame(t_s, "plate", caption, image,
+                                       plate_corners=reading.corners_px,
+                                       text=f"{reading.text} -> {person}"))  # fmt: skip
+        self._say(f"{t_s:7.1f} s  read door {door.id}: {reading.kind} {reading.text!r} -> {person}")
+
+    def _keep(self, t_s, kind, caption, image, view: CorridorView) -> None:
+        segs = tuple((e.image.x0, e.image.y0, e.image.x1, e.image.y1) for e in view.edges
+                     if hasattr(e, "image"))  # fmt: skip
+        self.keyframes.append(KeyFrame(t_s, kind, caption, image, segments=segs))
+
+
+def _describe(view: CorridorView) -> str:
+    h = view.heading_deg
+    o = view.offset_m
+    return (f"{view.verdict.value}; heading {'?' if h is None else f'{h.value:+.1f} deg'}, "
+            f"offset {'?' if o is None else f'{o.value * 100:+.0f} cm'}")  # fmt: skip
+
+
+def run_delivery(
+    scenario: Scenario,
+    *,
+    realtime: bool = False,
+    params: MissionParams = MissionParams(),
+    base_config: BaseConfig = BaseConfig(),
+    engine: str = "tesseract",
+    progress: Callable[[str], None] | None = None,
+    reader: PlateReader | None = None,
+) -> MissionRecord:
+    """One delivery in simulation: board on a pty, driver, camera, mission.
+
+    Args:
+        scenario: what the run depends on.
+        realtime: run in real time (to watch it) instead of virtual time.
+        params: the mission's parameters.
+        base_config: the driver's configuration (its port is ignored).
+        engine: the OCR engine, "tesseract" or "template".
+        progress: called with a line of text at every transition and read.
+        reader: a plate reader to reuse (its directory must be the scenario world's).
+
+    Returns:
+        The mission's record, with the true pose and time of every tick.
+    """
+    clock: Clock = Clock() if realtime else VirtualClock()
+    sim_cfg = SimBoardConfig(seed=scenario.seed)
+    t0 = [0.0]
+    start = Pose(*scenario.start_pose)
+    wall0 = time.perf_counter()
+    own_reader = reader is None
+    reader = reader or PlateReader(directory_from_world(scenario.world), engine)
+    try:
+        with contextlib.ExitStack() as stack:
+            if isinstance(clock, VirtualClock):
+                stack.enter_context(clock)
+            stack.enter_context(clock.participant())
+            board = SimulatedBoard(sim_cfg, _ir_source(scenario, clock, t0),
+                                   Pose2D(*scenario.start_pose), clock=clock)  # fmt: skip
+            stack.enter_context(board)
+            base = stack.enter_context(MBase.open(board.port, base_config, clock=clock))
+            t0[0] = clock.now()
+            recorder = _Recorder(board, start, progress, scenario.link_outage)
+            taken = _Taker(scenario, clock)
+            mission = Mission(scenario.world, scenario.recipient, base, _Camera(scenario, board),
+                              reader, clock, params, taken, recorder,
+                              start_pose=scenario.start_pose)  # fmt: skip
+            outcome = mission.run()
+            end = board.true_pose()
+            est = mission.fuser.pose
+            sim_time = clock.now() - t0[0]
+    finally:
+        if own_reader:
+            reader.close()
+    track = tuple(recorder.track)
+    distance = float(sum(math.hypot(b.true[0] - a.true[0], b.true[1] - a.true[1])
+                         for a, b in itertools.pairwise(track)))  # fmt: skip
+    error = (est.x_m - end.x_m, est.y_m - end.y_m,
+             math.remainder(est.yaw_rad - end.yaw_rad, math.tau))  # fmt: skip
+    return MissionRecord(
+        recipient=scenario.recipient, expected_door=scenario.expected_door,
+        success=outcome.success, reason=outcome.reason, door_id=outcome.door_id,
+        time_s=sim_time, wall_time_s=time.perf_counter() - wall0, distance_m=distance,
+        final_pose_error=error, centring_error=recorder.centring_error,
+        transitions=outcome.transitions, track=track, readings=outcome.readings,
+        keyframes=tuple(recorder.keyframes), seed=scenario.seed, start_pose=scenario.start_pose,
+    )  # fmt: skip
+
+
+class _Taker:
+    """The recipient, who takes the mail ``take_after_s`` after the robot starts delivering."""
+
+    def __init__(self, scenario: Scenario, clock: Clock) -> None:
+        self.scenario = scenario
+        self.clock = clock
+        self._since: float | None = None
+
+    def __call__(self) -> bool:
+        if not self.scenario.present:
+            return False
+        if self._since is None:
+            self._since = self.clock.now()
+        return self.clock.now() - self._since >= self.scenario.take_after_s
+
+
+def run_trials(
+    world: World,
+    trials: int,
+    seed: int,
+    *,
+    params: MissionParams = MissionParams(),
+    engine: str = "tesseract",
+    on_trial: Callable[[int, MissionRecord], None] | None = None,
+) -> list[MissionRecord]:
+    """``trials`` randomised deliveries, scenario i drawn from seed ``seed + i``.
+
+    Raises:
+        UsageError: a trial count below 1 or a bad seed.
+    """
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise UsageError(f"trials = {trials!r}: give a whole number >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise UsageError(f"seed = {seed!r}: use a non-negative whole number")
+    records = []
+    for i in range(trials):
+        scenario = make_scenario(world, seed + i)
+        record = run_delivery(scenario, params=params, engine=engine)
+        records.append(record)
+        if on_trial is not None:
+            on_trial(i, record)
+    return records
