@@ -42,6 +42,7 @@ test: $(STAMP) lint
 	$(BIN)/python -m pytest -q
 
 demo: $(STAMP)
+	$(BIN)/mailbot simulate --to "María Núñez" --out $(DEMO_OUT)/simulate
 	$(BIN)/mailbot sim dataset --kind texture --frames 12 --seed 1 --out $(DEMO_OUT)/train
 	$(BIN)/mailbot sim dataset --kind texture --frames 6 --seed 2 --out $(DEMO_OUT)/test
 	$(BIN)/mailbot texture report \

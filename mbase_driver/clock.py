@@ -91,6 +91,9 @@ class Clock:
         """The calling thread takes part in virtual time (nothing to do in real time)."""
         yield
 
+    def settle(self) -> None:
+        """Let everything due at this moment happen first (nothing to do in real time)."""
+
 
 @dataclass
 class _Waiter:
@@ -180,6 +183,23 @@ class VirtualClock(Clock):
                 if depth:
                     self._parts.members[me] = depth
                 self._changed.notify_all()
+
+    def settle(self) -> None:
+        """Wait (in real time) until every other participant waits for a later moment and no
+        bytes are in flight: whatever was due at this moment (a report sent, a command
+        received) has happened, so the caller acts on the same state on every run."""
+        me = threading.get_ident()
+        with self._lock:
+            while not self._closed:
+                busy = any(
+                    m != me and self._busy(self._parts.waiting.get(m)) for m in self._parts.members
+                )
+                if not busy and not any(self._in_flight.values()):
+                    return
+                self._changed.wait(0.002)
+
+    def _busy(self, w: "_Waiter | None") -> bool:
+        return w is None or w.kicked or w.deadline <= self._t or bool(w.ready and w.ready())
 
     # --- reading the time and waiting ------------------------------------------------------
 
@@ -301,7 +321,7 @@ class VirtualClock(Clock):
         earliest = math.inf
         for member in self._parts.members:
             w = self._parts.waiting.get(member)
-            if w is None or w.kicked or w.deadline <= self._t or (w.ready and w.ready()):
+            if self._busy(w):
                 return False, earliest
             earliest = min(earliest, w.deadline)
         return True, earliest

@@ -204,20 +204,26 @@ class MBase:
 
     def _start_threads(self) -> None:
         # the writer and the watchdog act on time and take part in virtual time; the reader
-        # acts on bytes, which the clock accounts for (see mbase_driver.clock)
+        # acts on bytes, which the clock accounts for (see mbase_driver.clock). Each has
+        # joined the clock before the next starts, so time never runs on without it.
         for name, target, timed in (
             ("mbase-reader", self._read_loop, False),
             ("mbase-writer", self._write_loop, True),
             ("mbase-watchdog", self._watch_loop, True),
         ):
-            t = threading.Thread(target=self._guard(target, timed), name=name, daemon=True)
+            ready = threading.Event()
+            t = threading.Thread(target=self._guard(target, timed, ready), name=name, daemon=True)
             self._threads.append(t)
             t.start()
+            ready.wait(2.0)
 
-    def _guard(self, target: Callable[[], None], timed: bool) -> Callable[[], None]:
+    def _guard(
+        self, target: Callable[[], None], timed: bool, ready: threading.Event
+    ) -> Callable[[], None]:
         def run() -> None:
             try:
                 with self._clock.participant() if timed else contextlib.nullcontext():
+                    ready.set()
                     target()
             except BaseException as err:
                 log.exception("%s failed", threading.current_thread().name)

@@ -149,6 +149,7 @@ class SimulatedBoard:
         self._reports_sent = 0
         self._down_until = 0.0
         self._stop = threading.Event()
+        self._joined = threading.Event()
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
         self._dt = 1.0 / cfg.physics_rate_hz
@@ -167,6 +168,7 @@ class SimulatedBoard:
         self._connect()
         self._thread = threading.Thread(target=self._run, name="mbase-sim-board", daemon=True)
         self._thread.start()
+        self._joined.wait(2.0)  # on the clock before anyone can let time run on
         return self
 
     def stop(self, timeout_s: float = 2.0) -> None:
@@ -259,6 +261,7 @@ class SimulatedBoard:
     def _run(self) -> None:
         try:
             with self._clock.participant():
+                self._joined.set()
                 self._loop()
         except BaseException as err:  # reported by stop()
             log.exception("simulated board thread failed")
@@ -274,7 +277,9 @@ class SimulatedBoard:
     def _loop(self) -> None:
         period = 1.0 / self.cfg.report_rate_hz
         now = self._clock.now()
-        next_report = now
+        # the first report one period after the start: a driver opening the port at the start
+        # then always hears the same first report (in virtual time, the same run every time)
+        next_report = now + period
         with self._lock:
             self._next_step_s = now
         while not self._stop.is_set():

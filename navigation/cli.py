@@ -17,7 +17,15 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mbase_driver.errors import MBaseError
-from navigation import cli_base, cli_eval, cli_read, cli_sim, cli_texture, cli_vision
+from navigation import (
+    cli_base,
+    cli_eval,
+    cli_read,
+    cli_sim,
+    cli_simulate,
+    cli_texture,
+    cli_vision,
+)
 from navigation.config import default_toml, load_config
 from navigation.errors import NavigationError
 from texture.errors import TextureError
@@ -62,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     cli_vision.add_parsers(groups)
     cli_eval.add_parsers(groups)
     cli_read.add_parsers(groups)
+    cli_simulate.add_parsers(groups)
     show = groups.add_parser(
         "config", help="print the default configuration, every key documented",
         description="Print mailbot.toml with every key at its default and what it means.",

@@ -26,11 +26,13 @@ mm/s and deg/s, and the laws are made to work with that rounding.
   distance s travelled: ``y'' + k_psi y' + k_psi k_y y = 0``, the same path at any speed,
   critically damped (no overshoot) when ``k_psi >= 4 k_y`` (checked by :class:`ControlParams`).
   Speed towards a stop follows ``v = k d`` near it and ``sqrt(v1^2 + 2 a (d - d1))`` further
-  away, a deceleration of at most ``a`` everywhere (``d1 = a / k^2``, ``v1 = a / k``).
+  away, a deceleration of at most ``a`` everywhere (``d1 = a / k^2``, ``v1 = a / k``), with d
+  the distance left at the end of the command's period.
 * Door logic from the map: :func:`doors_along` and :func:`reading_pose`.
 """
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -124,7 +126,7 @@ def _as_pose(value: Any, what: str) -> Pose:
             x, y, yaw = value
         except (TypeError, ValueError) as err:
             raise UsageError(f"{what} = {value!r}: give (x_m, y_m, yaw_rad) or a Pose") from err
-    if not all(isinstance(v, int | float) and math.isfinite(v) for v in (x, y, yaw)):
+    if not all(isinstance(v, numbers.Real) and math.isfinite(v) for v in (x, y, yaw)):
         raise UsageError(f"{what} = ({x!r}, {y!r}, {yaw!r}): use finite numbers (m, m, rad)")
     return Pose(float(x), float(y), wrap_angle(float(yaw)))
 
@@ -166,10 +168,14 @@ class ControlParams:
             mission's bar is 1 deg true).
         centred_offset_m: ... and the estimated |y| at most this (2 cm; the bar is 5 cm true).
         centred_sd_heading_rad: ... and, when :func:`is_centred` is given the estimate's sd,
-            the yaw's sd at most this (1 deg), so the unmeasured start prior is not centred.
+            the yaw's sd at most this (0.35 deg), so that neither the unmeasured start prior
+            nor an estimate that the rounded odometry has carried on since the last vision
+            frame counts (the rounding alone is 0.29 deg).
         centred_sd_offset_m: ... and y's sd at most this (2.5 cm, half the bar).
-        facing_tolerance_rad: a turn is done within this of its target (1 deg).
-        position_tolerance_m: a stop or a straight move is done within this distance (1 cm).
+        facing_tolerance_rad: a turn is done within this of its target (1 deg); the law
+            stops within half of it, so that :func:`is_facing` holds with a margin.
+        position_tolerance_m: a stop or a straight move is done within this distance (1 cm);
+            the laws stop within half of it.
     """
 
     max_speed_m_s: float = 0.5
@@ -188,7 +194,7 @@ class ControlParams:
     min_turn_rad_s: float = math.radians(2.0)
     centred_heading_rad: float = math.radians(0.5)
     centred_offset_m: float = 0.02
-    centred_sd_heading_rad: float = math.radians(1.0)
+    centred_sd_heading_rad: float = math.radians(0.35)
     centred_sd_offset_m: float = 0.025
     facing_tolerance_rad: float = math.radians(1.0)
     position_tolerance_m: float = 0.01
@@ -221,15 +227,15 @@ class ControlParams:
                     f"{self.command_period_s} one period would overshoot; use less than "
                     f"{1 / self.command_period_s:g}"
                 )
-        if self.min_speed_m_s * self.command_period_s > self.position_tolerance_m:
+        if self.min_speed_m_s * self.command_period_s > self.position_tolerance_m / 2:
             raise ConfigError(
-                f"[control] position_tolerance_m = {self.position_tolerance_m} is less than one "
-                f"period at min_speed_m_s: the robot could step over it; widen it"
+                f"[control] position_tolerance_m = {self.position_tolerance_m}: half of it is "
+                f"less than one period at min_speed_m_s, so a stop could step over it; widen it"
             )
-        if self.min_turn_rad_s * self.command_period_s > self.facing_tolerance_rad:
+        if self.min_turn_rad_s * self.command_period_s > self.facing_tolerance_rad / 2:
             raise ConfigError(
-                f"[control] facing_tolerance_rad = {self.facing_tolerance_rad} is less than one "
-                f"period at min_turn_rad_s: a turn could step over it; widen it"
+                f"[control] facing_tolerance_rad = {self.facing_tolerance_rad}: half of it is "
+                f"less than one period at min_turn_rad_s, so a turn could step over it; widen it"
             )
         if self.approach_angle_max_rad >= math.pi / 2:
             raise ConfigError(
@@ -282,7 +288,8 @@ def vision_measurements(view: Any) -> tuple[tuple[float, float] | None, tuple[fl
     """(heading, offset) for :meth:`PoseFuser.correct` from a ``vision.positioning.CorridorView``.
 
     The view's ``heading_deg`` is in degrees and ``offset_m`` in metres, each an ``Estimate``
-    (value, sd) or None; this gives ``(value_rad, sd_rad)`` and ``(value_m, sd_m)`` or None.
+    (value, sd) or None; this gives ``(value_rad, sd_rad)`` and ``(value_m, sd_m)`` or None,
+    as the view saw them (for a camera looking along +x, the map's yaw and y).
     """
     h, o = view.heading_deg, view.offset_m
     heading = None if h is None else (math.radians(h.value), math.radians(h.sd))
@@ -304,18 +311,22 @@ class PoseFuser:
     The odometry's heading comes in whole degrees. The board's own heading is tracked inside
     the rounding interval of each report (moved only as far as the report forces it), so the
     pose does not jump by a degree when a report ticks over; what is left of the rounding is
-    treated as white noise of variance step^2/12 on each report, not as drift: it is in
-    :attr:`sd` and in the weight of every vision heading, not in the state.
+    treated as white noise of variance step^2/12 on each report, not as drift: it is added to
+    the state's yaw variance in :attr:`sd` and before each vision update (which corrects it
+    with the rest of the pose's error), but does not accumulate.
 
-    Covariance is propagated from one odometry to the next in the order given, so a frame's
-    odometry older than the latest adds that stretch's process noise twice (conservative).
+    A frame is taken at an odometry older than the latest: the covariance is propagated back
+    to it, updated, and forward again, which counts that stretch's process noise twice (a
+    little conservative; vision frames are at most half a second old).
 
-    Vision looks along the corridor: its heading is relative to whichever way along the
-    corridor the camera faces. Facing back towards home (|yaw| > pi/2) the measurement is
-    turned by pi (and the offset's sign flipped); within 30 degrees of facing a side wall
-    vision is not used.
+    Measurements are in the map frame: the yaw and the y that the view implies. A camera
+    looking back towards home sees the corridor from its -x end, so its view's heading h and
+    offset o mean yaw ``pi + h`` and y ``-o``; that conversion is the caller's (the mission
+    knows which way it looks). Within 30 degrees of facing a side wall (where
+    vision.positioning's |heading| < 45 deg does not hold) measurements are not used.
 
-    Not thread-safe: one owner calls it.
+    ``rejected`` counts the vision measurements not used (outliers beyond ``gate_sigma``,
+    frames while facing a wall). Not thread-safe: one owner calls it.
 
     Example::
 
@@ -347,7 +358,7 @@ class PoseFuser:
         p = self.params
         self._P = np.diag([p.start_y_sd_m**2, p.start_yaw_sd_rad**2])
         self._q_var = p.heading_step_rad**2 / 12
-        self.rejected = 0  # vision measurements rejected (outliers, facing a wall)
+        self.rejected = 0
 
     @property
     def pose(self) -> Pose:
@@ -379,7 +390,7 @@ class PoseFuser:
         return Pose(odom.x_m, odom.y_m, wrap_angle(odom.yaw_rad - math.copysign(half, d)))
 
     def _advance(self, odom: Pose) -> None:
-        odom = self._track_heading(odom)
+        """Move the latest odometry to ``odom`` (heading already tracked), growing P."""
         before = self.pose
         u = compose(invert(self._odom), odom)
         self._odom = odom
@@ -402,7 +413,7 @@ class PoseFuser:
         Returns:
             The map pose now.
         """
-        self._advance(_as_pose(odom_xy_yaw, "odometry"))
+        self._advance(self._track_heading(_as_pose(odom_xy_yaw, "odometry")))
         return self.pose
 
     def correct(
@@ -415,55 +426,61 @@ class PoseFuser:
 
         Args:
             odom_at_frame: the odometry when the frame was taken (as for :meth:`predict`).
-            heading: (value, sd) of the camera's heading relative to the corridor, rad, or None.
-            offset: (value, sd) of its lateral offset from the centre line, m (left positive),
-                or None.
+            heading: (value, sd) of the robot's yaw in the map that the frame measured, rad
+                (the camera's heading relative to the corridor when looking along +x), or None.
+            offset: (value, sd) of its y in the map, m (the camera's offset from the centre
+                line, left positive, when looking along +x), or None.
 
         Returns:
-            The corrected map pose at ``odom_at_frame``, now the latest odometry.
+            The corrected map pose at the latest odometry given to :meth:`predict` (the frame's
+            odometry is usually older; :meth:`correct` does not move the latest one).
 
         Raises:
             UsageError: a measurement that is not (finite value, positive finite sd).
         """
-        self._advance(_as_pose(odom_at_frame, "odom_at_frame"))
+        frame = self._track_heading(_as_pose(odom_at_frame, "odom_at_frame"))
         measured = [
             (row, _measurement(m, name))
             for row, m, name in ((0, offset, "offset"), (1, heading, "heading"))
             if m is not None
         ]
+        latest = self._odom
+        self._advance(frame)
+        self._update(measured)
+        self._advance(latest)
+        return self.pose
+
+    def _update(self, measured: list[tuple[int, tuple[float, float]]]) -> None:
+        """The Kalman update of (y, yaw) at the latest odometry: rows 0 offset, 1 heading."""
         if not measured:
-            return self.pose
+            return
         pose = self.pose
         if abs(math.cos(pose.yaw_rad)) < math.sin(_WALL_FACING_RAD):
             self.rejected += len(measured)
-            return pose
-        back = math.cos(pose.yaw_rad) < 0
+            return
+        # the pose's yaw carries this report's heading rounding: an error of the pose that the
+        # frame can correct, so it is in the prior here (and in sd), not in the measurement
+        prior = self._P + np.diag([0.0, self._q_var])
         rows, innovations, variances = [], [], []
         for row, (value, sd) in measured:
-            if row == 0:
-                innovation = (-value if back else value) - pose.y_m
-                var = sd**2
-            else:
-                innovation = wrap_angle(value + (math.pi if back else 0.0) - pose.yaw_rad)
-                var = sd**2 + self._q_var  # the rounding of this report's heading
-            if abs(innovation) > self.params.gate_sigma * math.sqrt(self._P[row, row] + var):
+            innovation = value - pose.y_m if row == 0 else wrap_angle(value - pose.yaw_rad)
+            if abs(innovation) > self.params.gate_sigma * math.sqrt(prior[row, row] + sd**2):
                 self.rejected += 1
                 continue
             rows.append(row)
             innovations.append(innovation)
-            variances.append(var)
+            variances.append(sd**2)
         if not rows:
-            return pose
+            return
         H = np.eye(2)[rows]
         R = np.diag(variances)
-        S = H @ self._P @ H.T + R
-        K = self._P @ H.T @ np.linalg.inv(S)
+        S = H @ prior @ H.T + R
+        K = prior @ H.T @ np.linalg.inv(S)
         dy, dyaw = K @ np.array(innovations)
         A = np.eye(2) - K @ H
-        self._P = A @ self._P @ A.T + K @ R @ K.T  # Joseph form: stays symmetric, positive
+        self._P = A @ prior @ A.T + K @ R @ K.T  # Joseph form: stays symmetric, positive
         corrected = Pose(pose.x_m, pose.y_m + dy, wrap_angle(pose.yaw_rad + dyaw))
         self._T = compose(corrected, invert(self._odom))
-        return self.pose
 
 
 def _measurement(m: Any, name: str) -> tuple[float, float]:
@@ -495,14 +512,20 @@ def _clip(value: float, limit: float) -> float:
 
 
 def _stop_speed(distance_m: float, params: ControlParams) -> float:
-    """Speed (m/s, >= 0) at ``distance_m`` before a stop: decelerating at most decel_m_s2."""
-    if distance_m <= params.position_tolerance_m:
+    """Speed (m/s, >= 0) at ``distance_m`` before a stop.
+
+    The profile (module docstring) of the distance that will be left at the end of this
+    command's period, ``v = profile(d - v T)``, solved for v: then from one command to the next
+    the speed drops by at most ``decel_m_s2 * T``.
+    """
+    if distance_m <= params.position_tolerance_m / 2:
         return 0.0
-    k, a = params.stop_gain_1_s, params.decel_m_s2
-    d1 = a / k**2
-    if distance_m <= d1:
-        return max(k * distance_m, params.min_speed_m_s)
-    return math.sqrt((a / k) ** 2 + 2 * a * (distance_m - d1))
+    k, a, t = params.stop_gain_1_s, params.decel_m_s2, params.command_period_s
+    v1, d1 = a / k, a / k**2
+    v = k * distance_m / (1 + k * t)
+    if v > v1:
+        v = -a * t + math.sqrt((a * t) ** 2 + v1**2 + 2 * a * (distance_m - d1))
+    return max(v, params.min_speed_m_s)
 
 
 def _centre_line_turn(y_m: float, yaw_rad: float, v_m_s: float, params: ControlParams) -> float:
@@ -582,8 +605,8 @@ def line_follow_command(
         params: gains and limits.
         speed_m_s: cruising speed; ``cruise_speed_m_s`` when None.
         stop_x_m: where to stop on the line (map x), or None to keep going. The speed comes
-            down at most ``decel_m_s2`` and stays above ``min_speed_m_s`` until within
-            ``position_tolerance_m``; past the stop the command is to stand (no reversing).
+            down at most ``decel_m_s2`` and stays above ``min_speed_m_s`` until within half
+            of ``position_tolerance_m``; past the stop the command is to stand (no reversing).
         direction: +1 along +x (yaw 0), -1 towards home (yaw pi).
 
     Raises:
@@ -605,11 +628,11 @@ def turn_command(yaw_rad: float, target_yaw_rad: float, params: ControlParams) -
     """Turn in place towards ``target_yaw_rad`` the short way round.
 
     ``w = turn_gain * err``, saturated at ``max_turn_rad_s``, at least ``min_turn_rad_s`` so
-    the wire does not round it to nothing, and zero once :func:`is_facing`. A half turn goes
-    counter-clockwise.
+    the wire does not round it to nothing, and zero within half the facing tolerance (so that
+    :func:`is_facing` holds with a margin). A half turn goes counter-clockwise.
     """
     err = wrap_angle(target_yaw_rad - yaw_rad)
-    if abs(err) <= params.facing_tolerance_rad:
+    if abs(err) <= params.facing_tolerance_rad / 2:
         return STOP
     w = _clip(params.turn_gain_1_s * err, params.max_turn_rad_s)
     if abs(w) < params.min_turn_rad_s:

@@ -25,7 +25,8 @@ What each state does:
   viewpoint; at most ``max_reapproaches`` times per door.
 * **turning back**: back onto the centre line at the door's x, facing along the corridor.
 * **delivering**: stopped, announce, wait for the mail to be taken (or the state's timeout).
-* **returning home**: drive back to the home pose.
+* **returning home**: turn round, follow the centre line back (the frames, looking back,
+  still correct the pose), turn to the home heading.
 * **waiting** for an obstacle to clear (``obstacle_clear_s`` without one) or for the link;
   then resume what was interrupted, re-planned from where the robot is.
 
@@ -93,7 +94,7 @@ class MissionParams:
         max_reapproaches: re-approaches per door before it is given up.
         reapproach_step_m: how far along the wall each re-approach moves.
         obstacle_clear_s: how long the IR sensors must see nothing before going on.
-        timeouts_s: per state, seconds before its timeout (default: mission_fsm.TIMEOUTS_S).
+        timeouts_s: (state, seconds) pairs that override mission_fsm.TIMEOUTS_S.
     """
 
     control: ControlParams = field(default_factory=ControlParams)
@@ -108,7 +109,7 @@ class MissionParams:
     max_reapproaches: int = 2
     reapproach_step_m: float = 0.3
     obstacle_clear_s: float = 1.0
-    timeouts_s: tuple[tuple[State, float], ...] = tuple(TIMEOUTS_S.items())
+    timeouts_s: tuple[tuple[State, float], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("tick_s", "centring_frame_s", "cruising_frame_s", "reading_distance_m",
@@ -126,7 +127,7 @@ class MissionParams:
             )
 
     def timeout_s(self, state: State) -> float:
-        return dict(self.timeouts_s).get(state, math.inf)
+        return {**TIMEOUTS_S, **dict(self.timeouts_s)}.get(state, math.inf)
 
 
 class MissionObserver:
@@ -166,7 +167,7 @@ class MissionOutcome:
     time_s: float
 
 
-_Leg = tuple[str, object]  # ("turn", yaw_rad) or ("drive", (x_m, y_m))
+_Leg = tuple[str, object]  # ("turn", yaw_rad), ("drive", (x_m, y_m)) or ("follow", x_m)
 
 
 class Mission:
@@ -249,6 +250,7 @@ class Mission:
         next_tick = self.clock.now()
         try:
             while self.state not in ENDS:
+                self.clock.settle()  # the board's report of this moment first, every run
                 self._tick()
                 next_tick += self.params.tick_s
                 self.clock.sleep(max(0.0, next_tick - self.clock.now()))
@@ -316,19 +318,26 @@ class Mission:
 
     # --- vision ----------------------------------------------------------------------------
 
-    def _look(self, odom, period_s: float) -> None:
-        """A camera frame now and then; its heading and offset correct the pose."""
+    def _look(self, odom, period_s: float) -> CorridorView | None:
+        """A camera frame now and then; its heading and offset correct the pose. The view
+        when a frame was taken, else None."""
         if self.clock.now() < self._next_frame or odom is None:
-            return
+            return None
         self._next_frame = self.clock.now() + period_s
         image = self.camera()
         view = corridor_view(image)
         heading, offset = vision_measurements(view)
+        if math.cos(self.fuser.pose.yaw_rad) < 0:
+            # looking back along the corridor: the view's heading is from the -x axis, its
+            # offset to the camera's left, which is the map's right
+            heading = None if heading is None else (wrap_angle(math.pi + heading[0]), heading[1])
+            offset = None if offset is None else (-offset[0], offset[1])
         if heading is not None or offset is not None:
             self.fuser.correct(odom, heading, offset)
         if heading is not None and offset is not None:
             self._fixes += 1
         self.observer.on_view(self._now(), self.state, image, view)
+        return view
 
     # --- legs: turn, then drive, then turn -----------------------------------------------
 
@@ -350,6 +359,10 @@ class Mission:
             if kind == "turn":
                 if not is_facing(pose.yaw_rad, goal, c):
                     return turn_command(pose.yaw_rad, goal, c)
+            elif kind == "follow":  # the centre line, either way, to x = goal
+                if not at_stop(pose, goal, c):
+                    way = 1 if math.cos(pose.yaw_rad) >= 0 else -1
+                    return line_follow_command(pose, c, stop_x_m=goal, direction=way)
             elif not at_target(pose, goal, c):
                 return drive_to_command(pose, goal, c)
             self._legs.pop(0)
@@ -367,14 +380,27 @@ class Mission:
             self._attempts[door.id] = 0
 
     def _do_centring(self, pose, odom, obstacle) -> Command:
-        self._look(odom, self.params.centring_frame_s)
+        view = self._look(odom, self.params.centring_frame_s)
         pose = self.fuser.pose
-        if self._fixes >= self.params.min_fixes and is_centred(pose, self.params.control):
+        if view is not None and self._fixes >= self.params.min_fixes and self._centred(pose, view):
             self.observer.on_centred(self._now(), pose)
             self._go(Event.CENTRED, f"y {pose.y_m * 100:+.1f} cm, yaw "
                      f"{math.degrees(pose.yaw_rad):+.2f} deg (estimated)")  # fmt: skip
             return None
         return centring_command(pose, self.params.control)
+
+    def _centred(self, pose: Pose, view: CorridorView) -> bool:
+        """Centred: the fused pose, and the frame just taken on its own, within tolerance
+        (odometry's heading comes in whole degrees, so the fused yaw alone may be off by
+        half a degree between frames)."""
+        c = self.params.control
+        if not is_centred(pose, c) or view.heading_deg is None or view.offset_m is None:
+            return False
+        # a single view is noisier than the fused pose: 1.6 times the tolerance (0.8 deg and
+        # 3.2 cm by default, inside the mission's bar of 1 deg and 5 cm)
+        heading = abs(math.radians(view.heading_deg.value))
+        offset = abs(view.offset_m.value)
+        return heading <= 1.6 * c.centred_heading_rad and offset <= 1.6 * c.centred_offset_m
 
     def _do_cruising(self, pose, odom, obstacle) -> Command | None:
         if not self._pending:
@@ -481,7 +507,7 @@ class Mission:
         return command
 
     def _enter_delivering(self) -> None:
-        log.warning("mail for %s: please take it (door %s)", self.recipient, self._door.id)
+        log.info("mail for %s: please take it (door %s)", self.recipient, self._door.id)
 
     def _do_delivering(self, pose, odom, obstacle) -> Command | None:
         if self.mail_taken():
@@ -490,10 +516,15 @@ class Mission:
         return STOP
 
     def _enter_returning(self) -> None:
-        hx, hy, hyaw = self.world.home
-        self._legs = self._route(self.fuser.pose, (hx, hy), hyaw)
+        hx, _, hyaw = self.world.home
+        x = self.fuser.pose.x_m
+        way = math.pi if hx < x else 0.0
+        self._legs = [("turn", way), ("follow", hx), ("turn", hyaw)]
 
     def _do_returning(self, pose, odom, obstacle) -> Command | None:
+        if self._legs and self._legs[0][0] == "follow":
+            self._look(odom, self.params.cruising_frame_s)
+            pose = self.fuser.pose
         command = self._follow_legs(pose)
         if command is None:
             self._go(Event.AT_HOME, f"recipient {self.recipient} on no door")

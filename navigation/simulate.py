@@ -93,6 +93,8 @@ class Scenario:
         take_after_s: how long the recipient takes to come for the mail.
         obstacle: something in the way for a while, or None.
         link_outage: (from_s, seconds) when the board goes silent, or None.
+        cancel_at_s, estop_at_s: mission time when someone cancels the mission or presses
+            the emergency stop, or None.
         seed: the seed of the camera noise and the board's slip.
     """
 
@@ -106,6 +108,8 @@ class Scenario:
     take_after_s: float = 3.0
     obstacle: Obstacle | None = None
     link_outage: tuple[float, float] | None = None
+    cancel_at_s: float | None = None
+    estop_at_s: float | None = None
     seed: int = 0
 
     @property
@@ -211,7 +215,7 @@ def _ir_source(scenario: Scenario, clock: Clock, t0: list[float]) -> Callable:
 
 class _Recorder(MissionObserver):
     """Keeps the track (true, odometry, estimate), key frames and progress lines; silences the
-    board during the scenario's link outage."""
+    board during the scenario's link outage, cancels or stops the mission when it says."""
 
     def __init__(
         self, board: SimulatedBoard, start: Pose, progress: Callable[[str], None] | None,
@@ -219,12 +223,16 @@ class _Recorder(MissionObserver):
     ) -> None:  # fmt: skip
         self.board = board
         self.outage = outage
+        self.mission: Mission | None = None
+        self.cancel_at_s: float | None = None
+        self.estop_at_s: float | None = None
         self.start = start
         self.progress = progress
         self.track: list[TrackPoint] = []
         self.keyframes: list[KeyFrame] = []
         self.centring_error: tuple[float, float] | None = None
         self._views = 0
+        self._last_view: tuple | None = None
 
     def _say(self, text: str) -> None:
         if self.progress is not None:
@@ -241,6 +249,12 @@ class _Recorder(MissionObserver):
         if self.outage is not None:  # the board falls silent for a while
             start, length = self.outage
             self.board.set_faults(Faults(silent=start <= t_s < start + length))
+        if self.cancel_at_s is not None and t_s >= self.cancel_at_s:
+            self.cancel_at_s = None
+            self.mission.cancel()
+        if self.estop_at_s is not None and t_s >= self.estop_at_s:
+            self.estop_at_s = None
+            self.mission.emergency_stop()
         p = self.board.true_pose()
         o = compose(self.start, odom)
         self.track.append(TrackPoint(t_s, state.name, (p.x_m, p.y_m, p.yaw_rad),
@@ -249,12 +263,16 @@ class _Recorder(MissionObserver):
 
     def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None:
         self._views += 1
+        self._last_view = (t_s, image, view)
         if state == State.CENTRING and self._views == 1:
             self._keep(t_s, "centring", "first view: " + _describe(view), image, view)
 
     def on_centred(self, t_s: float, estimate: Pose) -> None:
         p = self.board.true_pose()
         self.centring_error = (abs(p.yaw_rad), abs(p.y_m))
+        if self._last_view is not None:
+            t, image, view = self._last_view
+            self._keep(t, "centring", "centred: " + _describe(view), image, view)
 
     def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None:
         person = reading.match.person.name if reading.match and reading.match.person else "-"
@@ -265,16 +283,17 @@ class _Recorder(MissionObserver):
         self._say(f"{t_s:7.1f} s  read door {door.id}: {reading.kind} {reading.text!r} -> {person}")
 
     def _keep(self, t_s, kind, caption, image, view: CorridorView) -> None:
-        segs = tuple((e.image.x0, e.image.y0, e.image.x1, e.image.y1) for e in view.edges
-                     if hasattr(e, "image"))  # fmt: skip
+        segs = tuple((e.segment.x0, e.segment.y0, e.segment.x1, e.segment.y1)
+                     for e in view.edges)  # fmt: skip
+        segs += tuple((c.x0, c.y0, c.x1, c.y1) for c in view.corridor_lines)
         self.keyframes.append(KeyFrame(t_s, kind, caption, image, segments=segs))
 
 
 def _describe(view: CorridorView) -> str:
     h = view.heading_deg
     o = view.offset_m
-    return (f"{view.verdict.value}; heading {'?' if h is None else f'{h.value:+.1f} deg'}, "
-            f"offset {'?' if o is None else f'{o.value * 100:+.0f} cm'}")  # fmt: skip
+    return (f"{view.verdict.value}; heading {'?' if h is None else f'{h.value:+.2f} deg'}, "
+            f"offset {'?' if o is None else f'{o.value * 100:+.1f} cm'}")  # fmt: skip
 
 
 def run_delivery(
@@ -319,10 +338,12 @@ def run_delivery(
             base = stack.enter_context(MBase.open(board.port, base_config, clock=clock))
             t0[0] = clock.now()
             recorder = _Recorder(board, start, progress, scenario.link_outage)
+            recorder.cancel_at_s, recorder.estop_at_s = scenario.cancel_at_s, scenario.estop_at_s
             taken = _Taker(scenario, clock)
-            mission = Mission(scenario.world, scenario.recipient, base, _Camera(scenario, board),
-                              reader, clock, params, taken, recorder,
-                              start_pose=scenario.start_pose)  # fmt: skip
+            camera = _Camera(scenario, board)
+            mission = Mission(scenario.world, scenario.recipient, base, camera, reader, clock,
+                              params, taken, recorder, start_pose=scenario.start_pose)  # fmt: skip
+            recorder.mission = mission
             outcome = mission.run()
             end = board.true_pose()
             est = mission.fuser.pose

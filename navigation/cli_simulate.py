@@ -1,0 +1,149 @@
+"""``mailbot simulate``: a delivery in simulation, or randomised trials of many.
+
+The simulated board runs on a real pty, the production driver talks to it, the camera is
+rendered from the simulator's true pose and the mission does the rest (see
+:mod:`navigation.simulate`). Virtual time by default (faster than real time, the same result
+for the same seed); ``--realtime`` to watch it live.
+
+Exit codes: 0 delivered (or trials run), 1 bad input, 3 the mission did not deliver.
+"""
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+from navigation.cli_common import print_json, progress_bar
+from navigation.errors import UsageError
+from navigation.eval_common import run_all
+from navigation.mission_log import MissionRecord, summarise
+from navigation.sim_report import write_run, write_trials
+from navigation.simulate import make_scenario, run_delivery
+from navigation.world import World, default_world, load_world
+from vision.directory import canonical
+
+__all__ = ["add_parsers", "find_person"]
+
+NOT_DELIVERED = 3
+DEFAULT_RECIPIENT = "María Núñez"
+
+
+def find_person(world: World, name: str) -> str:
+    """The map's person called ``name`` (case, accents, titles and dots do not matter).
+
+    Raises:
+        UsageError: nobody of that name in the map, naming who is.
+    """
+    want = canonical(name)
+    for p in world.people:
+        if want in (canonical(p.name), canonical(f"{p.title} {p.name}")):
+            return p.name
+    known = ", ".join(p.name for p in world.people)
+    raise UsageError(f"--to {name!r}: nobody of that name in the map {world.source} "
+                     f"(its people: {known}); give one of them or another --map")  # fmt: skip
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value}: give at least 1")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value}: give a non-negative seed")
+    return value
+
+
+def _trial(job: tuple[World, int, str]) -> MissionRecord:
+    """One randomised trial, without its images and track (a worker process's job)."""
+    world, seed, engine = job
+    record = run_delivery(make_scenario(world, seed), engine=engine)
+    return dataclasses.replace(record, keyframes=(), track=())
+
+
+def _say(line: str) -> None:
+    print(line, flush=True)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    world = load_world(args.map) if args.map else default_world()
+    out = args.out
+    if args.trials is not None:
+        if args.to is not None:
+            raise UsageError("--to and --trials: trials draw their recipients; give one or the "
+                             "other")  # fmt: skip
+        jobs = [(world, args.seed + i, args.engine) for i in range(args.trials)]
+        records = run_all(_trial, jobs, args.workers, progress_bar("trials", "trial"))
+        paths = write_trials(records, out)
+        summary = summarise(records).to_json()
+        if args.json:
+            print_json({"summary": summary, "files": {k: str(v) for k, v in paths.items()}})
+        else:
+            _print_trials(summary, paths)
+        return 0
+    recipient = find_person(world, args.to or DEFAULT_RECIPIENT)
+    scenario = make_scenario(world, args.seed, recipient)
+    if not args.json:
+        x, y, yaw = scenario.start_pose
+        print(f"delivering to {recipient} (door {scenario.expected_door or 'none'}); start "
+              f"x {x:.2f} m, y {y:+.2f} m, yaw {yaw * 57.29578:+.1f} deg; "
+              f"{'real' if args.realtime else 'virtual'} time")  # fmt: skip
+    record = run_delivery(scenario, realtime=args.realtime, engine=args.engine,
+                          progress=None if args.json else _say)  # fmt: skip
+    paths = write_run(record, world, out)
+    if args.json:
+        print_json(json.loads(paths["summary"].read_text()))
+    else:
+        verdict = f"delivered at door {record.door_id}" if record.success else "not delivered"
+        print(f"{verdict}: {record.reason}; {record.time_s:.1f} s of mission time in "
+              f"{record.wall_time_s:.1f} s ({record.speedup:.1f}x), {record.distance_m:.1f} m; "
+              f"run folder {out}")  # fmt: skip
+    return 0 if record.success else NOT_DELIVERED
+
+
+def _print_trials(summary: dict, paths: dict) -> None:
+    s = summary
+    print(f"{s['successes']}/{s['trials']} delivered ({100 * s['success_rate']:.1f} %), "
+          f"right door {s['right_doors']}/{s['trials']}")  # fmt: skip
+    for key, value in s.items():
+        if key not in ("successes", "trials", "success_rate", "right_doors"):
+            print(f"  {key}: {value}")
+    print(f"report: {paths['markdown']}")
+
+
+def add_parsers(groups: argparse._SubParsersAction) -> None:
+    sim = groups.add_parser(
+        "simulate", help="deliver mail in simulation (board on a pty, driver, camera, mission)",
+        description="Run a delivery mission against the simulated base (on a real pty, through "
+        "the production driver) and the simulated camera: centre in the corridor, drive along "
+        "it, stop at each door, read the plate, deliver at the recipient's office. Prints the "
+        "progress and writes a run folder (summary.json, trajectory.png, timeline.png, "
+        "keyframes/). With --trials, runs randomised trials and reports the success rate. "
+        f"Exit code {NOT_DELIVERED} when a single mission does not deliver.",
+    )  # fmt: skip
+    sim.add_argument("--to", metavar="NAME",
+                     help=f"the recipient, in the map (default {DEFAULT_RECIPIENT!r})")  # fmt: skip
+    sim.add_argument("--map", type=Path, help="map TOML (default: the thesis corridor)")
+    sim.add_argument("--seed", type=_seed, default=0,
+                     help="seed of the start pose, light, noise (default 0)")  # fmt: skip
+    sim.add_argument("--trials", type=_positive_int, metavar="N",
+                     help="run N randomised trials (seeds S, S+1, ...)")  # fmt: skip
+    sim.add_argument("--realtime", action="store_true",
+                     help="real time, to watch it (default: virtual time, faster)")  # fmt: skip
+    sim.add_argument("--engine", choices=("tesseract", "template"), default="tesseract",
+                     help="OCR engine (default tesseract)")  # fmt: skip
+    sim.add_argument("--workers", type=_positive_int, default=None,
+                     help="processes for --trials (default: every core)")  # fmt: skip
+    sim.add_argument("--out", type=Path, default=Path("out/simulate"),
+                     help="run folder (default out/simulate)")  # fmt: skip
+    sim.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    sim.set_defaults(handler=_simulate)

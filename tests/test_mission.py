@@ -1,0 +1,173 @@
+"""The mission in closed loop: simulated deliveries through the real driver over a pty, the
+rendered camera and the plate reader, in virtual time; and every failure path."""
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from navigation.errors import ConfigError
+from navigation.mission import MissionParams
+from navigation.mission_fsm import TABLE, State
+from navigation.render import RenderOptions
+from navigation.simulate import Obstacle, Scenario, make_scenario, run_delivery
+from navigation.world import default_world
+
+WORLD = default_world()
+FIRST = "Álvaro Muñoz"  # door L2, the first one the robot reads
+
+
+def _path(record) -> list[tuple[str, str]]:
+    return [(t.source, t.target) for t in record.transitions]
+
+
+def _check_rows(record) -> None:
+    """Every logged transition is a row of the table (resumes aside), in time order."""
+    times = [t.t_s for t in record.transitions]
+    assert times == sorted(times)
+    for t in record.transitions:
+        row = TABLE[(State[t.source], _event(t.event))]
+        assert row.why == t.why
+        assert row.target == "resume" or row.target.name == t.target
+
+
+def _event(name: str):
+    from navigation.mission_fsm import Event
+
+    return Event[name]
+
+
+def _scenario(**kw) -> Scenario:
+    base = Scenario(WORLD, FIRST, (0.6, 0.2, math.radians(8)), RenderOptions(), seed=5)
+    return replace(base, **kw)
+
+
+@pytest.fixture(scope="module")
+def delivery():
+    return run_delivery(_scenario())
+
+
+def test_a_delivery_to_the_first_door_ends_at_it(delivery):
+    r = delivery
+    assert r.success and r.door_id == "L2" == r.expected_door
+    assert _path(r) == [
+        ("IDLE", "CENTRING"), ("CENTRING", "CRUISING"), ("CRUISING", "TURNING"),
+        ("TURNING", "READING"), ("READING", "DELIVERING"), ("DELIVERING", "DONE"),
+    ]  # fmt: skip
+    _check_rows(r)
+    assert r.readings[0].person == FIRST and r.readings[0].votes == 3
+
+
+def test_after_centring_the_true_pose_meets_the_bar(delivery):
+    heading, offset = delivery.centring_error
+    assert heading <= math.radians(1.0)
+    assert offset <= 0.05
+
+
+def test_the_robot_stopped_facing_the_plate_at_the_reading_distance(delivery):
+    x, y, yaw = delivery.track[-1].true
+    assert x == pytest.approx(2.0, abs=0.05)  # the door's x
+    assert yaw == pytest.approx(math.pi / 2, abs=math.radians(3))  # facing the left wall
+    # 1.5 m from the plate on the wall at y = 1.25
+    assert 1.25 - y == pytest.approx(1.5, abs=0.05)
+
+
+def test_the_same_scenario_gives_the_same_result(delivery):
+    # the same states, events, door and reads; the poses agree to a few mm (most runs
+    # repeat to the bit; a rare ordering of two threads at one instant remains)
+    again = run_delivery(_scenario())
+    assert [(t.source, t.event, t.target) for t in again.transitions] == [
+        (t.source, t.event, t.target) for t in delivery.transitions
+    ]
+    assert again.door_id == delivery.door_id
+    assert [(x.door_id, x.status, x.person) for x in again.readings] == [
+        (x.door_id, x.status, x.person) for x in delivery.readings
+    ]
+    assert again.track[-1].true == pytest.approx(delivery.track[-1].true, abs=0.05)
+
+
+def test_virtual_time_runs_faster_than_real_time(delivery):
+    # the bar (5x on one core) is measured by bench/mission.py; here only that it is faster
+    assert delivery.time_s > delivery.wall_time_s
+
+
+def test_an_obstacle_stops_the_robot_until_it_is_gone():
+    ob = Obstacle(1.1, 0.0, from_s=0.0, until_s=6.0)
+    r = run_delivery(_scenario(obstacle=ob))
+    assert r.success
+    waits = [t for t in r.transitions if t.target == "WAITING_OBSTACLE"]
+    assert waits, _path(r)
+    resumed = next(t for t in r.transitions if t.source == "WAITING_OBSTACLE")
+    assert resumed.event == "CLEARED" and resumed.target == waits[0].source
+    assert resumed.t_s >= 6.0 + 1.0 - 0.11  # gone at 6 s, then clear for 1 s
+
+
+def test_an_obstacle_that_stays_fails_the_mission_with_the_base_stopped():
+    params = MissionParams(timeouts_s=((State.WAITING_OBSTACLE, 3.0),))
+    r = run_delivery(_scenario(obstacle=Obstacle(1.1, 0.0)), params=params)
+    assert not r.success and r.reason == "the obstacle stayed"
+    assert r.track[-1].true == pytest.approx(r.track[-5].true, abs=1e-3)  # stopped
+
+
+def test_when_the_link_is_lost_the_mission_waits_and_goes_on():
+    r = run_delivery(_scenario(link_outage=(4.0, 1.5)))
+    assert r.success and r.door_id == "L2"
+    assert any(t.target == "WAITING_LINK" for t in r.transitions)
+    back = next(t for t in r.transitions if t.source == "WAITING_LINK")
+    assert back.event == "LINK_BACK"
+
+
+def test_a_link_that_stays_down_fails_the_mission():
+    params = MissionParams(timeouts_s=((State.WAITING_LINK, 2.0),))
+    r = run_delivery(_scenario(link_outage=(3.0, 100.0)), params=params)
+    assert not r.success and r.reason == "the base stayed silent"
+
+
+def test_cancel_ends_the_mission_and_stops_the_base():
+    r = run_delivery(_scenario(cancel_at_s=4.0))
+    assert _path(r)[-1][1] == "CANCELLED" and r.transitions[-1].event == "CANCEL"
+    assert r.transitions[-1].t_s == pytest.approx(4.0, abs=0.11)
+    assert not r.success
+
+
+def test_emergency_stop_ends_the_mission_and_stops_the_base():
+    r = run_delivery(_scenario(estop_at_s=12.0))
+    last = r.transitions[-1]
+    assert last.event == "ESTOP" and last.target == "CANCELLED"
+    assert last.t_s == pytest.approx(12.0, abs=0.11)
+    assert not r.success
+
+
+def test_nobody_taking_the_mail_still_delivers_at_the_right_door():
+    params = MissionParams(timeouts_s=((State.DELIVERING, 2.0),))
+    r = run_delivery(_scenario(present=False), params=params)
+    assert r.success and r.door_id == "L2"
+    assert r.reason == "delivered at the right door; nobody confirmed"
+
+
+def test_randomised_scenarios_repeat_by_seed_and_differ_between_seeds():
+    a, b, c = make_scenario(WORLD, 4), make_scenario(WORLD, 4), make_scenario(WORLD, 5)
+    assert a == b and a != c
+    _, hy, hyaw = WORLD.home
+    for s in (make_scenario(WORLD, k) for k in range(30)):
+        assert abs(s.start_pose[1] - hy) <= 0.4
+        assert abs(s.start_pose[2] - hyaw) <= math.radians(15)
+        assert s.recipient in {p.name for p in s.world.people}
+        assert s.expected_door is not None
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("tick_s", 0.0), ("cruising_frame_s", -1.0), ("reading_distance_m", math.nan),
+     ("min_fixes", 0), ("reading_frames", 1.5), ("max_reapproaches", -1)],
+)  # fmt: skip
+def test_bad_mission_parameters_name_themselves(field, value):
+    with pytest.raises(ConfigError, match=field):
+        MissionParams(**{field: value})
+
+
+def test_a_bad_seed_is_a_usage_error():
+    from navigation.errors import UsageError
+
+    with pytest.raises(UsageError, match="seed"):
+        make_scenario(WORLD, -1)
