@@ -38,9 +38,11 @@ import time
 from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass, field
 
-__all__ = ["Clock", "VirtualClock"]
+__all__ = ["EPS_S", "Clock", "VirtualClock"]
 
 _POLL_S = 0.05  # real seconds a virtual wait blocks before it looks again (a safety net)
+_GRID_PER_S = 1_000_000  # virtual time moves in whole microseconds
+EPS_S = 1e-6 / 2  # compare times on the clock with this much slack (half a grid step)
 
 
 class Clock:
@@ -127,7 +129,7 @@ class VirtualClock(Clock):
     virtual = True
 
     def __init__(self, start_s: float = 0.0, stall_s: float = 0.25) -> None:
-        self._t = float(start_s)
+        self._t = round(float(start_s) * _GRID_PER_S) / _GRID_PER_S
         self._stall_s = stall_s
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
@@ -242,12 +244,18 @@ class VirtualClock(Clock):
                 self._parts.waiting.pop(me, None)
                 self._changed.notify_all()
 
+    def _deadline(self, seconds: float) -> float:
+        """Now plus ``seconds``, up to the next whole microsecond: every moment of virtual
+        time is on that grid, so a deadline asked for as ``D - now`` is D itself, whenever it
+        is asked (float sums would differ in the last bit, and with them the run)."""
+        return math.ceil((self._t + max(0.0, seconds)) * _GRID_PER_S - 1e-3) / _GRID_PER_S
+
     def _due(self, deadline: float) -> bool:
         return self._closed or self._t >= deadline
 
     def sleep(self, seconds: float) -> None:
         with self._lock:
-            deadline = self._t + max(0.0, seconds)
+            deadline = self._deadline(seconds)
             me = threading.get_ident()
             self._parts.waiting[me] = _Waiter(deadline, self._wake_sleepers)
             self._changed.notify_all()
@@ -263,7 +271,7 @@ class VirtualClock(Clock):
             self._changed.notify_all()
 
     def wait(self, cond: threading.Condition, timeout_s: float) -> None:
-        deadline = self._t + max(0.0, timeout_s)
+        deadline = self._deadline(timeout_s)
         if self._due(deadline):
             return
 
@@ -283,14 +291,14 @@ class VirtualClock(Clock):
         cond.notify_all()
 
     def wait_event(self, event: threading.Event, timeout_s: float) -> bool:
-        deadline = self._t + max(0.0, timeout_s)
+        deadline = self._deadline(timeout_s)
         with self._waiting(_Waiter(deadline, ready=event.is_set)):
             while not event.is_set() and not self._due(deadline):
                 event.wait(0.002)
         return event.is_set()
 
     def wait_readable(self, fds: list[int], timeout_s: float) -> list[int]:
-        deadline = self._t + max(0.0, timeout_s)
+        deadline = self._deadline(timeout_s)
         ready, _, _ = select.select(fds, [], [], 0)
         if ready:
             return ready

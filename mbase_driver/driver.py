@@ -32,7 +32,7 @@ import serial
 
 from mbase_driver import codec
 from mbase_driver.capture import TO_BOARD, TO_HOST, CaptureWriter
-from mbase_driver.clock import Clock
+from mbase_driver.clock import EPS_S, Clock
 from mbase_driver.codec import (
     AnalogReport,
     CloseController,
@@ -490,7 +490,7 @@ class MBase:
             return self._queue.popleft()
         if self._motion:
             return self._motion.pop(0)
-        if self._link_up and now - self._last_motion_sent_s >= self.config.refresh_s:
+        if self._link_up and now - self._last_motion_sent_s >= self.config.refresh_s - EPS_S:
             self._motion = list(self._current_motion)
             return self._motion.pop(0)
         return None
@@ -505,7 +505,7 @@ class MBase:
                     now = self._clock.now()
                     slot = self._last_sent_s + pacing
                     port = self._port
-                    if port is not None and now >= slot:
+                    if port is not None and now >= slot - EPS_S:
                         command = self._next_frame(now)
                         if command is not None:
                             break

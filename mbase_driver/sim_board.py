@@ -29,7 +29,7 @@ import numpy as np
 
 from mbase_driver import codec
 from mbase_driver.capture import TO_BOARD, TO_HOST
-from mbase_driver.clock import Clock
+from mbase_driver.clock import EPS_S, Clock
 from mbase_driver.codec import (
     AnalogReport,
     Command,
@@ -291,7 +291,7 @@ class SimulatedBoard:
                     self._connect()
                     pty = self._pty
                 self._catch_up(now)
-                if now >= next_report:
+                if now >= next_report - EPS_S:
                     next_report += period
                     if next_report < now:
                         next_report = now + period

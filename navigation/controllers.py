@@ -14,7 +14,7 @@ mm/s and deg/s, and the laws are made to work with that rounding.
   ============================  ===========================  =================================
   law                           done when                    what it is
   ============================  ===========================  =================================
-  :func:`centring_command`      :func:`is_centred`           centre-line law at a crawl
+  :func:`centring_command`      :func:`is_centred`           centre-line law, slowly
   :func:`line_follow_command`   :func:`at_stop`              centre-line law, stop profile
   :func:`turn_command`          :func:`is_facing`            turn in place, saturated
   :func:`drive_to_command`      :func:`at_target`            pure pursuit, forwards or back
@@ -73,6 +73,9 @@ _DRIVE_MAX_CURVATURE_1_M = 2.0
 # PoseFuser: vision is not used within this angle of facing a side wall (|heading| < 45 deg is
 # what vision.positioning assumes)
 _WALL_FACING_RAD = math.radians(30.0)
+# PoseFuser: after this many frames in a row reject a measurement, the estimate is taken to be
+# what is wrong (odometry that drifted beyond its model), and the next one is believed
+_REJECTIONS_BEFORE_RESET = 3
 
 
 # --- poses ---------------------------------------------------------------------------------
@@ -151,7 +154,7 @@ class ControlParams:
         max_speed_m_s: forward/backward speed limit (the base's ``max_speed_m_s``).
         max_turn_rad_s: turn-rate limit.
         cruise_speed_m_s: line following along the corridor.
-        centring_speed_m_s: the crawl while centring at the start.
+        centring_speed_m_s: the slow drive while centring at the start.
         approach_speed_m_s: short straight moves (:func:`drive_to_command`).
         decel_m_s2: deceleration limit when stopping at a point.
         stop_gain_1_s: final approach to a stop, ``v = k d`` (below ``decel / k`` m/s).
@@ -260,19 +263,22 @@ class FusionParams:
         yaw_drift_rad: sd of the yaw drift that 1 m of travel adds (variance grows in
             proportion to distance; ~1 % wheel scale error over a 0.41 m track).
         yaw_drift_per_turn: sd of the yaw error that turning 1 rad adds (rad; variance in
-            proportion to the angle turned).
+            proportion to the angle turned): 3 deg after a half turn, for the turn scale
+            error of a few per cent that turns in place show.
         lateral_drift_m: sd of the sideways slip that 1 m of travel adds (variance in
             proportion to distance).
         heading_step_rad: the odometry's heading resolution (whole degrees): each report's
             heading carries a rounding error of variance step^2 / 12.
         gate_sigma: a vision measurement further than this many sd of its innovation from the
-            prediction is rejected as an outlier (``math.inf``: never).
+            prediction is rejected as an outlier (``math.inf``: never); after three frames in
+            a row rejected, the next one is believed (with the estimate's variance raised to
+            its innovation's square), so that a drifted estimate cannot lock vision out.
     """
 
     start_y_sd_m: float = 0.5
     start_yaw_sd_rad: float = math.radians(20.0)
     yaw_drift_rad: float = 0.03
-    yaw_drift_per_turn: float = 0.01
+    yaw_drift_per_turn: float = 0.03
     lateral_drift_m: float = 0.002
     heading_step_rad: float = math.radians(1.0)
     gate_sigma: float = 5.0
@@ -308,12 +314,10 @@ class PoseFuser:
     A vision frame, taken at some earlier odometry, corrects y and yaw at that odometry with a
     Kalman update, and T is moved so that the pose at that odometry is the corrected one.
 
-    The odometry's heading comes in whole degrees. The board's own heading is tracked inside
-    the rounding interval of each report (moved only as far as the report forces it), so the
-    pose does not jump by a degree when a report ticks over; what is left of the rounding is
-    treated as white noise of variance step^2/12 on each report, not as drift: it is added to
-    the state's yaw variance in :attr:`sd` and before each vision update (which corrects it
-    with the rest of the pose's error), but does not accumulate.
+    The odometry's heading comes in whole degrees. That rounding is treated as white noise of
+    variance step^2/12 on each report, not as drift: it is added to the state's yaw variance
+    in :attr:`sd` and before each vision update (which corrects it with the rest of the pose's
+    error), but does not accumulate.
 
     A frame is taken at an odometry older than the latest: the covariance is propagated back
     to it, updated, and forward again, which counts that stretch's process noise twice (a
@@ -326,7 +330,8 @@ class PoseFuser:
     vision.positioning's |heading| < 45 deg does not hold) measurements are not used.
 
     ``rejected`` counts the vision measurements not used (outliers beyond ``gate_sigma``,
-    frames while facing a wall). Not thread-safe: one owner calls it.
+    frames while facing a wall). Three frames in a row beyond the gate, though, and the next
+    is believed: the estimate has drifted, not the camera. Not thread-safe: one owner calls it.
 
     Example::
 
@@ -353,12 +358,13 @@ class PoseFuser:
         """
         self.params = params if params is not None else FusionParams()
         start = _as_pose(start_pose_map, "start_pose_map")
-        self._odom = _as_pose(start_odom, "start_odom")  # with the tracked heading
+        self._odom = _as_pose(start_odom, "start_odom")
         self._T = compose(start, invert(self._odom))
         p = self.params
         self._P = np.diag([p.start_y_sd_m**2, p.start_yaw_sd_rad**2])
         self._q_var = p.heading_step_rad**2 / 12
         self.rejected = 0
+        self._rejected_in_a_row = [0, 0]  # offset, heading
 
     @property
     def pose(self) -> Pose:
@@ -375,22 +381,8 @@ class PoseFuser:
         """(2, 2) float64 covariance of (y, yaw) of the state, without the heading rounding."""
         return self._P.copy()
 
-    def _track_heading(self, odom: Pose) -> Pose:
-        """The odometry with the board's heading tracked inside its rounding interval.
-
-        The board rounds its heading to whole steps; the true value lies within half a step of
-        the report. The tracked heading moves only as far as the report forces it (to the
-        nearer edge of that interval), so a report that ticks over by one step while the
-        heading has moved a little moves the pose a little, not by a whole step.
-        """
-        half = self.params.heading_step_rad / 2
-        d = wrap_angle(odom.yaw_rad - self._odom.yaw_rad)
-        if abs(d) <= half:
-            return Pose(odom.x_m, odom.y_m, self._odom.yaw_rad)
-        return Pose(odom.x_m, odom.y_m, wrap_angle(odom.yaw_rad - math.copysign(half, d)))
-
     def _advance(self, odom: Pose) -> None:
-        """Move the latest odometry to ``odom`` (heading already tracked), growing P."""
+        """Move the latest odometry to ``odom``, growing P."""
         before = self.pose
         u = compose(invert(self._odom), odom)
         self._odom = odom
@@ -413,7 +405,7 @@ class PoseFuser:
         Returns:
             The map pose now.
         """
-        self._advance(self._track_heading(_as_pose(odom_xy_yaw, "odometry")))
+        self._advance(_as_pose(odom_xy_yaw, "odometry"))
         return self.pose
 
     def correct(
@@ -438,7 +430,7 @@ class PoseFuser:
         Raises:
             UsageError: a measurement that is not (finite value, positive finite sd).
         """
-        frame = self._track_heading(_as_pose(odom_at_frame, "odom_at_frame"))
+        frame = _as_pose(odom_at_frame, "odom_at_frame")
         measured = [
             (row, _measurement(m, name))
             for row, m, name in ((0, offset, "offset"), (1, heading, "heading"))
@@ -465,8 +457,14 @@ class PoseFuser:
         for row, (value, sd) in measured:
             innovation = value - pose.y_m if row == 0 else wrap_angle(value - pose.yaw_rad)
             if abs(innovation) > self.params.gate_sigma * math.sqrt(prior[row, row] + sd**2):
-                self.rejected += 1
-                continue
+                if self._rejected_in_a_row[row] < _REJECTIONS_BEFORE_RESET:
+                    self._rejected_in_a_row[row] += 1
+                    self.rejected += 1
+                    continue
+                # vision has disagreed for a while: the estimate is what is wrong
+                prior[row, :] = prior[:, row] = 0.0
+                prior[row, row] = innovation**2
+            self._rejected_in_a_row[row] = 0
             rows.append(row)
             innovations.append(innovation)
             variances.append(sd**2)

@@ -10,10 +10,14 @@ board, virtual time).
 
 What each state does:
 
-* **centring**: a camera frame every ``centring_frame_s``; its heading and lateral offset
-  correct the pose fused with odometry (:class:`navigation.controllers.PoseFuser`); the
-  centre-line law crawls onto the line; centred when the estimate is within the tolerances
-  after at least ``min_fixes`` frames that measured both.
+* **centring**, in look-and-move cycles near home: standing still, ``look_frames`` camera
+  frames measure heading and lateral offset and correct the pose fused with odometry
+  (:class:`navigation.controllers.PoseFuser`); centred when the fused pose and the last frame
+  are within the tolerances; else a move: with an offset, turn towards a point on the
+  centre line ``centring_lead_m`` ahead (at least twice the offset), drive there and turn
+  along the corridor; with a heading error only, a slow open-loop turn by the measured
+  angle (odometry's heading comes in whole degrees, too coarse for the last half degree);
+  then look again.
 * **cruising**: follow the centre line to the next door not yet read (from the map, in order),
   correcting the pose from a frame every ``cruising_frame_s``, and stop at its x.
 * **turning to a door**: turn to face its wall, back off to the reading distance.
@@ -54,7 +58,6 @@ from navigation.controllers import (
     PoseFuser,
     at_stop,
     at_target,
-    centring_command,
     doors_along,
     drive_to_command,
     is_centred,
@@ -87,7 +90,12 @@ class MissionParams:
         tick_s: the control period.
         centring_frame_s, cruising_frame_s: time between camera frames while centring and
             while cruising.
-        min_fixes: frames measuring both heading and offset before the robot may be centred.
+        look_frames: frames taken standing still in each look while centring.
+        centring_lead_m: how far ahead a centring move meets the centre line (at least).
+        fine_turn_rad_s: the open-loop turn rate for the last degrees of heading.
+        gate_sigmas: a frame's heading or offset further than this many standard deviations
+            (plus a floor) from the fused pose is an outlier and not used, once the pose is
+            known.
         reading_distance_m: horizontal distance from the plate to read it from.
         reading_frames: frames read and voted on at a door.
         reading_frame_s: time between them.
@@ -100,9 +108,12 @@ class MissionParams:
     control: ControlParams = field(default_factory=ControlParams)
     fusion: FusionParams = field(default_factory=FusionParams)
     tick_s: float = 0.1
-    centring_frame_s: float = 0.3
+    centring_frame_s: float = 0.2
     cruising_frame_s: float = 0.6
-    min_fixes: int = 4
+    look_frames: int = 2
+    centring_lead_m: float = 0.5
+    fine_turn_rad_s: float = math.radians(1.0)
+    gate_sigmas: float = 4.0
     reading_distance_m: float = 1.5
     reading_frames: int = 3
     reading_frame_s: float = 0.3
@@ -113,11 +124,12 @@ class MissionParams:
 
     def __post_init__(self) -> None:
         for name in ("tick_s", "centring_frame_s", "cruising_frame_s", "reading_distance_m",
-                     "reading_frame_s", "reapproach_step_m", "obstacle_clear_s"):  # fmt: skip
+                     "reading_frame_s", "reapproach_step_m", "obstacle_clear_s",
+                     "centring_lead_m", "fine_turn_rad_s", "gate_sigmas"):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"[mission] {name} = {value!r}: give a positive number")
-        for name in ("min_fixes", "reading_frames"):
+        for name in ("look_frames", "reading_frames"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError(f"[mission] {name} = {value!r}: give a whole number >= 1")
@@ -167,7 +179,8 @@ class MissionOutcome:
     time_s: float
 
 
-_Leg = tuple[str, object]  # ("turn", yaw_rad), ("drive", (x_m, y_m)) or ("follow", x_m)
+# ("turn", yaw_rad), ("drive", (x_m, y_m)), ("follow", x_m) or ("spin", (w_rad_s, until_s))
+_Leg = tuple[str, object]
 
 
 class Mission:
@@ -319,8 +332,8 @@ class Mission:
     # --- vision ----------------------------------------------------------------------------
 
     def _look(self, odom, period_s: float) -> CorridorView | None:
-        """A camera frame now and then; its heading and offset correct the pose. The view
-        when a frame was taken, else None."""
+        """A camera frame now and then; its heading and offset correct the pose (outliers
+        left out once the pose is known). The view when a frame was taken, else None."""
         if self.clock.now() < self._next_frame or odom is None:
             return None
         self._next_frame = self.clock.now() + period_s
@@ -332,12 +345,29 @@ class Mission:
             # offset to the camera's left, which is the map's right
             heading = None if heading is None else (wrap_angle(math.pi + heading[0]), heading[1])
             offset = None if offset is None else (-offset[0], offset[1])
+        if self._fixes:
+            heading, offset = self._gate(heading, offset)
         if heading is not None or offset is not None:
             self.fuser.correct(odom, heading, offset)
         if heading is not None and offset is not None:
             self._fixes += 1
         self.observer.on_view(self._now(), self.state, image, view)
         return view
+
+    def _gate(self, heading, offset):
+        """The measurements that agree with the fused pose: within gate_sigmas standard
+        deviations of both, plus 0.5 deg or 2 cm (a door frame taken for the wall's foot
+        gives offsets 10 cm off)."""
+        pose, sd, k = self.fuser.pose, self.fuser.sd, self.params.gate_sigmas
+        if heading is not None:
+            gap = abs(wrap_angle(heading[0] - pose.yaw_rad))
+            if gap > k * math.hypot(sd.yaw_rad, heading[1]) + math.radians(0.5):
+                heading = None
+        if offset is not None:
+            gap = abs(offset[0] - pose.y_m)
+            if gap > k * math.hypot(sd.y_m, offset[1]) + 0.02:
+                offset = None
+        return heading, offset
 
     # --- legs: turn, then drive, then turn -----------------------------------------------
 
@@ -359,6 +389,10 @@ class Mission:
             if kind == "turn":
                 if not is_facing(pose.yaw_rad, goal, c):
                     return turn_command(pose.yaw_rad, goal, c)
+            elif kind == "spin":  # open loop: turn at w until the given time
+                w, until = goal
+                if self.clock.now() < until - 1e-9:
+                    return Command(0.0, w)
             elif kind == "follow":  # the centre line, either way, to x = goal
                 if not at_stop(pose, goal, c):
                     way = 1 if math.cos(pose.yaw_rad) >= 0 else -1
@@ -375,19 +409,51 @@ class Mission:
 
     def _enter_centring(self) -> None:
         self._fixes = 0
+        self._looked = 0
+        self._view: CorridorView | None = None
         self._pending = list(doors_along(self.world, self.world.home[0] - 1e-6))
         for door in self._pending:
             self._attempts[door.id] = 0
 
-    def _do_centring(self, pose, odom, obstacle) -> Command:
+    def _do_centring(self, pose, odom, obstacle) -> Command | None:
+        if self._legs:  # moving
+            command = self._follow_legs(pose)
+            if command is not None:
+                return command
+            self._looked = 0  # arrived: stand still a frame period, then look
+            self._next_frame = self.clock.now() + self.params.centring_frame_s
+            return STOP
         view = self._look(odom, self.params.centring_frame_s)
+        if view is None:
+            return STOP
+        self._looked += 1
+        self._view = view
+        if self._looked < self.params.look_frames:
+            return STOP
         pose = self.fuser.pose
-        if view is not None and self._fixes >= self.params.min_fixes and self._centred(pose, view):
+        if self._fixes and self._centred(pose, view):
             self.observer.on_centred(self._now(), pose)
             self._go(Event.CENTRED, f"y {pose.y_m * 100:+.1f} cm, yaw "
                      f"{math.degrees(pose.yaw_rad):+.2f} deg (estimated)")  # fmt: skip
             return None
-        return centring_command(pose, self.params.control)
+        self._legs = self._centring_move(pose)
+        self._looked = 0
+        return STOP
+
+    def _centring_move(self, pose: Pose) -> list[_Leg]:
+        """The move after a look: onto the centre line ahead, or turn the heading error out."""
+        c, p = self.params.control, self.params
+        if not self._fixes:
+            return []  # nothing measured yet: look again
+        if abs(pose.y_m) > c.centred_offset_m:
+            lead = max(p.centring_lead_m, 2 * abs(pose.y_m))
+            return self._route(pose, (pose.x_m + lead, 0.0), 0.0)
+        if abs(pose.yaw_rad) > math.radians(3):
+            return [("turn", 0.0)]
+        if abs(pose.yaw_rad) > c.centred_heading_rad / 2:
+            w = -math.copysign(p.fine_turn_rad_s, pose.yaw_rad)
+            return [("spin", (w, self.clock.now() + abs(pose.yaw_rad) / p.fine_turn_rad_s))]
+        return []  # the pose is centred, the last frame not: look again
 
     def _centred(self, pose: Pose, view: CorridorView) -> bool:
         """Centred: the fused pose, and the frame just taken on its own, within tolerance

@@ -462,14 +462,16 @@ def test_a_late_frame_corrects_the_pose_now():
     assert got.y_m == pytest.approx(0.05 + 0.3 * math.sin(math.radians(2.0)), abs=2e-3)
 
 
-def test_the_heading_is_tracked_inside_the_rounding_interval():
+def test_the_heading_rounding_is_in_the_sd_but_does_not_accumulate():
     fuser = PoseFuser((0.6, 0.0, 0.0))
-    seen = [
-        math.degrees(fuser.predict((0.0, 0.0, math.radians(deg))).yaw_rad)
-        for deg in (10, 10, 11, 10, 9, 9)
-    ]
-    # 10: at least 9.5; 11: at least 10.5; 10 again: 10.5 is still possible; 9: at most 9.5
-    assert seen == pytest.approx([9.5, 9.5, 10.5, 10.5, 9.5, 9.5])
+    q = math.radians(1.0) ** 2 / 12  # uniform within half a degree
+    for _ in range(5):
+        fuser.correct((0.0, 0.0, 0.0), heading=(0.0, 1e-4), offset=(0.0, 1e-3))
+    assert fuser.covariance[1, 1] < 1e-7  # the frames corrected the rounding too
+    for _ in range(50):  # standing still: the reports keep coming, nothing drifts
+        fuser.predict((0.0, 0.0, 0.0))
+    assert fuser.sd.yaw_rad == pytest.approx(math.sqrt(fuser.covariance[1, 1] + q))
+    assert fuser.sd.yaw_rad < math.radians(0.3)
 
 
 def test_an_outlier_is_rejected_and_counted():
@@ -479,6 +481,23 @@ def test_an_outlier_is_rejected_and_counted():
     before = fuser.pose
     after = fuser.correct((0.0, 0.0, 0.0), offset=(0.5, 0.005))
     assert after == before and fuser.rejected == 1
+
+
+def test_vision_that_keeps_disagreeing_is_believed_in_the_end():
+    # odometry that drifted beyond its model must not lock vision out: three rejections in a
+    # row, and the fourth frame is taken
+    fuser = PoseFuser((0.6, 0.0, 0.0))
+    for _ in range(5):
+        fuser.correct((0.0, 0.0, 0.0), heading=(0.0, DEG / 10), offset=(0.0, 0.005))
+    for _ in range(3):
+        assert fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10)).yaw_rad == 0
+    assert fuser.rejected == 3
+    pose = fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10))
+    assert math.degrees(pose.yaw_rad) == pytest.approx(8.0, abs=0.01)
+    assert fuser.rejected == 3
+    # an outlier among good frames only: the count starts again
+    fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(30.0), DEG / 10))
+    assert fuser.rejected == 4
 
 
 def test_vision_facing_back_home_and_facing_a_wall():

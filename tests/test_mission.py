@@ -9,9 +9,10 @@ import pytest
 from navigation.errors import ConfigError
 from navigation.mission import MissionParams
 from navigation.mission_fsm import TABLE, State
+from navigation.reading import PlateReader, directory_from_world
 from navigation.render import RenderOptions
 from navigation.simulate import Obstacle, Scenario, make_scenario, run_delivery
-from navigation.world import default_world
+from navigation.world import Person, default_world
 
 WORLD = default_world()
 FIRST = "Álvaro Muñoz"  # door L2, the first one the robot reads
@@ -72,18 +73,66 @@ def test_the_robot_stopped_facing_the_plate_at_the_reading_distance(delivery):
     assert 1.25 - y == pytest.approx(1.5, abs=0.05)
 
 
-def test_the_same_scenario_gives_the_same_result(delivery):
-    # the same states, events, door and reads; the poses agree to a few mm (most runs
-    # repeat to the bit; a rare ordering of two threads at one instant remains)
+def test_the_same_scenario_repeats_exactly(delivery):
     again = run_delivery(_scenario())
-    assert [(t.source, t.event, t.target) for t in again.transitions] == [
-        (t.source, t.event, t.target) for t in delivery.transitions
-    ]
-    assert again.door_id == delivery.door_id
-    assert [(x.door_id, x.status, x.person) for x in again.readings] == [
-        (x.door_id, x.status, x.person) for x in delivery.readings
-    ]
-    assert again.track[-1].true == pytest.approx(delivery.track[-1].true, abs=0.05)
+    assert [t.true for t in again.track] == [t.true for t in delivery.track]
+    assert again.transitions == delivery.transitions
+    assert again.readings == delivery.readings
+
+
+def test_a_recipient_on_no_door_is_reported_and_the_robot_returns_home():
+    people = (*WORLD.people, Person("Joaquín Ordóñez", "Dr.", "9.99"))
+    world = replace(WORLD, people=people)
+    with PlateReader(directory_from_world(world)) as reader:
+        r = run_delivery(_scenario(world=world, recipient="Joaquín Ordóñez"), reader=reader)
+    assert not r.success and r.door_id is None and r.expected_door is None
+    assert r.reason == "back home without delivering"
+    assert [x.door_id for x in r.readings] == ["L2", "R2", "L4", "R4"]
+    assert all(x.status == "match" and x.person != "Joaquín Ordóñez" for x in r.readings)
+    assert ("CRUISING", "RETURNING") in _path(r) and _path(r)[-1] == ("RETURNING", "FAILED")
+    x, y, _ = r.track[-1].true
+    assert math.hypot(x - 0.6, y) < 0.1
+    _check_rows(r)
+
+
+def test_glare_on_the_plate_makes_the_robot_move_and_read_again():
+    r = run_delivery(_scenario(glare_door="L2"))
+    assert r.success and r.door_id == "L2"
+    assert [x.status for x in r.readings] == ["glare", "match"]
+    assert ("READING", "REAPPROACHING") in _path(r)
+    assert ("REAPPROACHING", "READING") in _path(r)
+    _check_rows(r)
+
+
+def test_a_plate_that_stays_unreadable_is_given_up_after_the_retries():
+    # the highlight is seen from everywhere: every re-approach fails
+    params = MissionParams(max_reapproaches=1)
+    two = replace(WORLD, doors=tuple(d for d in WORLD.doors if d.id in ("L2", "R2", "EXIT")))
+    r = run_delivery(_scenario(world=two, glare_door="L2", glare_reach_m=9.0,
+                               recipient="María Núñez"), params=params)  # fmt: skip
+    assert r.success and r.door_id == "R2"
+    assert [x.status for x in r.readings][:2] == ["glare", "glare"]
+    assert ("REAPPROACHING", "TURNING_BACK") in _path(r)
+    assert any(t.event == "RETRIES_EXHAUSTED" for t in r.transitions)
+
+
+def test_an_ambiguous_reading_is_not_taken_for_the_recipient():
+    # two occupants whose names differ only in an accent: the plate cannot tell them apart
+    people = (Person("Ana Peña", "Dr.", "2.01"), Person("Ana Pena", "Dr.", "2.02"))
+    doors = []
+    for d in WORLD.doors:
+        if d.id == "L2":
+            d = replace(d, plate=replace(d.plate, text="DR. ANA PEÑA"))
+        if d.id in ("L2", "EXIT"):
+            doors.append(d)
+    world = replace(WORLD, doors=tuple(doors), people=people)
+    with PlateReader(directory_from_world(world)) as reader:
+        r = run_delivery(_scenario(world=world, recipient="Ana Peña"),
+                         params=MissionParams(max_reapproaches=1), reader=reader)  # fmt: skip
+    assert not r.success
+    assert {x.status for x in r.readings} == {"ambiguous"}
+    assert any(t.event == "UNREADABLE" for t in r.transitions)
+    assert _path(r)[-1] == ("RETURNING", "FAILED")
 
 
 def test_virtual_time_runs_faster_than_real_time(delivery):
@@ -159,7 +208,8 @@ def test_randomised_scenarios_repeat_by_seed_and_differ_between_seeds():
 @pytest.mark.parametrize(
     ("field", "value"),
     [("tick_s", 0.0), ("cruising_frame_s", -1.0), ("reading_distance_m", math.nan),
-     ("min_fixes", 0), ("reading_frames", 1.5), ("max_reapproaches", -1)],
+     ("look_frames", 0), ("reading_frames", 1.5), ("max_reapproaches", -1),
+     ("centring_lead_m", 0.0), ("fine_turn_rad_s", -0.1), ("gate_sigmas", math.inf)],
 )  # fmt: skip
 def test_bad_mission_parameters_name_themselves(field, value):
     with pytest.raises(ConfigError, match=field):
