@@ -53,6 +53,7 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/texture.py
 	$(BIN)/python bench/loo.py
+	$(BIN)/python bench/mission.py
 
 clean:
 	rm -rf $(VENV) out build *.egg-info .pytest_cache .ruff_cache .hypothesis

@@ -16,13 +16,14 @@ from pathlib import Path
 from navigation.cli_common import print_json, progress_bar
 from navigation.errors import UsageError
 from navigation.eval_common import run_all
+from navigation.mission_fsm import mermaid
 from navigation.mission_log import MissionRecord, summarise
 from navigation.sim_report import write_run, write_trials
 from navigation.simulate import make_scenario, run_delivery
 from navigation.world import World, default_world, load_world
 from vision.directory import canonical
 
-__all__ = ["add_parsers", "find_person"]
+__all__ = ["add_parsers", "find_person", "mission_doc"]
 
 NOT_DELIVERED = 3
 DEFAULT_RECIPIENT = "María Núñez"
@@ -120,7 +121,33 @@ def _print_trials(summary: dict, paths: dict) -> None:
     print(f"report: {paths['markdown']}")
 
 
+def _diagram(args: argparse.Namespace) -> int:
+    text = mission_doc()
+    if args.out:
+        args.out.write_text(text)
+    else:
+        print(text, end="")
+    return 0
+
+
+def mission_doc() -> str:
+    """docs/mission.md: the state machine as a mermaid picture, from the table itself."""
+    return ("# The delivery mission\n\nGenerated from `navigation/mission_fsm.py` by "
+            "`mailbot mission diagram --out docs/mission.md`; a test keeps it equal to the "
+            "table.\n\n```mermaid\n" + mermaid() + "```\n")  # fmt: skip
+
+
 def add_parsers(groups: argparse._SubParsersAction) -> None:
+    mission = groups.add_parser(
+        "mission", help="the mission's state machine",
+        description="The delivery mission's state machine, from its table.",
+    )  # fmt: skip
+    sub = mission.add_subparsers(dest="action", metavar="ACTION", required=True)
+    dia = sub.add_parser("diagram", help="print the state machine as a mermaid picture",
+                         description="Print the mission's state machine as a mermaid "
+                         "stateDiagram (markdown), generated from its table.")  # fmt: skip
+    dia.add_argument("--out", type=Path, help="write it to this file instead")
+    dia.set_defaults(handler=_diagram)
     sim = groups.add_parser(
         "simulate", help="deliver mail in simulation (board on a pty, driver, camera, mission)",
         description="Run a delivery mission against the simulated base (on a real pty, through "

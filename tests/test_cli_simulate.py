@@ -62,3 +62,16 @@ def test_help_names_every_option(capsys):
     text = capsys.readouterr().out
     for option in ("--to", "--map", "--seed", "--trials", "--realtime", "--out", "--json"):
         assert option in text
+
+
+def test_the_docs_picture_of_the_mission_is_the_table(capsys):
+    from pathlib import Path
+
+    from navigation.cli_simulate import mission_doc
+    from navigation.mission_fsm import mermaid
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "mission.md"
+    assert docs.read_text() == mission_doc()  # regenerate: mailbot mission diagram --out ...
+    assert main(["mission", "diagram"]) == 0
+    assert capsys.readouterr().out == mission_doc()
+    assert mermaid() in mission_doc()
