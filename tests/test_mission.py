@@ -221,3 +221,11 @@ def test_a_bad_seed_is_a_usage_error():
 
     with pytest.raises(UsageError, match="seed"):
         make_scenario(WORLD, -1)
+
+
+def test_in_real_time_the_same_mission_runs_on_the_real_clock():
+    # cancelled after 1.5 s: the real clock's waits and the driver in real time
+    r = run_delivery(_scenario(cancel_at_s=1.5), realtime=True)
+    assert r.transitions[-1].event == "CANCEL"
+    assert 1.4 <= r.time_s < 5.0
+    assert r.wall_time_s >= 1.4  # it took real time
