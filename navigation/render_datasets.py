@@ -11,7 +11,9 @@ that offline evaluation reads (``mailbot eval ...``) and that a person can write
   off its normal, looking at it, light varied; ``text`` and ``corners`` of that door's plate
   (corners only when the whole plate is in view: closer than about 1.2 m a level camera at
   1.2 m cuts its top off), and about one frame in five with glare on the plate
-  (``"glare": true``).
+  (``"glare": true``); and one view in ten more without a plate (``doorplates_none_*``: the
+  exit door, or a bare stretch of wall), labelled with neither text nor corners, so that
+  whatever is found there is a false detection.
 * ``positioning``: near the home pose, heading within +-15 degrees, lateral offset within
   +-0.4 m, the camera rolled and pitched by up to 4 degrees on its mount.
 
@@ -94,6 +96,41 @@ def _sample(kind: str, world: World, rng: np.random.Generator):
     return pose, mount, _options(rng), extra
 
 
+_NEGATIVE_EVERY = 10  # doorplates sets: one view without a plate per ten with one
+
+
+def _sample_negative(world: World, rng: np.random.Generator):
+    """A view with no plate: facing the exit door (a door, a handle, no plate), or a bare
+    stretch of side wall, 0.8-1.5 m away, light varied."""
+    d = float(rng.uniform(0.8, 1.5))
+    exits = [door for door in world.doors if door.plate is None and door.wall == "end"]
+    if exits and rng.random() < 0.5:
+        door = exits[int(rng.integers(len(exits)))]
+        pose = (world.length_m - d, door.center_m + float(rng.uniform(-0.2, 0.2)), 0.0)
+    else:
+        wall = "left" if rng.random() < 0.5 else "right"
+        # where the camera (+-25 deg, and a margin) sees no door of that wall
+        reach = d * math.tan(math.radians(30)) + 0.1
+        xs = [x for x in np.arange(0.5, world.length_m - 0.5, 0.05)
+              if all(abs(x - door.center_m) > reach + door.width_m / 2 + door.frame_m
+                     for door in world.doors if door.wall == wall)]  # fmt: skip
+        x = float(rng.choice(xs)) if xs else world.length_m / 2
+        y = world.wall_y(wall)
+        pose = (x, y - math.copysign(d, y), math.copysign(math.pi / 2, y))
+    x, y, yaw = pose
+    return (x, y, yaw + math.radians(rng.uniform(-5, 5))), _options(rng, moving=False)
+
+
+def _negative_label(name: str, frame: Frame) -> dict:
+    """No plate in view: no text, no corners (a plate partly in view after all: visible
+    false, so that it counts for neither)."""
+    rec: dict = {"image": name, "door": None}
+    if any(p.visible or p.cut_off for p in frame.truth.plates):
+        rec["visible"] = False
+    rec["truth"] = _truth_json(frame)
+    return rec
+
+
 def _truth_json(frame: Frame) -> dict:
     t = frame.truth
     return {
@@ -155,8 +192,9 @@ def write_render_dataset(
     records = []
     try:
         out.mkdir(parents=True, exist_ok=True)
-        for old in out.glob(f"{kind}_[0-9][0-9][0-9][0-9].png"):
-            old.unlink()  # an earlier run's images: the labels will list only these
+        for pattern in (f"{kind}_[0-9][0-9][0-9][0-9].png", f"{kind}_none_*.png"):
+            for old in out.glob(pattern):
+                old.unlink()  # an earlier run's images: the labels will list only these
         for i in progress(range(frames), frames) if progress else range(frames):
             rng = streams[i]
             pose, mount, options, extra = _sample(kind, world, rng)
@@ -165,8 +203,19 @@ def write_render_dataset(
             if not cv2.imwrite(str(out / name), frame.image):
                 raise DatasetWriteError(f"{out / name}: OpenCV could not write the image")
             records.append(_label(kind, name, frame, extra, options))
+        if kind == "doorplates":  # views without a plate, from streams of their own
+            negatives = frames // _NEGATIVE_EVERY
+            extra_streams = np.random.SeedSequence([seed, 1]).spawn(negatives)
+            for i, ss in enumerate(extra_streams):
+                rng = np.random.default_rng(ss)
+                pose, options = _sample_negative(world, rng)
+                frame = renderer.render(pose, rng, options)
+                name = f"{kind}_none_{i:04d}.png"
+                if not cv2.imwrite(str(out / name), frame.image):
+                    raise DatasetWriteError(f"{out / name}: OpenCV could not write the image")
+                records.append(_negative_label(name, frame))
         labels = out / "labels.jsonl"
         labels.write_text("".join(json.dumps(r) + "\n" for r in records))
     except OSError as err:
         raise DatasetWriteError(f"{out}: cannot write the data set ({err})") from err
-    return labels, frames
+    return labels, len(records)

@@ -26,7 +26,7 @@ def test_summary_against_the_labels(results):
     data, out, r = results
     labels = [json.loads(line) for line in (data / "labels.jsonl").read_text().splitlines()]
     s = r["summary"]
-    assert s["views"] == 12
+    assert s["views"] == 13 == len(labels)  # 12 with a plate, 1 without
     assert s["plates_to_find"] == sum(1 for x in labels if "corners" in x and not x["glare"])
     assert s["recall"] >= 0.9 and s["median_corner_error_px"] < 2
     for record in r["images"]:
@@ -35,9 +35,16 @@ def test_summary_against_the_labels(results):
     assert (out / "report.md").read_text().startswith("# Doorplate evaluation")
     assert "<table" in (out / "index.html").read_text()
     saved = json.loads((out / "results.json").read_text())
-    assert set(saved) == {"images", "summary"} and len(saved["images"]) == 12
+    assert set(saved) == {"images", "summary"} and len(saved["images"]) == 13
     for record in saved["images"]:
         assert (out / record["annotated"]).exists()
+
+
+def test_the_view_without_a_plate_is_no_false_detection(results):
+    _, _, r = results
+    none = [x for x in r["images"] if x["image"].startswith("doorplates_none_")]
+    assert len(none) == 1 and none[0]["corners"] is None and none[0]["text"] is None
+    assert r["summary"]["precision"] == 1.0
 
 
 def test_malformed_corners_are_refused(tmp_path):

@@ -83,3 +83,22 @@ def test_sim_dataset_with_a_bad_map(capsys, tmp_path):
                  "--out", str(tmp_path / "o")])  # fmt: skip
     err = capsys.readouterr().err
     assert code == 1 and err.startswith("error: ") and "m.toml" in err and "width_m" in err
+
+
+def test_doorplate_sets_have_views_without_a_plate_and_the_same_plate_views(tmp_path):
+    labels, n = write_render_dataset("doorplates", tmp_path / "a", 20, 4)
+    recs = records(labels)
+    assert n == len(recs) == 22  # one in ten more, without a plate
+    none = [r for r in recs if r["image"].startswith("doorplates_none_")]
+    assert len(none) == 2
+    for r in none:
+        assert r["door"] is None and "text" not in r and "corners" not in r
+        # no plate anywhere in the picture, by the truth's own projection
+        if r.get("visible", True):
+            assert not any(p["visible"] or p["cut_off"] for p in r["truth"]["plates"])
+    # the views with a plate are those of a set made before negatives existed: their own
+    # seed streams, untouched by the extra views
+    few, _ = write_render_dataset("doorplates", tmp_path / "b", 9, 4)
+    first = [r for r in records(few) if not r["image"].startswith("doorplates_none_")]
+    assert [r["image"] for r in first] == [f"doorplates_{i:04d}.png" for i in range(9)]
+    assert [r["truth"]["pose"] for r in first] == [r["truth"]["pose"] for r in recs[:9]]
