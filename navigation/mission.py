@@ -372,13 +372,19 @@ class Mission:
     # --- legs: turn, then drive, then turn -----------------------------------------------
 
     def _route(self, pose: Pose, xy: tuple[float, float], final_yaw: float) -> list[_Leg]:
-        """Turn towards the point (or away from it, to back up), drive there, turn to yaw."""
+        """Turn towards the point, or away from it to back up when that turns less, drive
+        there, turn to yaw."""
         dx, dy = xy[0] - pose.x_m, xy[1] - pose.y_m
         if math.hypot(dx, dy) <= 2 * self.params.control.position_tolerance_m:
             return [("turn", final_yaw)]
         bearing = math.atan2(dy, dx)
-        if abs(wrap_angle(bearing - pose.yaw_rad)) > math.radians(100):
-            bearing = wrap_angle(bearing + math.pi)  # behind: back up
+        backward = wrap_angle(bearing + math.pi)
+
+        def turning(heading: float) -> float:
+            return abs(wrap_angle(heading - pose.yaw_rad)) + abs(wrap_angle(final_yaw - heading))
+
+        if turning(backward) < turning(bearing):
+            bearing = backward  # less turning when backing up there
         return [("turn", bearing), ("drive", xy), ("turn", final_yaw)]
 
     def _follow_legs(self, pose: Pose) -> Command | None:
