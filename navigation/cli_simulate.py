@@ -64,11 +64,17 @@ def _seed(text: str) -> int:
     return value
 
 
-def _trial(job: tuple[World, int, str]) -> MissionRecord:
+def _trial(job: tuple) -> MissionRecord:
     """One randomised trial, without its images and track (a worker process's job)."""
-    world, seed, engine = job
-    record = run_delivery(make_scenario(world, seed), engine=engine)
+    world, seed, engine, cfg = job
+    record = run_delivery(make_scenario(world, seed), engine=engine, **_settings(cfg))
     return dataclasses.replace(record, keyframes=(), track=())
+
+
+def _settings(cfg) -> dict:
+    """run_delivery's keyword arguments from the configuration file."""
+    return {"params": cfg.mission_params(), "base_config": cfg.base,
+            "board_config": cfg.sim_board}  # fmt: skip
 
 
 def _say(line: str) -> None:
@@ -82,7 +88,8 @@ def _simulate(args: argparse.Namespace) -> int:
         if args.to is not None:
             raise UsageError("--to and --trials: trials draw their recipients; give one or the "
                              "other")  # fmt: skip
-        jobs = [(world, args.seed + i, args.engine) for i in range(args.trials)]
+        cfg = args.config_data
+        jobs = [(world, args.seed + i, args.engine, cfg) for i in range(args.trials)]
         records = run_all(_trial, jobs, args.workers, progress_bar("trials", "trial"))
         paths = write_trials(records, out)
         summary = summarise(records).to_json()
@@ -99,7 +106,8 @@ def _simulate(args: argparse.Namespace) -> int:
               f"x {x:.2f} m, y {y:+.2f} m, yaw {yaw * 57.29578:+.1f} deg; "
               f"{'real' if args.realtime else 'virtual'} time")  # fmt: skip
     record = run_delivery(scenario, realtime=args.realtime, engine=args.engine,
-                          progress=None if args.json else _say)  # fmt: skip
+                          progress=None if args.json else _say,
+                          **_settings(args.config_data))  # fmt: skip
     paths = write_run(record, world, out)
     if args.json:
         print_json(json.loads(paths["summary"].read_text()))

@@ -14,7 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from mbase_driver.config import BaseConfig, SimBoardConfig
+from navigation.controllers import ControlParams, FusionParams
 from navigation.errors import ConfigError
+from navigation.mission import MissionParams
 
 __all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
 
@@ -74,6 +76,13 @@ class Config:
     texture: TextureConfig = field(default_factory=TextureConfig)
     base: BaseConfig = field(default_factory=BaseConfig)
     sim_board: SimBoardConfig = field(default_factory=SimBoardConfig)
+    mission: MissionParams = field(default_factory=MissionParams)
+    control: ControlParams = field(default_factory=ControlParams)
+    fusion: FusionParams = field(default_factory=FusionParams)
+
+    def mission_params(self) -> MissionParams:
+        """The mission's parameters with this file's [control] and [fusion]."""
+        return replace(self.mission, control=self.control, fusion=self.fusion)
 
 
 def _section_name(cls: type) -> str:
@@ -93,9 +102,51 @@ def _type_ok(value: Any, annotation: Any) -> bool:
     return isinstance(value, annotation)
 
 
+_SCALARS = (bool, int, float, str)
+
+
+def _keys(cls: type) -> list:
+    """The fields of a section that the file can set: those with a scalar default (a nested
+    section, like [mission]'s control, is a section of its own)."""
+    out = []
+    for f in fields(cls):
+        default = f.default if f.default is not MISSING else f.default_factory()
+        if isinstance(default, _SCALARS):
+            out.append(f)
+    return out
+
+
+def _docs(cls: type) -> dict[str, str]:
+    """Each field's documentation: its ``doc`` metadata, else its line in the class
+    docstring's ``Attributes:`` block (``name: text``, or ``a, b: text`` for several)."""
+    docs: dict[str, str] = {}
+    names: list[str] = []
+    inside = False
+    for line in (cls.__doc__ or "").splitlines():
+        text = line.strip()
+        if text == "Attributes:":
+            inside = True
+            continue
+        if not inside or not text:
+            continue
+        head, sep, rest = text.partition(": ")
+        heads = [h.strip() for h in head.split(",")]
+        if sep and all(h.isidentifier() for h in heads):
+            names = heads
+            for n in names:
+                docs[n] = rest.strip()
+        else:
+            for n in names:
+                docs[n] += " " + text
+    for f in fields(cls):
+        if "doc" in f.metadata:
+            docs[f.name] = f.metadata["doc"]
+    return docs
+
+
 def _build(cls: type, table: dict[str, Any], where: str) -> Any:
     hints = typing.get_type_hints(cls)
-    known = {f.name for f in fields(cls)}
+    known = {f.name for f in _keys(cls)}
     for key, value in table.items():
         if key not in known:
             raise ConfigError(
@@ -163,8 +214,11 @@ def default_toml() -> str:
     ]
     for section in fields(Config):
         cls = section.default_factory
-        lines += ["", f"# {cls.__doc__.strip()}", f"[{section.name}]"]
-        for f in fields(cls):
+        summary = cls.__doc__.strip().split("\n\n")[0].replace("\n", " ")
+        lines += ["", f"# [{section.name}]: {summary}" if not summary.startswith("[") else
+                  f"# {summary}", f"[{section.name}]"]  # fmt: skip
+        docs = _docs(cls)
+        for f in _keys(cls):
             default = f.default if f.default is not MISSING else f.default_factory()
-            lines.append(f"{f.name} = {_toml_value(default)}  # {f.metadata['doc']}")
+            lines.append(f"{f.name} = {_toml_value(default)}  # {docs.get(f.name, '')}")
     return "\n".join(lines) + "\n"

@@ -302,6 +302,7 @@ def run_delivery(
     realtime: bool = False,
     params: MissionParams = MissionParams(),
     base_config: BaseConfig = BaseConfig(),
+    board_config: SimBoardConfig = SimBoardConfig(),
     engine: str = "tesseract",
     progress: Callable[[str], None] | None = None,
     reader: PlateReader | None = None,
@@ -313,6 +314,7 @@ def run_delivery(
         realtime: run in real time (to watch it) instead of virtual time.
         params: the mission's parameters.
         base_config: the driver's configuration (its port is ignored).
+        board_config: the simulated board's (its seed is the scenario's).
         engine: the OCR engine, "tesseract" or "template".
         progress: called with a line of text at every transition and read.
         reader: a plate reader to reuse (its directory must be the scenario world's).
@@ -321,7 +323,7 @@ def run_delivery(
         The mission's record, with the true pose and time of every tick.
     """
     clock: Clock = Clock() if realtime else VirtualClock()
-    sim_cfg = SimBoardConfig(seed=scenario.seed)
+    sim_cfg = replace(board_config, seed=scenario.seed)
     t0 = [0.0]
     start = Pose(*scenario.start_pose)
     wall0 = time.perf_counter()
@@ -388,6 +390,8 @@ def run_trials(
     seed: int,
     *,
     params: MissionParams = MissionParams(),
+    base_config: BaseConfig = BaseConfig(),
+    board_config: SimBoardConfig = SimBoardConfig(),
     engine: str = "tesseract",
     on_trial: Callable[[int, MissionRecord], None] | None = None,
 ) -> list[MissionRecord]:
@@ -403,7 +407,8 @@ def run_trials(
     records = []
     for i in range(trials):
         scenario = make_scenario(world, seed + i)
-        record = run_delivery(scenario, params=params, engine=engine)
+        record = run_delivery(scenario, params=params, base_config=base_config,
+                              board_config=board_config, engine=engine)  # fmt: skip
         records.append(record)
         if on_trial is not None:
             on_trial(i, record)

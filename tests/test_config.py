@@ -117,3 +117,33 @@ def test_override_replaces_only_given_values():
     new = override(base, block_px=16, levels=None)
     assert (new.block_px, new.levels) == (16, 8)
     assert base.block_px == 32
+
+
+def test_every_key_has_words_after_its_hash():
+    for line in default_toml().splitlines():
+        if "=" in line and not line.startswith("#"):
+            assert len(line.split("  # ", 1)[1]) > 5, line
+
+
+def test_mission_control_and_fusion_come_from_the_file(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[mission]\nreading_frames = 5\n[control]\ncruise_speed_m_s = 0.25\n"
+                    "[fusion]\ngate_sigma = 3.0\n")  # fmt: skip
+    p = load_config(path).mission_params()
+    assert p.reading_frames == 5
+    assert p.control.cruise_speed_m_s == 0.25 and p.fusion.gate_sigma == 3.0
+    assert p.control.max_speed_m_s == 0.5  # the rest keeps its defaults
+
+
+def test_a_nested_section_is_not_a_key_of_mission(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[mission]\ncontrol = 1\n")
+    with pytest.raises(ConfigError, match=r"\[mission\]: unknown key 'control'"):
+        load_config(path)
+
+
+def test_a_bad_mission_value_names_the_file_and_key(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[control]\ncruise_speed_m_s = 0.9\n")
+    with pytest.raises(ConfigError, match=r"m\.toml: \[control\] cruise_speed_m_s = 0\.9"):
+        load_config(path)
