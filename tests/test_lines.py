@@ -109,6 +109,18 @@ def test_automatic_thresholds_are_the_documented_quantile_of_the_gradient():
     assert low == pytest.approx(LOW_RATIO * high)
 
 
+@pytest.mark.parametrize(("shape", "sigma"), [((120, 160), 1.4), ((37, 53), 0.0), ((5, 4), 2.0)])
+def test_canny_is_opencvs_on_the_sobel_pair_of_the_smoothed_image(shape, sigma):
+    rng = np.random.default_rng(7)
+    img = cv2.GaussianBlur(rng.integers(0, 256, shape).astype(np.uint8), (0, 0), 1.5)
+    e = canny(img, sigma=sigma, high=60.0, low=25.0)
+    # the reference: OpenCV's smoothing, two cv2.Sobel passes, Canny on those gradients
+    smooth = cv2.GaussianBlur(img, (0, 0), sigma) if sigma > 0 else img
+    gx = cv2.Sobel(smooth, cv2.CV_16S, 1, 0, ksize=3)
+    gy = cv2.Sobel(smooth, cv2.CV_16S, 0, 1, ksize=3)
+    assert np.array_equal(e.edges, cv2.Canny(gx, gy, 25.0, 60.0, L2gradient=True))
+
+
 def test_automatic_thresholds_follow_the_contrast():
     img = step_image(40, 60, 120)
     img[:, 70:] = 90

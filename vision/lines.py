@@ -184,8 +184,8 @@ def _check_sigma(sigma: float) -> None:
 
 def _gradients(grey: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     smooth = cv2.GaussianBlur(grey, (0, 0), sigma) if sigma > 0 else grey
-    gx = cv2.Sobel(smooth, cv2.CV_16S, 1, 0, ksize=3)
-    gy = cv2.Sobel(smooth, cv2.CV_16S, 0, 1, ksize=3)
+    # the 3 x 3 Sobel pair as int16, both in one pass (cv2.Sobel twice gives the same)
+    gx, gy = cv2.spatialGradient(smooth)
     return gx, gy
 
 

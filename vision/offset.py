@@ -141,7 +141,7 @@ def estimate_offset(
         camera_height_m: the camera's height h above the floor.
     """
     W, H, h = width_m, height_m, camera_height_m
-    idx = np.flatnonzero(fit.family == ALONG)
+    idx = np.nonzero(fit.family == ALONG)[0]
     if len(idx) == 0:
         return OffsetFit(None, None, (), "no lines along the corridor: no offset")
     if not 0 < h < H:
@@ -157,7 +157,7 @@ def estimate_offset(
     near_corner = np.abs(_wrap(alpha[None, :] - _corner_angles(W, H, h, o)[0][:, None]))
     picked = []  # (corner, line index, alpha, sd)
     for k in range(len(CORNERS)):
-        near = np.flatnonzero(near_corner[k] < _CORNER_RAD)
+        near = np.nonzero(near_corner[k] < _CORNER_RAD)[0]
         if len(near):
             best = near[np.argmax(w[near])]
             # a line's angle about the corridor axis is about as good as its direction

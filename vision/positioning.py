@@ -78,9 +78,12 @@ from vision.vanishing import (
     euler,
     euler_cov,
     fit_frame,
+    frame_of,
     grow,
+    near_edges,
     plane_lines,
     residual,
+    vanishing_point,
     vertical_direction,
 )
 
@@ -334,25 +337,25 @@ def _door_edges(
     lines: PlaneLines, vertical: np.ndarray, M: np.ndarray | None, min_edge_px: float
 ) -> list[DoorEdge]:
     """The vertical lines long enough to be door edges, left to right."""
-    angle = lines.angle_deg
-    edges = []
-    for i in np.flatnonzero(vertical & (lines.length >= min_edge_px)):
-        ideal, image = lines.ideal[i], lines.image[i]
-        if ideal[1] < ideal[3]:  # bottom (larger y) first
-            ideal, image = ideal[[2, 3, 0, 1]], image[[2, 3, 0, 1]]
-        bearing = None
-        if M is not None:
-            m = lines.mid[i] @ M
-            bearing = math.degrees(math.atan2(m[1], m[0]))
-        edges.append(
-            DoorEdge(
-                Segment(*map(float, image)),
-                Segment(*map(float, ideal)),
-                float(angle[i]),
-                float(lines.length[i]),
-                bearing,
-            )
+    idx = np.nonzero(vertical & (lines.length >= min_edge_px))[0]
+    ideal, image = lines.ideal[idx], lines.image[idx]
+    flip = (ideal[:, 1] < ideal[:, 3])[:, None]  # bottom (larger y) first
+    ideal = np.where(flip, ideal[:, [2, 3, 0, 1]], ideal)
+    image = np.where(flip, image[:, [2, 3, 0, 1]], image)
+    bearings = [None] * len(idx)
+    if M is not None:
+        bearings = [math.degrees(math.atan2(y, x)) for x, y, _ in (lines.mid[idx] @ M).tolist()]
+    edges = [
+        DoorEdge(Segment(*im), Segment(*ide), angle, length, bearing)
+        for im, ide, angle, length, bearing in zip(
+            image.tolist(),
+            ideal.tolist(),
+            lines.angle_deg[idx].tolist(),
+            lines.length[idx].tolist(),
+            bearings,
+            strict=True,
         )
+    ]
     # the same edge twice (pieces a few pixels apart that grew into one another): the longer
     edges.sort(key=lambda e: -e.length_px)
     kept: list[DoorEdge] = []
@@ -385,27 +388,25 @@ class _Place:
 
 
 def _places(edges: list[DoorEdge], M: np.ndarray, camera: CameraModel) -> list[_Place]:
-    ideal = np.array([[e.ideal.x0, e.ideal.y0, e.ideal.x1, e.ideal.y1] for e in edges])
-    xy = camera.pixels_to_normalised(ideal.reshape(-1, 2))
+    ends = np.array(
+        [
+            (a.x0, a.y0, a.x1, a.y1, b.x0, b.y0, b.x1, b.y1)
+            for a, b in ((e.ideal, e.segment) for e in edges)
+        ]
+    )
+    xy = camera.pixels_to_normalised(ends[:, :4].reshape(-1, 2))
     rays = np.concatenate([xy, np.ones((len(xy), 1))], axis=1) @ M  # in C
-    el = np.arctan2(rays[:, 2], np.hypot(rays[:, 0], rays[:, 1])).reshape(-1, 2)
-    img = np.array([[e.segment.x0, e.segment.y0, e.segment.x1, e.segment.y1] for e in edges])
+    el = np.arctan2(rays[:, 2], np.hypot(rays[:, 0], rays[:, 1])).reshape(-1, 2).tolist()
+    img = ends[:, 4:]
     w, h = camera.size
     # distance of each end (x0, y0), (x1, y1) from the nearest image border
     margin = np.minimum(
         np.minimum(img[:, 0::2], img[:, 1::2]),
         np.minimum(w - 1 - img[:, 0::2], h - 1 - img[:, 1::2]),
     )
-    cut = margin < 3
+    cut = (margin < 3).tolist()
     return [
-        _Place(
-            math.radians(e.bearing_deg or 0.0),
-            float(el[k, 0]),
-            float(el[k, 1]),
-            bool(cut[k, 0]),
-            bool(cut[k, 1]),
-        )
-        for k, e in enumerate(edges)
+        _Place(math.radians(e.bearing_deg or 0.0), *el[k], *cut[k]) for k, e in enumerate(edges)
     ]
 
 
@@ -483,18 +484,6 @@ def _x_at(seg: Segment, y: float) -> float:
 # --- the view ----------------------------------------------------------------------------------
 
 
-def _vanishing_point(M: np.ndarray, camera: CameraModel):
-    d = M[:, ALONG]
-    if d[2] <= 1e-6:
-        return None, None
-    ideal = camera.normalised_to_pixels(d[:2] / d[2])
-    w, h = camera.size
-    image = None
-    if -0.5 * w < ideal[0] < 1.5 * w and -0.5 * h < ideal[1] < 1.5 * h:
-        image = tuple(map(float, camera.distort_points(ideal[None])[0]))
-    return (float(ideal[0]), float(ideal[1])), image
-
-
 def corridor_view(
     image: np.ndarray,
     camera: CameraModel = THESIS_CAMERA,
@@ -539,8 +528,15 @@ def corridor_view(
     if len(segs) < 2:
         view.problems.append("fewer than two straight lines in the image")
         return view.result(params.tolerances)
+    near = near_edges(edges.edges)
     lines = plane_lines(
-        segs, edges.edges, camera, params.merge_px, params.merge_gap_px, params.vertical_deg
+        segs,
+        edges.edges,
+        camera,
+        params.merge_px,
+        params.merge_gap_px,
+        params.vertical_deg,
+        near=near,
     )
     near_vertical = np.abs(lines.angle_deg - 90.0) < params.vertical_deg
     inlier = math.radians(params.inlier_deg)
@@ -556,18 +552,20 @@ def corridor_view(
         if vertical.sum() >= 2:
             view.found.append("vertical edges")
         return view.result(params.tolerances)
-    M0 = np.stack([forward, np.cross(up, forward), up], axis=1)
-    allow = np.stack([~near_vertical, ~near_vertical, near_vertical], axis=1)
+    M0 = frame_of(forward, up)
+    # which directions each line may take: a near-vertical one the vertical, others the rest
+    allow = near_vertical[:, None] == np.array([False, False, True])
     fit = fit_frame(lines, M0, inlier, allow)
     fam = fit.family
+    count = np.bincount(fam + 1, minlength=4)[1:]  # lines along, across, vertical (-1: none)
     for name, k, least in (
         ("vertical edges", VERTICAL, 2),
         ("corridor lines", ALONG, 1),
         ("cross lines", ACROSS, 1),
     ):
-        if (fam == k).sum() >= least:
+        if count[k] >= least:
             view.found.append(name)
-    if fit.cov is not None and (fam == ALONG).any():
+    if fit.cov is not None and count[ALONG]:
         value = np.degrees(euler(fit.M))
         sd = np.degrees(np.sqrt(np.maximum(np.diag(euler_cov(fit.M, fit.cov)), 0.0)))
         view.roll, view.pitch, view.heading = (
@@ -585,11 +583,11 @@ def corridor_view(
     view.found.extend(c.name for c in off.corners)
     if off.problem:
         view.problems.append(off.problem)
-    lines = grow(lines, np.flatnonzero(fam == VERTICAL), edges.edges, camera)
+    lines = grow(lines, np.nonzero(fam == VERTICAL)[0], edges.edges, camera, near=near)
     view.edges = _door_edges(lines, fam == VERTICAL, fit.M, params.min_edge_px)
     view.doors = _doors(view.edges, fit.M, camera, walls, corridor, mount.z_m)
-    view.vp, view.vp_image = _vanishing_point(fit.M, camera)
-    view.corridor_lines = [Segment(*map(float, lines.image[i])) for i in np.flatnonzero(fam == 0)]
+    view.vp, view.vp_image = vanishing_point(fit.M[:, ALONG], camera)
+    view.corridor_lines = [Segment(*map(float, lines.image[i])) for i in np.nonzero(fam == 0)[0]]
     return view.result(params.tolerances)
 
 
