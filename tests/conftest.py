@@ -1,10 +1,18 @@
-"""Shared fixtures: small simulated texture data sets, made once per test session."""
+"""Shared fixtures: small simulated texture data sets, made once per test session; and the
+hypothesis profile: examples derived from each test, the same on every run and machine (a
+failure in CI is then a failure here too); ``HYPOTHESIS_PROFILE=explore`` draws new ones."""
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from navigation.sim_datasets import write_texture_dataset
+
+settings.register_profile("repeatable", derandomize=True, print_blob=True)
+settings.register_profile("explore", print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 
 @pytest.fixture(scope="session")
