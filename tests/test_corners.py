@@ -16,6 +16,7 @@ from vision.corners import (
     harris_response,
     image_gradients,
     non_max_suppression,
+    sobel_sums,
 )
 from vision.errors import ImageError, ParameterError, VisionError
 
@@ -92,6 +93,29 @@ def test_derivative_smoothing_and_given_gradients():
     with_given = harris_response(img, 0.04, 1.5, gradients=(ix, iy))
     assert np.array_equal(ix, before)  # the caller's gradients are left alone
     assert np.allclose(with_given, harris_response(img, 0.04, 1.5, derivative_sigma=1.0))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_sobel_sums_are_eight_slopes(seed):
+    img = smooth_noise(seed)
+    sx, sy = sobel_sums(img)
+    ix, iy = image_gradients(img)
+    assert sx.dtype == sy.dtype == np.int16
+    assert np.array_equal(sx, 8 * ix) and np.array_equal(sy, 8 * iy)
+
+
+@pytest.mark.parametrize("stride", [1, 2])
+def test_the_response_from_sobel_sums_is_the_same_to_the_last_bit(stride):
+    img = smooth_noise(5, shape=(120, 160))
+    from_sums = harris_response(img, 0.05, 1.5, gradients=sobel_sums(img), stride=stride)
+    from_slopes = harris_response(img, 0.05, 1.5, gradients=image_gradients(img), stride=stride)
+    assert np.array_equal(from_sums, from_slopes)
+    assert np.array_equal(from_slopes, harris_response(img, 0.05, 1.5, stride=stride))
+
+
+def test_sobel_sums_want_uint8():
+    with pytest.raises(ImageError, match="image_gradients"):
+        sobel_sums(np.zeros((20, 20), np.float32))
 
 
 def test_colour_and_float_input_give_the_grey_response():
@@ -186,6 +210,31 @@ def test_a_plateau_gives_one_corner_as_in_corner_peaks():
     theirs = corner_peaks(r, min_distance=2, exclude_border=2)
     assert len(ours) == len(theirs) == 2
     assert tuple(ours[0][::-1]) == tuple(theirs[0]) == (8, 8)
+
+
+def greedy_peaks(r: np.ndarray, radius: int) -> set:
+    """corner_peaks' suppression written out: every window maximum above 0, from the
+    strongest down (row-major among equals), suppressing the others within the radius."""
+    h, w = r.shape
+    cands = [(-r[y, x], y, x) for y in range(radius, h - radius) for x in range(radius, w - radius)
+             if r[y, x] > 0 and r[y, x] == r[y - radius : y + radius + 1,
+                                             x - radius : x + radius + 1].max()]  # fmt: skip
+    kept: list = []
+    for _, y, x in sorted(cands):
+        if all(max(abs(x - kx), abs(y - ky)) > radius for kx, ky in kept):
+            kept.append((x, y))
+    return set(kept)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 4), st.integers(2, 6))
+def test_plateaus_everywhere_are_suppressed_as_corner_peaks_does(seed, radius, levels):
+    # few grey levels: plateaus, and equal peaks near and far from each other
+    rng = np.random.default_rng(seed)
+    r = rng.integers(0, levels, (24, 30)).astype(np.float32)
+    ours, _ = non_max_suppression(r, radius, threshold_rel=None)
+    assert {tuple(p) for p in ours.tolist()} == greedy_peaks(r, radius)
+    assert np.all(np.diff(r[ours[:, 1], ours[:, 0]]) <= 0)
 
 
 def test_thresholds_relative_absolute_and_how_many():
@@ -284,6 +333,7 @@ def test_bad_corner_parameters_say_what_to_give(kwargs, words):
         (np.zeros((20, 20), np.float32),),
         (np.zeros((20, 20), np.float32), np.zeros((20, 21), np.float32)),
         (np.zeros((20, 20), np.float64), np.zeros((20, 20), np.float64)),
+        (np.zeros((20, 20), np.int16), np.zeros((20, 20), np.float32)),
     ],
 )
 def test_gradients_that_do_not_fit_the_image(gradients):

@@ -28,6 +28,7 @@ from vision.doorplate import (
     detect_plates,
     rectify_plate,
 )
+from vision.doorplate import _inside as inside_quads
 from vision.errors import ImageError, ParameterError
 
 # --- drawn plates ------------------------------------------------------------------------------
@@ -161,6 +162,21 @@ def test_two_plates_are_both_found_best_first():
     assert corner_errors(found[0], left).max() < 1.0
     assert corner_errors(found[1], right).max() < 1.0
     assert detect_plate(img).corners_px == plates[0].corners_px
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000))
+def test_overlap_of_hypotheses_is_cv2s_point_in_polygon(seed):
+    # the search's vectorised test, against cv2.pointPolygonTest point by point, with points
+    # inside, outside and on the sides (where it defers to cv2 itself)
+    rng = np.random.default_rng(seed)
+    quad = np.array(QUADS[list(QUADS)[seed % 4]], float) + rng.normal(0, 3, (4, 2))
+    on_side = quad + rng.uniform(0, 1, (4, 1)) * (quad[[1, 2, 3, 0]] - quad)
+    points = np.concatenate([rng.uniform([50, 50], [600, 350], (40, 2)), on_side])
+    quads = np.broadcast_to(quad, (len(points), 4, 2))
+    expected = [cv2.pointPolygonTest(quad.astype(np.float32), (float(x), float(y)), False) >= 0
+                for x, y in points]  # fmt: skip
+    assert inside_quads(points, quads).tolist() == expected
 
 
 def test_results_are_frozen():

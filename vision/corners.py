@@ -4,7 +4,8 @@ The thesis's detector (section 3.6.1, eq. 3.7-3.11), step by step::
 
     1. optionally smooth the image with a Gaussian (``derivative_sigma``);
     2. derivatives Ix, Iy by the 3 x 3 Sobel kernels divided by 8, so that they are the
-       slope in grey levels per pixel of the (Sobel-smoothed) image;
+       slope in grey levels per pixel of the (Sobel-smoothed) image (or the int16 Sobel
+       sums themselves, :func:`sobel_sums`, which give the same response to the last bit);
     3. the structure matrix C = [<Ix^2> <IxIy>; <IxIy> <Iy^2>], where <.> is a Gaussian
        window of ``sigma`` px (weights summing to 1), or a box of ``box_px`` x ``box_px``;
     4. R = det(C) - k trace(C)^2, k in 0.04-0.15 (the thesis's range);
@@ -56,6 +57,7 @@ __all__ = [
     "harris_response",
     "image_gradients",
     "non_max_suppression",
+    "sobel_sums",
 ]
 
 HARRIS_K_RANGE = (0.04, 0.15)  # the thesis's range for k (eq. 3.11)
@@ -186,16 +188,36 @@ def image_gradients(
     return ix, iy
 
 
+def sobel_sums(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 3 x 3 Sobel sums of a uint8 image: exactly 8 times :func:`image_gradients`'s
+    slopes, in half the memory and a third of the time (``cv2.spatialGradient``).
+
+    Args:
+        image: uint8 grey or BGR (see the module).
+
+    Returns:
+        (Sx, Sy), int16 (H, W) each, 8 x grey levels per px.
+
+    Raises:
+        ImageError: an image of the wrong type, dtype or shape, or a float image
+            (use :func:`image_gradients`).
+    """
+    grey = as_grey(image)
+    if grey.dtype != np.uint8:
+        raise ImageError(f"image is {grey.dtype}; sobel_sums needs uint8, use image_gradients")
+    return cv2.spatialGradient(grey, ksize=3, borderType=cv2.BORDER_REFLECT_101)
+
+
 def _check_gradients(gradients, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     ok = isinstance(gradients, tuple | list) and len(gradients) == 2
     ok = ok and all(
-        isinstance(g, np.ndarray) and g.dtype == np.float32 and g.shape == shape[:2]
+        isinstance(g, np.ndarray) and g.dtype in (np.float32, np.int16) and g.shape == shape[:2]
         for g in gradients
     )
-    if not ok:
+    if not ok or gradients[0].dtype != gradients[1].dtype:
         raise ImageError(
-            f"gradients must be (Ix, Iy), two float32 arrays of the image's shape {shape[:2]}; "
-            "pass image_gradients(image)"
+            f"gradients must be (Ix, Iy), two float32 arrays of the image's shape {shape[:2]} "
+            "(pass image_gradients(image)), or two int16 ones (sobel_sums(image))"
         )
     return gradients[0], gradients[1]
 
@@ -218,8 +240,9 @@ def harris_response(
         sigma: the Gaussian window's standard deviation, px (ignored when ``box_px`` is set).
         box_px: a box window of box_px x box_px instead (OpenCV's ``blockSize``), >= 1.
         derivative_sigma: Gaussian pre-smoothing before the derivatives, px (0: none).
-        gradients: (Ix, Iy) of this image from :func:`image_gradients`, when the caller has
-            them already (they are not changed; ``derivative_sigma`` is then theirs).
+        gradients: (Ix, Iy) of this image from :func:`image_gradients`, or its Sobel sums
+            from :func:`sobel_sums` (int16, the same response), when the caller has them
+            already (they are not changed; ``derivative_sigma`` is then theirs).
         stride: 2 for the response at every second pixel of every second row only, from the
             same full-resolution derivatives: the products are shrunk by ``cv2.pyrDown``
             (whose 5-tap binomial is a Gaussian of 1 px) and the rest of the Gaussian window
@@ -253,34 +276,47 @@ def harris_response(
         ix, iy = _check_gradients(gradients, as_grey(image).shape)
         own = False
     border = cv2.BORDER_REFLECT_101
-    # In place where we may: on some machines every full-frame temporary costs page faults
-    # worth a fifth of the arithmetic.
-    b = cv2.multiply(ix, iy)
-    a = cv2.multiply(ix, ix, dst=ix if own else None)
-    c = cv2.multiply(iy, iy, dst=iy if own else None)
+    # Sobel sums s are 8 slopes: s s' / 64 is the slopes' product, exactly (|s s'| < 2^24).
+    scale = 1.0 / 64 if ix.dtype == np.int16 else 1.0
     if stride == 2:
-        # pyrDown's binomial has variance 1 px^2; the rest of the window, sigma^2 - 1, is
-        # applied at half size, where a pixel is two
+        # One allocation for a full-size product and the four half-size planes: the products
+        # are shrunk one at a time (pyrDown's binomial has variance 1 px^2; the rest of the
+        # window, sigma^2 - 1, is applied at half size, where a pixel is two). Few and large:
+        # on some machines every fresh full-frame temporary costs page faults worth more than
+        # its arithmetic, and glibc keeps memory freed in one piece this large for the next
+        # frame rather than giving it back.
+        h, w = ix.shape
+        half = ((h + 1) // 2, (w + 1) // 2)
+        work = np.empty(h * w + 4 * half[0] * half[1], np.float32)
+        full = work[: h * w].reshape(h, w)
+        a, b, c, trace = work[h * w :].reshape(4, *half)  # each plane contiguous
+        for (p, q), out in zip(((ix, ix), (ix, iy), (iy, iy)), (a, b, c), strict=True):
+            cv2.multiply(p, q, dst=full, scale=scale, dtype=cv2.CV_32F)
+            cv2.pyrDown(full, dst=out, borderType=border)
         rest = math.sqrt(sigma * sigma - 1.0) / 2
-        a, b, c = (cv2.pyrDown(p, borderType=border) for p in (a, b, c))
         if rest > 0.05:
             ksize = 2 * math.ceil(3 * rest) + 1
             for p in (a, b, c):
                 cv2.GaussianBlur(p, (ksize, ksize), rest, dst=p, borderType=border)
     else:
+        # in place where we may (see above)
+        trace = None
+        b = cv2.multiply(ix, iy, scale=scale, dtype=cv2.CV_32F)
+        a = cv2.multiply(ix, ix, dst=ix if own else None, scale=scale, dtype=cv2.CV_32F)
+        c = cv2.multiply(iy, iy, dst=iy if own else None, scale=scale, dtype=cv2.CV_32F)
         for p in (a, b, c):
             if box_px is None:
                 ksize = 2 * math.ceil(3 * sigma) + 1
                 cv2.GaussianBlur(p, (ksize, ksize), sigma, dst=p, borderType=border)
             else:
                 cv2.blur(p, (box_px, box_px), dst=p, borderType=border)
-    trace = cv2.add(a, c)
+    trace = cv2.add(a, c, dst=trace)
     cv2.multiply(trace, trace, dst=trace, scale=k)
     cv2.multiply(b, b, dst=b)
     response = cv2.multiply(a, c, dst=a)
     cv2.subtract(response, b, dst=response)
     cv2.subtract(response, trace, dst=response)
-    return response
+    return response if stride == 1 else response.copy()  # not a view of the work space
 
 
 def non_max_suppression(
@@ -353,15 +389,26 @@ def _nms(
         return np.zeros((0, 2), np.int64), threshold
     found = found.reshape(-1, 2).astype(np.intp)  # (N, 1, 2) in OpenCV 4, (N, 2) in 5
     xs, ys = found[:, 0], found[:, 1]
-    order = np.argsort(-response[ys, xs], kind="stable")
-    xs, ys = xs[order], ys[order]
+    value = response[ys, xs]
+    order = np.argsort(-value, kind="stable")
+    xs, ys, value = xs[order], ys[order], value[order]
     keep = np.ones(len(xs), bool)
-    # Plateaus (equal neighbours) are the only peaks within nms_px of each other: suppress
-    # greedily, strongest first, as corner_peaks does.
-    for i in range(len(xs)):
-        if keep[i]:
-            near = (np.abs(xs[i + 1 :] - xs[i]) <= nms_px) & (np.abs(ys[i + 1 :] - ys[i]) <= nms_px)
-            keep[i + 1 :] &= ~near
+    # Two candidates within nms_px of each other are each the maximum of a window holding
+    # the other: they are equal, on a plateau. Only those sharing their value with another
+    # can suppress or be suppressed; among them, suppress greedily, strongest first (stably),
+    # as corner_peaks does.
+    shared = np.zeros(len(xs), bool)
+    same = value[1:] == value[:-1]
+    shared[1:] |= same
+    shared[:-1] |= same
+    tied = np.flatnonzero(shared)
+    tx, ty = xs[tied], ys[tied]
+    alive = np.ones(len(tied), bool)
+    for i in range(len(tied)):
+        if alive[i]:
+            near = (np.abs(tx[i + 1 :] - tx[i]) <= nms_px) & (np.abs(ty[i + 1 :] - ty[i]) <= nms_px)
+            alive[i + 1 :] &= ~near
+    keep[tied] = alive
     return np.stack([xs[keep], ys[keep]], axis=1).astype(np.int64), threshold
 
 
@@ -369,18 +416,18 @@ def _subpixel(response: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """A parabola through each peak and its two neighbours, per axis; offsets within +-0.5."""
     h, w = response.shape
     x, y = xy[:, 0], xy[:, 1]
-    xl, xr = np.clip(x - 1, 0, w - 1), np.clip(x + 1, 0, w - 1)
-    yu, yd = np.clip(y - 1, 0, h - 1), np.clip(y + 1, 0, h - 1)
-    c = response[y, x].astype(np.float64)
-    out = xy.astype(np.float64)
-    for axis, (lo, hi) in enumerate(((response[y, xl], response[y, xr]),
-                                     (response[yu, x], response[yd, x]))):  # fmt: skip
-        lo, hi = lo.astype(np.float64), hi.astype(np.float64)
-        curv = lo - 2 * c + hi
-        with np.errstate(divide="ignore", invalid="ignore"):
-            off = np.where(curv < 0, 0.5 * (lo - hi) / curv, 0.0)
-        out[:, axis] += np.clip(off, -0.5, 0.5)
-    return out
+    flat = response.reshape(-1)
+    at = y * w + x
+    # (N, 2): the neighbours before and after, along x and along y (clamped at the edges)
+    before = np.stack([np.where(x > 0, at - 1, at), np.where(y > 0, at - w, at)], axis=1)
+    after = np.stack([np.where(x < w - 1, at + 1, at), np.where(y < h - 1, at + w, at)], axis=1)
+    lo = flat.take(before).astype(np.float64)
+    hi = flat.take(after).astype(np.float64)
+    c = flat.take(at).astype(np.float64)[:, None]
+    curv = lo - 2 * c + hi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(curv < 0, 0.5 * (lo - hi) / curv, 0.0)
+    return xy + np.minimum(np.maximum(off, -0.5), 0.5)
 
 
 def harris_corners(
@@ -414,7 +461,8 @@ def harris_corners(
         max_corners: keep only this many, the strongest (None: all).
         subpixel: refine each corner by a parabola through the response (else whole pixels).
         derivative_sigma: Gaussian pre-smoothing before the derivatives, px (0: none).
-        gradients: (Ix, Iy) from :func:`image_gradients`, to reuse them.
+        gradients: (Ix, Iy) from :func:`image_gradients`, or :func:`sobel_sums`, to reuse
+            them.
         stride: 2 to look for corners at every second pixel (see :func:`harris_response`);
             nms_px and border_px are still full-image pixels, rounded to the coarser grid,
             and the points full-image pixels (sub-pixel from the coarse response).
