@@ -51,7 +51,7 @@ demo: $(STAMP)
 	  --out $(DEMO_OUT)/report
 
 bench: $(STAMP)
-	$(BIN)/python bench/texture.py
+	$(BIN)/python bench/haralick.py
 	$(BIN)/python bench/loo.py
 	$(BIN)/python bench/mission.py
 

@@ -11,12 +11,6 @@ Bar (issue 2): leave-one-out for 10,000 samples in under one second.
 """
 
 import sys
-from pathlib import Path
-
-# bench/texture.py shares its name with the package it measures: keep this folder off
-# the import path so that `import texture` finds the package.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-
 import time
 
 import numpy as np

@@ -6,17 +6,11 @@ block, for the same features; checks that the values agree; prints times and rat
 
 Bars (issue 2): at least 10x faster than the scikit-image loop, and faster than mahotas.
 
-    .venv/bin/python bench/texture.py [--repeats N]
+    .venv/bin/python bench/haralick.py [--repeats N]
 """
 
-import sys
-from pathlib import Path
-
-# bench/texture.py shares its name with the package it measures: keep this folder off
-# the import path so that `import texture` finds the package.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-
 import argparse
+import sys
 import time
 
 import cv2
