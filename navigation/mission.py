@@ -23,7 +23,8 @@ What each state does:
 * **turning to a door**: turn to face its wall, back off to the reading distance.
 * **reading the plate**: ``reading_frames`` frames, each read (plate, OCR, directory); the
   person most frames agree on (a majority) wins: the recipient, or another office; no
-  majority, glare or no plate is *unreadable*.
+  majority, glare or no plate is *unreadable*. The first frame also says which door this is
+  by its frame's edges (:mod:`navigation.door_check`), logged beside the read.
 * **re-approaching**: move sideways along the wall by ``reapproach_step_m`` (alternately
   either way) and face the plate again: a new angle, for a highlight moves with the
   viewpoint; at most ``max_reapproaches`` times per door.
@@ -68,11 +69,13 @@ from navigation.controllers import (
     vision_measurements,
     wrap_angle,
 )
+from navigation.door_check import DoorSighting, door_in_view
 from navigation.errors import ConfigError
 from navigation.mission_fsm import ENDS, TABLE, TIMEOUTS_S, Event, State, Transition, step
 from navigation.mission_log import ReadRecord, TransitionRecord
 from navigation.reading import PlateReader, Reading
 from navigation.world import Door, World
+from vision.camera import THESIS_CAMERA, CameraModel
 from vision.positioning import CorridorView, corridor_view
 
 __all__ = ["Mission", "MissionObserver", "MissionOutcome", "MissionParams"]
@@ -198,6 +201,7 @@ class Mission:
         observer: hooks for progress and records.
         start_pose: where the robot starts in the map; its y and yaw are only roughly known
             (vision corrects them); the world's home pose by default.
+        camera_model: the camera's intrinsics and distortion.
     """
 
     def __init__(
@@ -212,6 +216,7 @@ class Mission:
         mail_taken: Callable[[], bool] = lambda: False,
         observer: MissionObserver | None = None,
         start_pose: tuple[float, float, float] | None = None,
+        camera_model: CameraModel = THESIS_CAMERA,
     ) -> None:
         self.world = world
         self.recipient = recipient
@@ -222,6 +227,7 @@ class Mission:
         self.params = params
         self.mail_taken = mail_taken
         self.observer = observer or MissionObserver()
+        self.camera_model = camera_model
         self.state = State.IDLE
         self._start = start_pose or world.home
         # the start's y and yaw are unknown to the robot: it assumes the centre line
@@ -338,7 +344,7 @@ class Mission:
             return None
         self._next_frame = self.clock.now() + period_s
         image = self.camera()
-        view = corridor_view(image)
+        view = corridor_view(image, self.camera_model)
         heading, offset = vision_measurements(view)
         if math.cos(self.fuser.pose.yaw_rad) < 0:
             # looking back along the corridor: the view's heading is from the -x axis, its
@@ -500,18 +506,40 @@ class Mission:
 
     def _enter_reading(self) -> None:
         self._votes = []
+        self._sighting = None
 
     def _do_reading(self, pose, odom, obstacle) -> Command | None:
         if self.clock.now() < self._next_frame:
             return STOP
         self._next_frame = self.clock.now() + self.params.reading_frame_s
         image = self.camera()
+        if not self._votes:
+            self._sighting = self._door_seen(image)
         reading = self.reader.read(image)
         self._votes.append(reading)
         self.observer.on_read(self._now(), self._door, image, reading)
         if len(self._votes) < self.params.reading_frames:
             return STOP
         return self._vote()
+
+    def _door_seen(self, image: np.ndarray) -> DoorSighting | None:
+        """The door frame straight ahead, from the first frame at a door."""
+        door, pose = self._door, self.fuser.pose
+        distance = abs(self.world.wall_y(door.wall) - pose.y_m)
+        view = corridor_view(image, self.camera_model)
+        return door_in_view(view, self.world, door.wall, pose.x_m, distance, pose.yaw_rad,
+                            self.camera_model)  # fmt: skip
+
+    def _where(self) -> str:
+        """What the door frame in view said about the door, for the log."""
+        s, door = self._sighting, self._door
+        if s is None:
+            return "; its frame not in view"
+        if s.door is None:
+            return f"; a frame at x {s.x_m:.2f} m, no door of the map"
+        if s.door is not door:
+            return f"; the frame in view is door {s.door.id}'s (x {s.x_m:.2f} m), not {door.id}'s"
+        return f"; its frame seen at x {s.x_m:.2f} m (map {door.center_m:.2f})"
 
     def _vote(self) -> None:
         door = self._door
@@ -532,14 +560,15 @@ class Mission:
         score = max((r.match.score for r in self._votes if r.match is not None), default=0.0)
         self._readings.append(ReadRecord(round(self._now(), 3), door.id, status, text, person,
                                          float(score), votes, n))  # fmt: skip
+        where = self._where()
         if person is None:
             self._go(Event.UNREADABLE, f"door {door.id}: " + ", ".join(
-                f"{k} x{v}" for k, v in kinds.most_common()))  # fmt: skip
+                f"{k} x{v}" for k, v in kinds.most_common()) + where)  # fmt: skip
         elif person == self.recipient:
             self._delivered_at = door.id
-            self._go(Event.RIGHT_NAME, f"door {door.id}: {person} ({votes}/{n})")
+            self._go(Event.RIGHT_NAME, f"door {door.id}: {person} ({votes}/{n}){where}")
         else:
-            self._go(Event.OTHER_NAME, f"door {door.id}: {person} ({votes}/{n})")
+            self._go(Event.OTHER_NAME, f"door {door.id}: {person} ({votes}/{n}){where}")
 
     def _enter_reapproaching(self) -> None:
         door = self._door

@@ -57,6 +57,9 @@ def test_a_delivery_to_the_first_door_ends_at_it(delivery):
     ]  # fmt: skip
     _check_rows(r)
     assert r.readings[0].person == FIRST and r.readings[0].votes == 3
+    # the door was known from the map and odometry, and its frame in view said the same
+    read = next(t for t in r.transitions if t.source == "READING")
+    assert "its frame seen at x 2.0" in read.detail or "its frame seen at x 1.9" in read.detail
 
 
 def test_after_centring_the_true_pose_meets_the_bar(delivery):

@@ -1,0 +1,69 @@
+"""Which door the robot faces, from its frame's edges: rendered views against the map."""
+
+import math
+
+import numpy as np
+import pytest
+
+from navigation.door_check import door_in_view
+from navigation.render import Renderer
+from navigation.world import default_world
+from vision.camera import THESIS_CAMERA
+from vision.positioning import corridor_view
+
+WORLD = default_world()
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    return Renderer(WORLD, seed=2)
+
+
+def _facing(renderer, door_id, along_m, distance_m, yaw_off_deg=0.0):
+    door = WORLD.door(door_id)
+    wy = WORLD.wall_y(door.wall)
+    yaw = math.copysign(math.pi / 2, wy) + math.radians(yaw_off_deg)
+    pose = (door.center_m + along_m, wy - math.copysign(distance_m, wy), yaw)
+    view = corridor_view(renderer.render(pose, np.random.default_rng(4)).image)
+    return door, pose, view
+
+
+@pytest.mark.parametrize(
+    ("door_id", "along_m", "distance_m", "yaw_off_deg"),
+    [("L2", 0.0, 1.5, 0.0), ("L2", 0.12, 1.5, 2.0), ("R2", -0.1, 1.6, -2.0),
+     ("L4", 0.0, 1.8, 0.0), ("R4", 0.1, 1.4, 1.5)],
+)  # fmt: skip
+def test_the_door_ahead_is_found_where_the_map_has_it(
+    renderer, door_id, along_m, distance_m, yaw_off_deg
+):
+    door, pose, view = _facing(renderer, door_id, along_m, distance_m, yaw_off_deg)
+    seen = door_in_view(view, WORLD, door.wall, pose[0], distance_m, pose[2], THESIS_CAMERA)
+    assert seen is not None and seen.door is door
+    assert seen.x_m == pytest.approx(door.center_m, abs=0.03)
+    assert seen.width_m == pytest.approx(door.width_m + 2 * door.frame_m, abs=0.03)
+
+
+def test_an_error_in_the_robots_x_shows_as_the_same_error_in_the_door(renderer):
+    door, pose, view = _facing(renderer, "L2", 0.0, 1.5)
+    told = pose[0] + 0.2  # odometry 20 cm ahead of the truth
+    seen = door_in_view(view, WORLD, door.wall, told, 1.5, pose[2], THESIS_CAMERA)
+    assert seen.door is door and seen.x_m == pytest.approx(door.center_m + 0.2, abs=0.03)
+    far = door_in_view(view, WORLD, door.wall, pose[0] + 1.0, 1.5, pose[2], THESIS_CAMERA)
+    assert far is not None and far.door is None  # a frame where the map has no door
+
+
+def test_a_bare_wall_has_no_door(renderer):
+    pose = (3.0, -0.25, math.pi / 2)
+    view = corridor_view(renderer.render(pose, np.random.default_rng(5)).image)
+    assert door_in_view(view, WORLD, "left", 3.0, 1.5, math.pi / 2, THESIS_CAMERA) is None
+
+
+def test_a_door_half_out_of_view_is_not_taken_for_one(renderer):
+    door, pose, view = _facing(renderer, "L2", 0.6, 1.5)
+    assert door_in_view(view, WORLD, door.wall, pose[0], 1.5, pose[2], THESIS_CAMERA) is None
+
+
+def test_no_doors_on_the_wall_or_no_distance_gives_none(renderer):
+    _, pose, view = _facing(renderer, "L2", 0.0, 1.5)
+    assert door_in_view(view, WORLD, "end", pose[0], 1.5, pose[2], THESIS_CAMERA) is None
+    assert door_in_view(view, WORLD, "left", pose[0], 0.0, pose[2], THESIS_CAMERA) is None
