@@ -191,13 +191,25 @@ class VirtualClock(Clock):
         bytes are in flight: whatever was due at this moment (a report sent, a command
         received) has happened, so the caller acts on the same state on every run."""
         me = threading.get_ident()
+        unbalanced_since: float | None = None
         with self._lock:
             while not self._closed:
                 busy = any(
                     m != me and self._busy(self._parts.waiting.get(m)) for m in self._parts.members
                 )
-                if not busy and not any(self._in_flight.values()):
-                    return
+                if not busy:
+                    if not any(self._in_flight.values()):
+                        return
+                    # bytes that nobody will take off the line (lost with a closed pty):
+                    # written off after stall_s, as the clock's thread does
+                    real = time.monotonic()
+                    unbalanced_since = unbalanced_since or real
+                    if real - unbalanced_since >= self._stall_s:
+                        self.stalls += 1
+                        self._in_flight.clear()
+                        return
+                else:
+                    unbalanced_since = None
                 self._changed.wait(0.002)
 
     def _busy(self, w: "_Waiter | None") -> bool:

@@ -95,6 +95,7 @@ class MissionParams:
             while cruising.
         look_frames: frames taken standing still in each look while centring.
         centring_lead_m: how far ahead a centring move meets the centre line (at least).
+        centring_room_m: how far from the start centring may go (then it backs up).
         fine_turn_rad_s: the open-loop turn rate for the last degrees of heading.
         gate_sigmas: a frame's heading or offset further than this many standard deviations
             (plus a floor) from the fused pose is an outlier and not used, once the pose is
@@ -115,6 +116,7 @@ class MissionParams:
     cruising_frame_s: float = 0.6
     look_frames: int = 2
     centring_lead_m: float = 0.5
+    centring_room_m: float = 1.0
     fine_turn_rad_s: float = math.radians(1.0)
     gate_sigmas: float = 4.0
     reading_distance_m: float = 1.5
@@ -128,7 +130,8 @@ class MissionParams:
     def __post_init__(self) -> None:
         for name in ("tick_s", "centring_frame_s", "cruising_frame_s", "reading_distance_m",
                      "reading_frame_s", "reapproach_step_m", "obstacle_clear_s",
-                     "centring_lead_m", "fine_turn_rad_s", "gate_sigmas"):  # fmt: skip
+                     "centring_lead_m", "centring_room_m", "fine_turn_rad_s",
+                     "gate_sigmas"):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"[mission] {name} = {value!r}: give a positive number")
@@ -459,7 +462,10 @@ class Mission:
             return []  # nothing measured yet: look again
         if abs(pose.y_m) > c.centred_offset_m:
             lead = max(p.centring_lead_m, 2 * abs(pose.y_m))
-            return self._route(pose, (pose.x_m + lead, 0.0), 0.0)
+            # stay near home, short of the first door: back onto the line when ahead of it
+            ahead = pose.x_m + lead <= self._start[0] + p.centring_room_m
+            target = pose.x_m + lead if ahead else pose.x_m - lead
+            return self._route(pose, (target, 0.0), 0.0)
         if abs(pose.yaw_rad) > math.radians(3):
             return [("turn", 0.0)]
         if abs(pose.yaw_rad) > c.centred_heading_rad / 2:

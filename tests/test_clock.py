@@ -236,3 +236,30 @@ def test_the_watchdog_stops_a_silent_caller_after_its_timeout_in_virtual_time():
             board.stop()
     # the watchdog looks every 10 ms; the STOP waits at most one pacing slot
     assert cfg.command_timeout_s < stopped_after <= cfg.command_timeout_s + 0.01 + 0.03
+
+
+def test_settle_writes_off_bytes_that_never_arrive():
+    with VirtualClock(stall_s=0.05) as clock, clock.participant():
+        clock.sent(4, "lost")
+        clock.settle()  # returns: nobody else is there to take them off
+    assert clock.stalls == 1 and clock.in_flight == {}
+
+
+def test_settle_waits_for_a_participant_busy_at_this_moment():
+    done = []
+    with VirtualClock() as clock:
+
+        def worker() -> None:
+            with clock.participant():
+                time.sleep(0.1)  # busy at t = 0
+                done.append(clock.now())
+                clock.sleep(1.0)
+
+        t = threading.Thread(target=worker, name="busy-worker")
+        with clock.participant():
+            t.start()
+            time.sleep(0.01)
+            clock.settle()
+            assert done == [0.0]  # settle returned only after the worker's work at t = 0
+            clock.sleep(2.0)
+        t.join(5)
