@@ -5,13 +5,14 @@ from pathlib import Path
 
 from navigation.chessboard import write_chessboard_dataset
 from navigation.cli_common import print_json, progress_bar
+from navigation.photo_datasets import write_photo_dataset
 from navigation.render_datasets import write_render_dataset
 from navigation.sim_datasets import write_texture_dataset
 from navigation.world import default_world, load_world
 
 __all__ = ["add_parsers"]
 
-KINDS = ("corridor", "doorplates", "positioning", "texture", "chessboard")
+KINDS = ("corridor", "doorplates", "positioning", "texture", "chessboard", "photoplates")
 
 
 def _pattern(text: str) -> tuple[int, int]:
@@ -34,7 +35,11 @@ def _dataset(args: argparse.Namespace) -> int:
         labels, counts = summary.labels, summary.counts
     else:
         world = load_world(args.map) if args.map else default_world()
-        labels, n = write_render_dataset(args.kind, args.out, args.frames, args.seed, world, bar)
+        if args.kind == "photoplates":
+            labels, n = write_photo_dataset(args.out, args.frames, args.seed, world, bar)
+        else:
+            labels, n = write_render_dataset(args.kind, args.out, args.frames, args.seed, world,
+                                             bar)  # fmt: skip
         counts = {args.kind: n}
     result = {"kind": args.kind, "out": str(args.out), "labels": str(labels), "images": counts,
               "seed": args.seed}  # fmt: skip
@@ -59,14 +64,18 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         "doorplates: in front of an office door, with the plate's text and corners; "
         "positioning: near home, with heading, offset, roll and pitch; texture: photographs "
         "of floor and ceiling, one folder per class; chessboard: calibration views with the "
-        "board and camera poses.",
+        "board and camera poses; photoplates: doorplates in other fonts warped onto real "
+        "photographs (scikit-image's), every fifth view a bare photograph, with text and "
+        "corners as for doorplates.",
     )  # fmt: skip
     ds.add_argument("--kind", choices=KINDS, required=True, help="what to simulate")
     ds.add_argument("--frames", type=int, default=20,
                     help="images (per class for texture; default 20)")  # fmt: skip
     ds.add_argument("--seed", type=int, default=0, help="random seed, >= 0 (default 0)")
     ds.add_argument("--out", type=Path, required=True, help="output folder")
-    ds.add_argument("--map", type=Path, help="map file (default: the thesis corridor)")
+    ds.add_argument("--map", type=Path,
+                    help="map file: the corridor; for photoplates, whose names the plates "
+                    "bear (default: the thesis corridor)")  # fmt: skip
     ds.add_argument("--pattern", type=_pattern, default=(9, 6),
                     help="chessboard inner corners, COLSxROWS (default 9x6)")  # fmt: skip
     ds.add_argument("--square-mm", type=float, default=25.0, help="chessboard square, mm")
