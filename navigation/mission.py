@@ -425,6 +425,7 @@ class Mission:
     def _enter_centring(self) -> None:
         self._fixes = 0
         self._looked = 0
+        self._unsure = 0
         self._view: CorridorView | None = None
         self._pending = list(doors_along(self.world, self.world.home[0] - 1e-6))
         for door in self._pending:
@@ -471,7 +472,14 @@ class Mission:
         if abs(pose.yaw_rad) > c.centred_heading_rad / 2:
             w = -math.copysign(p.fine_turn_rad_s, pose.yaw_rad)
             return [("spin", (w, self.clock.now() + abs(pose.yaw_rad) / p.fine_turn_rad_s))]
-        return []  # the pose is centred, the last frame not: look again
+        # the pose is centred, the last frame not: look again; after two such looks, from
+        # a little further on (a view's error depends on where it is taken from)
+        self._unsure += 1
+        if self._unsure < 2:
+            return []
+        self._unsure = 0
+        step = 0.25 if pose.x_m + 0.25 <= self._start[0] + p.centring_room_m else -0.25
+        return self._route(pose, (pose.x_m + step, pose.y_m), 0.0)
 
     def _centred(self, pose: Pose, view: CorridorView) -> bool:
         """Centred: the fused pose, and the frame just taken on its own, within tolerance
