@@ -538,11 +538,27 @@ class MBase:
                 self._counts["bytes_sent"] += len(data)
                 self._clock.notify(self._wake)
 
+    def _watch_wait_s(self) -> float:
+        """How long the watchdog may sleep (called with the lock held): 10 ms in real time; in
+        virtual time, until the first of its deadlines can pass (a wake-up every 10 ms of
+        virtual time would cost most of a simulation's steps, and change nothing)."""
+        if not self._clock.virtual:
+            return 0.01
+        c, now = self.config, self._clock.now()
+        due = [now + 1.0]
+        if self._link_up:
+            due.append(self._last_report_s + c.report_timeout_s)
+            if self._moving:
+                due.append(self._last_command_s + c.command_timeout_s)
+        elif self._started and self._port is None:
+            due.append(self._next_attempt_s)
+        return max(1e-6, min(due) - now + 2e-6)  # just past it: the tests are "more than"
+
     def _watch_loop(self) -> None:
         c = self.config
         while not self._closing:
             with self._lock:
-                self._clock.wait(self._wake, 0.01)
+                self._clock.wait(self._wake, self._watch_wait_s())
                 now = self._clock.now()
                 up = self._link_up
                 if up and self._moving and now - self._last_command_s > c.command_timeout_s:
