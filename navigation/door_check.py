@@ -23,7 +23,7 @@ from navigation.world import Door, World
 from vision.camera import CameraModel
 from vision.positioning import CorridorView
 
-__all__ = ["DoorSighting", "door_in_view"]
+__all__ = ["DoorSighting", "door_in_view", "offset_from_door_edges"]
 
 _MIN_EDGE_FRACTION = 0.6  # a door's edge spans at least this much of its expected height
 _INNER_TOLERANCE_M = 0.025  # a frame's inner edge lies within this of where the map puts it
@@ -107,3 +107,61 @@ def door_in_view(
     _, x, width = best
     near = min(doors, key=lambda d: abs(d.center_m - x))
     return DoorSighting(x, width, near if abs(near.center_m - x) <= tolerance_m else None)
+
+
+def offset_from_door_edges(
+    view: CorridorView,
+    world: World,
+    camera_x_m: float,
+    y_range_m: float = 0.8,
+    match_deg: float = 0.6,
+) -> tuple[float, float] | None:
+    """The camera's lateral offset (map y) from the door edges it sees along the corridor.
+
+    The view's vertical edges have bearings b from the corridor's axis (left positive; the
+    view must have found the corridor); the map has door-frame edges (each door's outer and
+    inner edges, at its centre +- half its width, +- its frame) on each wall. From a lateral
+    offset y, an edge a metres ahead on a wall at wall_y is seen at atan(|wall_y - y| / a).
+    The offset is the y (searched over +-``y_range_m`` in 5 mm steps) at which the most seen
+    edges have a map edge within ``match_deg`` (ties: the least summed error); then, from
+    each matched edge, y = wall_y -+ a tan|b|, and their median, with their spread (at least
+    1 cm) as its sd. None with fewer than three matched edges.
+
+    The camera's x comes from odometry (an error of 2 cm moves y by 2 cm tan b, a fraction
+    of that for the far edges that a camera looking along a corridor sees).
+    """
+    seen = [(e.bearing_deg, math.tan(math.radians(abs(e.bearing_deg)))) for e in view.edges
+            if e.bearing_deg is not None and abs(e.bearing_deg) >= 3.0]  # fmt: skip
+    if len(seen) < 3:
+        return None
+    mapped = {w: [d.center_m + k * half - camera_x_m for d in world.doors if d.wall == w
+                  for k in (-1, 1) for half in (d.width_m / 2, d.width_m / 2 + d.frame_m)]
+              for w in ("left", "right")}  # fmt: skip
+    best: tuple[int, float, list[float]] | None = None  # (matches, -error, ys)
+    steps = round(y_range_m / 0.005)
+    for i in range(-steps, steps + 1):
+        y = i * 0.005
+        count, error, ys = 0, 0.0, []
+        for bearing, tan_b in seen:
+            wall = "left" if bearing > 0 else "right"
+            wall_y = world.wall_y(wall)
+            lateral = abs(wall_y - y)
+            near = None
+            for ahead in mapped[wall]:
+                if ahead <= 0.3:
+                    continue
+                err = abs(math.degrees(math.atan2(lateral, ahead)) - abs(bearing))
+                if err <= match_deg and (near is None or err < near[0]):
+                    near = (err, ahead)
+            if near is not None:
+                count += 1
+                error += near[0]
+                ys.append(wall_y - math.copysign(near[1] * tan_b, wall_y))
+        if best is None or (count, -error) > (best[0], best[1]):
+            best = (count, -error, ys)
+    if best is None or best[0] < 3:
+        return None
+    ys = sorted(best[2])
+    n = len(ys)
+    mid = ys[n // 2] if n % 2 else (ys[n // 2 - 1] + ys[n // 2]) / 2
+    return mid, max(0.01, (ys[-1] - ys[0]) / 2)

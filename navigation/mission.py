@@ -69,7 +69,7 @@ from navigation.controllers import (
     vision_measurements,
     wrap_angle,
 )
-from navigation.door_check import DoorSighting, door_in_view
+from navigation.door_check import DoorSighting, door_in_view, offset_from_door_edges
 from navigation.errors import ConfigError
 from navigation.mission_fsm import ENDS, TABLE, TIMEOUTS_S, Event, State, Transition, step
 from navigation.mission_log import ReadRecord, TransitionRecord
@@ -349,11 +349,18 @@ class Mission:
         image = self.camera()
         view = corridor_view(image, self.camera_model)
         heading, offset = vision_measurements(view)
+        if math.cos(self.fuser.pose.yaw_rad) > 0.9:
+            # the door edges it sees against the map's: the lateral offset by geometry,
+            # preferred to the view's own (from the floor-wall lines, which a door frame or
+            # low contrast can mislead)
+            by_doors = offset_from_door_edges(view, self.world, self.fuser.pose.x_m)
+            offset = by_doors or offset
         if math.cos(self.fuser.pose.yaw_rad) < 0:
             # looking back along the corridor: the view's heading is from the -x axis, its
             # offset to the camera's left, which is the map's right
             heading = None if heading is None else (wrap_angle(math.pi + heading[0]), heading[1])
             offset = None if offset is None else (-offset[0], offset[1])
+        self._measured = (heading, offset)
         if self._fixes:
             heading, offset = self._gate(heading, offset)
         if heading is not None or offset is not None:
@@ -426,6 +433,7 @@ class Mission:
         self._fixes = 0
         self._looked = 0
         self._unsure = 0
+        self._measured: tuple = (None, None)
         self._view: CorridorView | None = None
         self._pending = list(doors_along(self.world, self.world.home[0] - 1e-6))
         for door in self._pending:
@@ -459,8 +467,8 @@ class Mission:
     def _centring_move(self, pose: Pose) -> list[_Leg]:
         """The move after a look: onto the centre line ahead, or turn the heading error out."""
         c, p = self.params.control, self.params
-        if not self._fixes:
-            return []  # nothing measured yet: look again
+        if not self._fixes:  # no frame measured both yet: look again, then from elsewhere
+            return self._new_viewpoint(pose)
         if abs(pose.y_m) > c.centred_offset_m:
             lead = max(p.centring_lead_m, 2 * abs(pose.y_m))
             # stay near home, short of the first door: back onto the line when ahead of it
@@ -472,27 +480,33 @@ class Mission:
         if abs(pose.yaw_rad) > c.centred_heading_rad / 2:
             w = -math.copysign(p.fine_turn_rad_s, pose.yaw_rad)
             return [("spin", (w, self.clock.now() + abs(pose.yaw_rad) / p.fine_turn_rad_s))]
-        # the pose is centred, the last frame not: look again; after two such looks, from
-        # a little further on (a view's error depends on where it is taken from)
+        # the pose is centred, the last frame not: look again, then from elsewhere (a
+        # view's error depends on where it is taken from)
+        return self._new_viewpoint(pose)
+
+    def _new_viewpoint(self, pose: Pose) -> list[_Leg]:
+        """Nothing after a look; after two such looks, a quarter metre on along the
+        corridor, facing along it (back, when that would leave centring's room)."""
         self._unsure += 1
         if self._unsure < 2:
             return []
         self._unsure = 0
-        step = 0.25 if pose.x_m + 0.25 <= self._start[0] + p.centring_room_m else -0.25
+        room = self._start[0] + self.params.centring_room_m
+        step = 0.25 if pose.x_m + 0.25 <= room else -0.25
         return self._route(pose, (pose.x_m + step, pose.y_m), 0.0)
 
     def _centred(self, pose: Pose, view: CorridorView) -> bool:
-        """Centred: the fused pose, and the frame just taken on its own, within tolerance
+        """Centred: the fused pose, and what the frame just taken measured, within tolerance
         (odometry's heading comes in whole degrees, so the fused yaw alone may be off by
         half a degree between frames)."""
         c = self.params.control
-        if not is_centred(pose, c) or view.heading_deg is None or view.offset_m is None:
+        heading, offset = self._measured
+        if not is_centred(pose, c) or heading is None or offset is None:
             return False
         # a single view is noisier than the fused pose: 1.6 times the tolerance (0.8 deg and
         # 3.2 cm by default, inside the mission's bar of 1 deg and 5 cm)
-        heading = abs(math.radians(view.heading_deg.value))
-        offset = abs(view.offset_m.value)
-        return heading <= 1.6 * c.centred_heading_rad and offset <= 1.6 * c.centred_offset_m
+        return (abs(heading[0]) <= 1.6 * c.centred_heading_rad
+                and abs(offset[0]) <= 1.6 * c.centred_offset_m)  # fmt: skip
 
     def _do_cruising(self, pose, odom, obstacle) -> Command | None:
         if not self._pending:

@@ -67,3 +67,28 @@ def test_no_doors_on_the_wall_or_no_distance_gives_none(renderer):
     _, pose, view = _facing(renderer, "L2", 0.0, 1.5)
     assert door_in_view(view, WORLD, "end", pose[0], 1.5, pose[2], THESIS_CAMERA) is None
     assert door_in_view(view, WORLD, "left", pose[0], 0.0, pose[2], THESIS_CAMERA) is None
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "yaw_deg"),
+    [(0.6, 0.0, 5.0), (0.6, 0.3, -10.0), (0.6, -0.35, 12.0), (1.2, 0.1, 0.0), (1.6, -0.2, 3.0)],
+)  # fmt: skip
+def test_the_lateral_offset_from_door_edges_is_the_true_one(renderer, x, y, yaw_deg):
+    from navigation.door_check import offset_from_door_edges
+
+    pose = (x, y, math.radians(yaw_deg))
+    view = corridor_view(renderer.render(pose, np.random.default_rng(6)).image)
+    found = offset_from_door_edges(view, WORLD, x)
+    assert found is not None
+    assert found[0] == pytest.approx(y, abs=0.02)
+    assert 0.01 <= found[1] < 0.05
+
+
+def test_no_offset_from_too_few_door_edges(renderer):
+    from navigation.door_check import offset_from_door_edges
+
+    # at the far end looking at the exit door, and just short of the second pair of doors
+    # (their near edges beyond the field of view): no side-wall door edges ahead enough
+    for x in (5.4, 2.6):
+        view = corridor_view(renderer.render((x, 0.0, 0.0), np.random.default_rng(7)).image)
+        assert offset_from_door_edges(view, WORLD, x) is None
