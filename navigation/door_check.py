@@ -19,6 +19,7 @@ Pure: a :class:`vision.positioning.CorridorView` and numbers in, a :class:`DoorS
 import math
 from dataclasses import dataclass
 
+from navigation.errors import UsageError
 from navigation.world import Door, World
 from vision.camera import CameraModel
 from vision.positioning import CorridorView
@@ -115,6 +116,7 @@ def offset_from_door_edges(
     camera_x_m: float,
     y_range_m: float = 0.8,
     match_deg: float = 0.6,
+    direction: int = 1,
 ) -> tuple[float, float] | None:
     """The camera's lateral offset (map y) from the door edges it sees along the corridor.
 
@@ -128,22 +130,28 @@ def offset_from_door_edges(
     1 cm) as its sd. None with fewer than three matched edges.
 
     The camera's x comes from odometry (an error of 2 cm moves y by 2 cm tan b, a fraction
-    of that for the far edges that a camera looking along a corridor sees).
+    of that for the far edges that a camera looking along a corridor sees). ``direction`` -1
+    for a camera looking back along the corridor (towards -x): its left is the map's right
+    wall and "ahead" is towards smaller x; the offset returned is still the map's y.
     """
     seen = [(e.bearing_deg, math.tan(math.radians(abs(e.bearing_deg)))) for e in view.edges
             if e.bearing_deg is not None and abs(e.bearing_deg) >= 3.0]  # fmt: skip
     if len(seen) < 3:
         return None
-    mapped = {w: [d.center_m + k * half - camera_x_m for d in world.doors if d.wall == w
+    if direction not in (1, -1):
+        raise UsageError(f"direction = {direction!r}: use +1 (towards +x) or -1 (back)")
+    mapped = {w: [direction * (d.center_m + k * half - camera_x_m) for d in world.doors
+                  if d.wall == w
                   for k in (-1, 1) for half in (d.width_m / 2, d.width_m / 2 + d.frame_m)]
               for w in ("left", "right")}  # fmt: skip
+    camera_left = "left" if direction == 1 else "right"
     best: tuple[int, float, list[float]] | None = None  # (matches, -error, ys)
     steps = round(y_range_m / 0.005)
     for i in range(-steps, steps + 1):
         y = i * 0.005
         count, error, ys = 0, 0.0, []
         for bearing, tan_b in seen:
-            wall = "left" if bearing > 0 else "right"
+            wall = camera_left if bearing > 0 else ("right" if camera_left == "left" else "left")
             wall_y = world.wall_y(wall)
             lateral = abs(wall_y - y)
             near = None

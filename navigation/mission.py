@@ -349,11 +349,13 @@ class Mission:
         image = self.camera()
         view = corridor_view(image, self.camera_model)
         heading, offset = vision_measurements(view)
-        if math.cos(self.fuser.pose.yaw_rad) > 0.9:
+        along = math.cos(self.fuser.pose.yaw_rad)
+        if abs(along) > 0.9:
             # the door edges it sees against the map's: the lateral offset by geometry,
             # preferred to the view's own (from the floor-wall lines, which a door frame or
-            # low contrast can mislead)
-            by_doors = offset_from_door_edges(view, self.world, self.fuser.pose.x_m)
+            # low contrast can mislead); looking either way along the corridor
+            by_doors = offset_from_door_edges(view, self.world, self.fuser.pose.x_m,
+                                              direction=1 if along > 0 else -1)  # fmt: skip
             offset = by_doors or offset
         if math.cos(self.fuser.pose.yaw_rad) < 0:
             # looking back along the corridor: the view's heading is from the -x axis, its

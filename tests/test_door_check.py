@@ -92,3 +92,21 @@ def test_no_offset_from_too_few_door_edges(renderer):
     for x in (5.4, 2.6):
         view = corridor_view(renderer.render((x, 0.0, 0.0), np.random.default_rng(7)).image)
         assert offset_from_door_edges(view, WORLD, x) is None
+
+
+@pytest.mark.parametrize(("x", "y"), [(5.0, 0.0), (5.2, -0.25), (4.9, 0.3)])
+def test_looking_back_the_offset_is_still_the_maps_y(renderer, x, y):
+    from navigation.door_check import offset_from_door_edges
+
+    view = corridor_view(renderer.render((x, y, math.pi), np.random.default_rng(8)).image)
+    found = offset_from_door_edges(view, WORLD, x, direction=-1)
+    assert found is not None and found[0] == pytest.approx(y, abs=0.02)
+
+
+def test_a_direction_other_than_either_way_is_refused(renderer):
+    from navigation.door_check import offset_from_door_edges
+    from navigation.errors import UsageError
+
+    view = corridor_view(renderer.render((0.6, 0.0, 0.0), np.random.default_rng(8)).image)
+    with pytest.raises(UsageError, match="direction = 0"):
+        offset_from_door_edges(view, WORLD, 0.6, direction=0)
