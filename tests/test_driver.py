@@ -230,7 +230,13 @@ def test_newest_command_wins_within_a_slot(board):
         before = len(board.received())
         for mm_s in range(100, 200, 10):
             base.set_velocity(mm_s / 1000, 0.0)
-        time.sleep(0.1)
+
+        def newest_arrived() -> bool:
+            return any(isinstance(r.command, TransVel) and r.command.value == 190
+                       for r in board.received()[before:])  # fmt: skip
+
+        wait_until(newest_arrived, 1.0)  # a slot or two; more on a loaded machine
+        time.sleep(0.05)
         trans = [
             r.command.value for r in board.received()[before:] if isinstance(r.command, TransVel)
         ]
