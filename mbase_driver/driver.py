@@ -105,6 +105,7 @@ class MBase:
         self._last_report_s = 0.0
         self._motor_event = threading.Event()
         self._link_up = False
+        self._forced_stop = False
         self._closing = False
         self._next_attempt_s = 0.0
         self._backoff_s = config.reconnect_min_s
@@ -290,6 +291,7 @@ class MBase:
             raise BaseTimeout(f"{self.url}: the session commands could not be written in 2 s")
         with self._lock:
             self._link_up = True
+            self._forced_stop = False
             self._started = True
             self._backoff_s = self.config.reconnect_min_s
         log.info("mBase session started on %s", self.url)
@@ -313,7 +315,8 @@ class MBase:
         repeated within ``command_timeout_s`` or the watchdog stops the base.
 
         Returns:
-            The (speed, turn rate) actually commanded, after clamping and the wire's rounding.
+            The (speed, turn rate) actually commanded, after clamping and the wire's rounding
+            ((0, 0) while the STOP for a silent board is going out, before the reconnect).
 
         Raises:
             CommandError: for a speed or turn rate that is not a finite number.
@@ -328,6 +331,8 @@ class MBase:
         motion = (TransVel(mm_s), RotVel(deg_s))
         with self._lock:
             self._last_command_s = self._clock.now()
+            if self._forced_stop:  # the board went silent: its STOP goes out, then a reconnect
+                return 0.0, 0.0
             self._current_motion = motion
             self._moving = mm_s != 0 or deg_s != 0
             # newest wins: replace whatever motion is pending (a pending stop included) with
@@ -571,6 +576,7 @@ class MBase:
                 if silent:
                     self._counts["report_timeouts"] += 1
                     self._stop_locked()
+                    self._forced_stop = True  # the caller may not replace this STOP
             if silent:
                 # give the STOP its slot on the line, then drop the link and reconnect
                 self._wait_sent(self._clock.now() + 2 * c.pacing_s + 0.005)
