@@ -167,6 +167,42 @@ def test_one_corner_line_alone_is_reported_as_uncertain():
     assert abs(off.offset_m - 0.1) <= 2 * off.sd_m
 
 
+def test_the_lower_of_two_parallel_lines_is_the_floor_corner():
+    # a skirting board's top, 8 cm up the wall, is the floor corner of a corridor 8 cm less
+    # deep: the line beside it on the floor is taken for the corner, not the other way round
+    lines, fit = along_lines(0.1, [(W / 2, 0.08), (-W / 2, 0.08)])
+    for keep in ([0, 4], [1, 5]):  # the left wall's corner and skirting, then the right's
+        off = estimate_offset(lines.take(np.array(keep)), _only(fit, keep), W, H, HEIGHT)
+        assert off.offset_m == pytest.approx(0.1, abs=1e-6)
+        assert off.sd_m >= 0.03  # the skirting line stays a rival: a preference, not a proof
+
+
+def _only(fit: FrameFit, keep) -> FrameFit:
+    return FrameFit(fit.M, fit.family[np.array(keep)], fit.cov, 1.0)
+
+
+def test_a_door_top_and_the_ceiling_corner_alone_give_no_offset():
+    # the left wall's ceiling corner and a door top 0.33 m below it: each is the ceiling corner
+    # of a corridor the camera stands elsewhere in, and no line tells which
+    lines, fit = along_lines(0.0, [(W / 2, 2.17)])
+    off = estimate_offset(lines.take(np.array([2, 4])), _only(fit, [2, 4]), W, H, HEIGHT)
+    assert off.offset_m is None and off.corners == ()
+    assert "cannot tell" in off.problem and "+0.00" in off.problem and "-0.42" in off.problem
+
+
+def test_the_foot_of_a_door_edge_tells_the_corner_from_a_door_top():
+    lines, fit = along_lines(0.0, [(W / 2, 2.17)])
+    # a vertical edge standing on the floor-right corner 4 m ahead (optical frame)
+    foot = np.array([[W / 2, HEIGHT, 4.0]])
+    off = estimate_offset(lines.take(np.array([2, 4])), _only(fit, [2, 4]), W, H, HEIGHT, foot)
+    assert off.offset_m == pytest.approx(0.0, abs=1e-6)
+    assert [c.name for c in off.corners] == ["ceiling-left"]
+    # the same foot 3 degrees up its edge (the edge traced short) no longer tells them apart
+    short = np.array([[W / 2, HEIGHT - 4.0 * math.tan(math.radians(3)), 4.0]])
+    off = estimate_offset(lines.take(np.array([2, 4])), _only(fit, [2, 4]), W, H, HEIGHT, short)
+    assert off.offset_m is None
+
+
 def test_offset_without_lines_along_the_corridor():
     lines, fit = along_lines(0.0)
     none = FrameFit(fit.M, np.full(len(lines), -1), fit.cov, 1.0)
@@ -197,8 +233,12 @@ def _clip(poly: np.ndarray, planes) -> np.ndarray:
     return poly
 
 
+_SUPER = 4  # faces are drawn this many times finer, then averaged down
+
+
 def _face(img, T, corners_map, grey):
-    """Fill a planar face of the map (corners in order) as the distorted camera sees it."""
+    """Fill a planar face of the map (corners in order) as the distorted camera sees it, on a
+    canvas _SUPER times finer than the camera's image."""
     c = np.asarray(corners_map, dtype=np.float64)
     ring = np.concatenate([np.linspace(c[k], c[(k + 1) % len(c)], 300) for k in range(len(c))])
     pc = _clip(apply(T, ring), [(2, 0.05, np.greater_equal)])  # in front of the camera
@@ -209,16 +249,21 @@ def _face(img, T, corners_map, grey):
     xy = _clip(pc[:, :2] / pc[:, 2:], box)  # near the image, where the lens model holds
     if len(xy) < 3:
         return
-    uv = CAM.normalised_to_pixels(CAM.distort_normalised(xy))
-    cv2.fillPoly(img, [np.rint(uv * 16).astype(np.int32)], grey, cv2.LINE_AA, shift=4)
+    uv = (CAM.normalised_to_pixels(CAM.distort_normalised(xy)) + 0.5) * _SUPER - 0.5
+    cv2.fillPoly(img, [np.rint(uv * 16).astype(np.int32)], grey, cv2.LINE_8, shift=4)
 
 
 def drawn_corridor(heading, roll, pitch, offset, x_m=0.6, seed=0) -> np.ndarray:
     """The corridor as flat grey faces (floor, walls, ceiling, end wall, doors in frames) through
-    the distorted camera model, a little noise on top."""
+    the distorted camera model, a little noise on top.
+
+    cv2.fillPoly fills the pixels its outline touches, which grows each face by up to 0.8 px
+    (with or without LINE_AA) and moves every edge that far into the face drawn before it:
+    enough to turn a corner line by 0.2 degrees. Drawn 4 times finer and averaged down, the
+    edges lie within about 0.1 px of the faces' true outlines."""
     mount, pose = camera_pose(heading, roll, pitch, offset, x_m)
     T = invert(mount.T_map_cam(*pose))
-    img = np.zeros((CAM.height_px, CAM.width_px), np.uint8)
+    img = np.zeros((CAM.height_px * _SUPER, CAM.width_px * _SUPER), np.uint8)
     L, y = 6.0, W / 2
     _face(img, T, [(0, y, 0), (L, y, 0), (L, -y, 0), (0, -y, 0)], 60)  # floor
     _face(img, T, [(0, y, H), (L, y, H), (L, -y, H), (0, -y, H)], 215)  # ceiling
@@ -241,6 +286,7 @@ def drawn_corridor(heading, roll, pitch, offset, x_m=0.6, seed=0) -> np.ndarray:
                 )
     for half, top, grey in ((0.52, 2.17, 35), (0.45, 2.1, 95)):
         _face(img, T, [(L, -half, 0), (L, half, 0), (L, half, top), (L, -half, top)], grey)
+    img = cv2.resize(img, (CAM.width_px, CAM.height_px), interpolation=cv2.INTER_AREA)
     noise = np.random.default_rng(seed).normal(0, 2.0, img.shape)
     return np.clip(img + noise, 0, 255).astype(np.uint8)
 
@@ -258,12 +304,46 @@ def test_drawn_corridors_give_back_their_pose(heading, roll, pitch, offset, x):
     assert view.heading_deg.value == pytest.approx(heading, abs=0.2)
     assert view.roll_deg.value == pytest.approx(roll, abs=0.2)
     assert view.pitch_deg.value == pytest.approx(pitch, abs=0.2)
-    assert view.offset_m.value == pytest.approx(offset, abs=0.05)
+    if view.offset_m is None:
+        # turned far to one side and looking up, only one ceiling corner and the door tops
+        # below it: each could be the corner, and the view says it cannot tell
+        assert any("cannot tell" in p for p in view.problems)
+    else:
+        assert view.offset_m.value == pytest.approx(offset, abs=0.05)
     # the vanishing point of the lines along the corridor, by hand
     mount, pose = camera_pose(heading, roll, pitch, offset, x)
     d = R_cam_map(mount, pose)[:, 0]
     vx, vy = CAM.fx * d[0] / d[2] + CAM.cx, CAM.fy * d[1] / d[2] + CAM.cy
     assert view.vanishing_point_px == pytest.approx((vx, vy), abs=3.0)
+
+
+@pytest.mark.parametrize(
+    "pose",
+    [(11.703125, 0.0, -3.3125, 0.0, 1.0), (11.703125, 0.0, -3.0, 0.0, 1.0),  # found by hypothesis
+     # one ceiling corner and door tops in view; the far corner of the right wall stands on
+     # the floor, its foot tells which line is the corner
+     (-10.104403328861464, 0.0, -2.45717791732759, -0.06592354461122413, 0.8218936809674239),
+     # the same without a foot: no offset rather than one 0.5 m off
+     (13.898028622914454, -1.4157092299343468, -3.0513845711242187, 0.0719933544084882,
+      0.9936243653233665),
+     # a door edge on the end wall traced short, its Canny pixels going on a pixel aside: its
+     # end is no foot (taken for one, it put the camera 0.31 m off)
+     (14.93689664890457, -2.711928812340659, -3.782755394717468, 0.3314904748227614,
+      0.8532302937682159),
+     # a Hough piece between two door edges 4 px apart, refitted to a few pixels at its end,
+     # turned 28 degrees and took the first guess of the heading 6.5 degrees off
+     (9.859224730291249, 0.0, 0.8183147583646422, 0.29298245462222416, 0.47101153695149656)],
+)  # fmt: skip
+def test_drawn_corridors_that_went_wrong(pose):
+    view = corridor_view(drawn_corridor(*pose))
+    heading, roll, pitch, offset, _ = pose
+    assert view.heading_deg.value == pytest.approx(heading, abs=0.2)
+    assert view.roll_deg.value == pytest.approx(roll, abs=0.2)
+    assert view.pitch_deg.value == pytest.approx(pitch, abs=0.2)
+    if view.offset_m is None:
+        assert any("cannot tell" in p for p in view.problems)
+    else:
+        assert view.offset_m.value == pytest.approx(offset, abs=0.05)
 
 
 # --- frames of the simulated camera --------------------------------------------------------

@@ -246,6 +246,22 @@ def test_each_line_is_refitted_to_its_own_canny_pixels():
     assert checked >= 4  # the three edges' pieces
 
 
+def test_a_refit_that_turns_its_line_keeps_the_hough_ends():
+    # a piece with a few pixels of its own at one end only (where the bands of two door edges
+    # a few pixels apart overlap): fitted to them it turned by 60 degrees, and the corridor's
+    # heading with it; it keeps the chord, with the chord's variance
+    edges = np.zeros((480, 640), np.uint8)
+    edges[50:401, 200] = 255  # a whole edge: refitted
+    for x, y in ((302, 399), (303, 397), (304, 395), (303, 398)):
+        edges[y, x] = 255
+    segs = np.array([[201.0, 400.0, 199.0, 50.0], [303.0, 400.0, 303.0, 50.0]])
+    length = np.full(2, 350.0)
+    var, ends = _refit(segs, np.arange(2), 2, edges, PINHOLE, segs.copy(), length)
+    assert np.allclose(ends[0, [0, 2]], 200.0)  # the Hough piece leant by 0.3 degrees
+    assert np.array_equal(ends[1], segs[1])
+    assert var[1] == pytest.approx(2.0 / 350.0**2 + math.radians(0.1) ** 2)
+
+
 def test_collinear_pieces_make_one_line_numbered_by_its_first_piece():
     segs = np.array(
         [

@@ -20,6 +20,19 @@ wall": d = h / tan(-alpha), and o = (d_right - d_left) / 2.
    60 px (a line is evidence of a corner or it is not), and the floor's corners count twice as
    much as the ceiling's: the camera height above the floor is known exactly, and ceilings carry
    long lines parallel to the corridor (tile seams, light strips).
+
+   Lines along the corridor alone cannot tell a corner from a line parallel to it on the wall:
+   a skirting board's top is the floor corner of a corridor 8 cm less deep, a door's top the
+   ceiling corner of a lower one. Two more kinds of evidence help:
+
+   - The feet of the vertical edges, as half a line each (the best one per floor corner),
+     within the kernel widened by how far the foot's angle moves when the foot is traced a
+     few pixels short or long: door edges stand on the floor, so the foot of one on a side
+     wall lies on that wall's floor corner, below its skirting board.
+   - A line on the floor beside a wall (less than 15 cm from it) takes a third of its evidence
+     off that wall's floor corner: a line there is more likely the floor corner itself, with
+     the skirting board's top the line above it. A preference, not a proof: the line above
+     stays a rival (step 4).
 2. Each corner's line is the longest within 0.8 degrees of where that corner should be.
 3. Least squares of alpha_k = corner_k(o) + delta, with delta a rotation about the corridor axis
    that the frame fit left, its prior N(0, sd^2) from that fit; Gauss-Newton from the search's
@@ -28,7 +41,10 @@ wall": d = h / tan(-alpha), and o = (d_right - d_left) / 2.
 4. The standard deviation is the fit's, scaled by sqrt(chi^2 / dof) when that exceeds 1, and
    at least half the distance to any other offset the search scored nearly as well (one corner
    line alone cannot tell a corner from a seam or a skirting board parallel to it, so it needs
-   a clear lead over its rivals: twice their score, against 1.25 times for several corners).
+   a clear lead over its rivals: twice their score, against 1.25 times for several corners;
+   two ceiling corners count as one floor corner, as in the search).
+   When another peak of the search, more than 8 cm away, scores at least 0.8 times the best,
+   the lines cannot tell which is the corridor's corner: no offset, and the problem says so.
 """
 
 import math
@@ -47,7 +63,11 @@ _GRID_M = 0.02
 _SEARCH_RAD = math.radians(0.5)
 _CORNER_RAD = math.radians(0.8)
 _FULL_PX = 60.0
+_FOOT_PX = 30.0  # a vertical edge's foot: half a corner line
+_BESIDE_M = 0.15  # a line on the floor this close to a wall counts against its floor corner,
+_BESIDE_SHARE = 1 / 3  # with this share of its evidence: a preference, not a proof
 _RIVAL_M = 0.04  # offsets closer than this to the best are the same answer
+_TIE = 0.8  # a separate peak scoring this share of the best: the lines cannot tell
 
 
 @dataclass(frozen=True)
@@ -98,6 +118,17 @@ def along_angles(lines: PlaneLines, M: np.ndarray, idx: np.ndarray) -> np.ndarra
     return np.arctan2(yz[:, 1], yz[:, 0])
 
 
+def _ties(score: np.ndarray, best: int) -> np.ndarray:
+    """Grid indices of the search's other peaks, more than 2 _RIVAL_M from the best, that score
+    at least _TIE times as much."""
+    high = np.nonzero(score >= _TIE * score[best])[0]
+    high = high[np.abs(high - best) * _GRID_M > 2 * _RIVAL_M]
+    if not len(high) or not score[best] > 0:
+        return high[:0]
+    padded = np.concatenate([[-np.inf], score, [-np.inf]])
+    return high[(score[high] >= padded[high]) & (score[high] > padded[high + 2])]
+
+
 def _fit(W, H, h, ks, a_meas, sg, o, sd_rot):
     """Step 3 for the corners ks: (o, sd of o, chi^2, normalised residuals)."""
     z = np.array([-h, -h, H - h, H - h])[ks]
@@ -129,8 +160,48 @@ def _fit(W, H, h, ks, a_meas, sg, o, sd_rot):
     return o, sd, chi2, res / sg
 
 
+def _foot_evidence(feet, M: np.ndarray, floor: np.ndarray, sd_rad: float) -> np.ndarray:
+    """(G, 2): for each offset, the kernel of the best foot for the left and the right floor
+    corner, whose angles for the offsets are ``floor`` (G, 2). A foot below the horizon, its
+    ray r in C, is seen at the angle atan2(r_z, r_y) about the corridor axis; the kernel is
+    widened by how far that angle moves for a foot sd_rad off along its edge."""
+    at, sd = [], []
+    # a handful of feet: plain numbers beat array calls
+    for rx, ry, rz in (np.asarray(feet, dtype=np.float64).reshape(-1, 3) @ M).tolist():
+        if rz >= 0:
+            continue  # above the horizon: not on the floor
+        s2 = ry * ry + rz * rz
+        # the ray turned sd_rad up its edge turns the angle by sd_rad |ry| (s2 + rx^2) / (rho s2)
+        moved = sd_rad * abs(ry) * (s2 + rx * rx) / (math.hypot(rx, ry) * s2)
+        at.append(math.atan2(rz, ry))
+        sd.append(math.hypot(_SEARCH_RAD, moved))
+    if not at:
+        return np.zeros(floor.shape)
+    d = (np.array(at) - floor[:, :, None]) / np.array(sd)  # (G, 2, K), all in (-pi, 0)
+    return np.exp(-0.5 * d * d).max(axis=2)
+
+
+def _beside(alpha: np.ndarray, w: np.ndarray, W: float, h: float, grid, kernel) -> np.ndarray:
+    """(G, 2): for each offset, the longest line (up to 60 px) on the floor beside the left
+    and the right wall, less than _BESIDE_M from it, that is not at the floor corner.
+
+    alpha, w: the lines below the horizon; kernel: (G, 2, L) their kernel weights for the
+    floor corners."""
+    y = -h / np.tan(alpha)  # where each line lies, on the floor
+    walls = np.array([W / 2, -W / 2]) - grid[:, None]  # (G, 2)
+    gap = (walls[:, :, None] - y) * np.array([1.0, -1.0])[:, None]  # into the floor
+    near = (gap > 0) & (gap < _BESIDE_M)
+    return (near * (1.0 - kernel) * w).max(axis=2)
+
+
 def estimate_offset(
-    lines: PlaneLines, fit: FrameFit, width_m: float, height_m: float, camera_height_m: float
+    lines: PlaneLines,
+    fit: FrameFit,
+    width_m: float,
+    height_m: float,
+    camera_height_m: float,
+    feet: np.ndarray | None = None,
+    foot_sd_rad: float = 0.005,
 ) -> OffsetFit:
     """The camera's offset from the centre line (the method in the module docstring).
 
@@ -139,6 +210,10 @@ def estimate_offset(
         fit: their Manhattan frame (lines along the corridor are family ALONG).
         width_m, height_m: the corridor's width W and height H.
         camera_height_m: the camera's height h above the floor.
+        feet: (K, 3) rays (camera frame) through the lower ends of the vertical edges that end
+            inside the image, or None.
+        foot_sd_rad: how far a foot may be off along its edge, as an angle from the camera
+            (rad): a few pixels over the focal length.
     """
     W, H, h = width_m, height_m, camera_height_m
     idx = np.nonzero(fit.family == ALONG)[0]
@@ -149,11 +224,35 @@ def estimate_offset(
     alpha = along_angles(lines, fit.M, idx)
     w = lines.length[idx]
     grid = np.arange(-W / 2 + 0.05, W / 2 - 0.05 + 1e-9, _GRID_M)
-    diff = _wrap(alpha[None, None, :] - _corner_angles(W, H, h, grid)[:, :, None])  # (G, 4, L)
-    evidence = np.exp(-0.5 * (diff / _SEARCH_RAD) ** 2) * np.minimum(w, _FULL_PX)
-    score = evidence.max(axis=2) @ _WEIGHT
+    predicted = _corner_angles(W, H, h, grid)  # (G, 4)
+    score = np.zeros(len(grid))
+    # a line below the horizon can only be a floor corner, one above it a ceiling corner
+    for floor, ks in ((True, slice(0, 2)), (False, slice(2, 4))):
+        on = (alpha < 0) == floor
+        a, wk = alpha[on], np.minimum(w[on], _FULL_PX)
+        if not len(a):
+            continue
+        # (G, 2, L); lines and corners on one side of the horizon: no wrapping
+        d = (a - predicted[:, ks, None]) * (1.0 / _SEARCH_RAD)
+        kernel = np.exp(-0.5 * d * d)
+        score += (kernel * wk).max(axis=2) @ _WEIGHT[ks]
+        if floor:
+            score -= _BESIDE_SHARE * _beside(a, wk, W, h, grid, kernel) @ _WEIGHT[ks]
+    if feet is not None and len(feet):
+        foot = _foot_evidence(feet, fit.M, predicted[:, :2], foot_sd_rad)
+        score += _FOOT_PX * (foot @ _WEIGHT[:2])
     best_g = int(np.argmax(score))
     o = float(grid[best_g])
+    ties = _ties(score, best_g)
+    if len(ties):
+        others = ", ".join(f"{grid[t]:+.2f}" for t in ties)
+        return OffsetFit(
+            None,
+            None,
+            (),
+            f"lines parallel to the corridor's corners fit offsets {o:+.2f} m and {others} m "
+            "about as well: cannot tell which are its corners, no offset",
+        )
     near_corner = np.abs(_wrap(alpha[None, :] - _corner_angles(W, H, h, o)[0][:, None]))
     picked = []  # (corner, line index, alpha, sd)
     for k in range(len(CORNERS)):
@@ -178,7 +277,7 @@ def estimate_offset(
         keep = np.delete(keep, int(np.argmin(trust)))
     if not abs(o) < W / 2:
         return OffsetFit(None, None, (), f"the offset fit left the corridor ({o:.2f} m)")
-    lead = 0.5 if len(keep) == 1 else 0.8
+    lead = 0.5 if _WEIGHT[ks[keep]].sum() <= 1.0 else 0.8  # one floor corner's worth, or more
     rivals = (np.abs(grid - grid[best_g]) > _RIVAL_M) & (score > lead * score[best_g])
     if rivals.any():
         sd_o = max(sd_o, float(np.abs(grid[rivals] - o).max()) / 2)

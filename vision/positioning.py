@@ -28,7 +28,8 @@ The method works on points only; the frame itself is never undistorted:
    level camera heading = atan((v_x - c_x) / f_x): v right of the principal point means the
    camera turned left.
 5. Offset from the corridor's four long corners (:mod:`vision.offset`), with the corridor's
-   width and height from the map and the camera height from the mount.
+   width and height from the map and the camera height from the mount; the feet of the door
+   edges (step 6) tell a floor corner from a skirting board or a door top parallel to it.
 6. Door edges are the vertical lines at least ``min_edge_px`` long, each extended along the
    Canny pixels that continue it (Hough leaves long edges in pieces). Two of them make a door
    candidate when one wall can hold both as the two sides of a door: a side wall, at the
@@ -103,6 +104,10 @@ __all__ = [
 
 
 _SHARED_M = 0.8  # the two sides of a door share at least this much of their height, m
+_FOOT_SD_PX = 2.5  # how far the traced lower end of a door edge may be off its foot, px
+# where to look for an edge's pixels going on below its lower end: (steps on) x (steps aside)
+_BELOW_PX = np.repeat([3.0, 5.0, 7.0, 9.0, 11.0], 3)
+_ASIDE_PX = np.tile([-2.0, 0.0, 2.0], 5)[:, None] * np.array([1.0, -1.0])
 
 
 class Verdict(Enum):
@@ -387,7 +392,14 @@ class _Place:
     cut_top: bool
 
 
-def _places(edges: list[DoorEdge], M: np.ndarray, camera: CameraModel) -> list[_Place]:
+def _places(
+    edges: list[DoorEdge], M: np.ndarray, camera: CameraModel, near: np.ndarray
+) -> tuple[list[_Place], np.ndarray]:
+    """Where each edge could be, and (K, 3) rays (camera frame) through the edges' feet: their
+    lower ends, where these lie inside the image and the Canny pixels (``near``: dilated) do
+    not go on below them. An edge traced short, its pixels going on a pixel or two aside (a
+    lens-bent edge, a staircase the trace lost), ends in the middle of a wall, not on the
+    floor."""
     ends = np.array(
         [
             (a.x0, a.y0, a.x1, a.y1, b.x0, b.y0, b.x1, b.y1)
@@ -395,8 +407,9 @@ def _places(edges: list[DoorEdge], M: np.ndarray, camera: CameraModel) -> list[_
         ]
     )
     xy = camera.pixels_to_normalised(ends[:, :4].reshape(-1, 2))
-    rays = np.concatenate([xy, np.ones((len(xy), 1))], axis=1) @ M  # in C
-    el = np.arctan2(rays[:, 2], np.hypot(rays[:, 0], rays[:, 1])).reshape(-1, 2).tolist()
+    rays = np.concatenate([xy, np.ones((len(xy), 1))], axis=1)
+    inC = rays @ M
+    el = np.arctan2(inC[:, 2], np.hypot(inC[:, 0], inC[:, 1])).reshape(-1, 2).tolist()
     img = ends[:, 4:]
     w, h = camera.size
     # distance of each end (x0, y0), (x1, y1) from the nearest image border
@@ -404,10 +417,20 @@ def _places(edges: list[DoorEdge], M: np.ndarray, camera: CameraModel) -> list[_
         np.minimum(img[:, 0::2], img[:, 1::2]),
         np.minimum(w - 1 - img[:, 0::2], h - 1 - img[:, 1::2]),
     )
-    cut = (margin < 3).tolist()
-    return [
-        _Place(math.radians(e.bearing_deg or 0.0), *el[k], *cut[k]) for k, e in enumerate(edges)
+    cut = margin < 3
+    places = [
+        _Place(math.radians(e.bearing_deg or 0.0), *el[k], *cut[k].tolist())
+        for k, e in enumerate(edges)
     ]
+    # below each lower end (image as taken): 3 to 11 px on, 0 or 2 px aside (``near`` adds 1)
+    down = img[:, :2] - img[:, 2:]
+    down /= np.maximum(np.hypot(down[:, :1], down[:, 1:]), 1e-9)
+    p = img[:, None, :2] + _BELOW_PX[:, None] * down[:, None] + _ASIDE_PX * down[:, None, ::-1]
+    # (beyond the image, the border pixels: an edge going on there is cut off anyway)
+    uv = np.clip(np.rint(p), 0, [w - 1, h - 1]).astype(np.int64)
+    on = near.ravel().take(uv[..., 1] * w + uv[..., 0]) > 0
+    stops = on.reshape(len(edges), len(_BELOW_PX), -1).any(axis=2).sum(axis=1) < 3
+    return places, rays[0::2][stops & ~cut[:, 0]]
 
 
 def _shared_height(za, zb) -> float:
@@ -445,12 +468,11 @@ def _door_pair(pa: _Place, pb: _Place, walls, corridor, h: float):
     return None
 
 
-def _doors(edges, M, camera, walls, corridor, h) -> list[DoorCandidate]:
-    """Pairs of edges that make doors, those sharing the most height first, each edge used once
-    and no door inside another."""
-    if M is None or len(edges) < 2:
+def _doors(edges, places, walls, corridor, h) -> list[DoorCandidate]:
+    """Pairs of edges (at their places) that make doors, those sharing the most height first,
+    each edge used once and no door inside another."""
+    if len(edges) < 2:
         return []
-    places = _places(edges, M, camera)
     pairs = []
     for i in range(len(edges)):
         for j in range(i + 1, len(edges)):
@@ -573,7 +595,19 @@ def corridor_view(
         )
     else:
         view.problems.append("too few lines for the corridor's orientation")
-    off = estimate_offset(lines, fit, corridor.width_m, corridor.height_m, mount.z_m)
+    # growing the vertical lines changes nothing of the others, which the offset takes
+    lines = grow(lines, np.nonzero(fam == VERTICAL)[0], edges.edges, camera, near=near)
+    view.edges = _door_edges(lines, fam == VERTICAL, fit.M, params.min_edge_px)
+    places, feet = _places(view.edges, fit.M, camera, near) if view.edges else ([], None)
+    off = estimate_offset(
+        lines,
+        fit,
+        corridor.width_m,
+        corridor.height_m,
+        mount.z_m,
+        feet,
+        _FOOT_SD_PX / camera.fx,
+    )
     walls = (corridor.width_m / 2, corridor.width_m / 2)
     if off.offset_m is not None:
         view.offset = Estimate(off.offset_m, off.sd_m)
@@ -583,9 +617,7 @@ def corridor_view(
     view.found.extend(c.name for c in off.corners)
     if off.problem:
         view.problems.append(off.problem)
-    lines = grow(lines, np.nonzero(fam == VERTICAL)[0], edges.edges, camera, near=near)
-    view.edges = _door_edges(lines, fam == VERTICAL, fit.M, params.min_edge_px)
-    view.doors = _doors(view.edges, fit.M, camera, walls, corridor, mount.z_m)
+    view.doors = _doors(view.edges, places, walls, corridor, mount.z_m)
     view.vp, view.vp_image = vanishing_point(fit.M[:, ALONG], camera)
     view.corridor_lines = [Segment(*map(float, lines.image[i])) for i in np.nonzero(fam == 0)[0]]
     return view.result(params.tolerances)

@@ -51,6 +51,7 @@ __all__ = [
 ALONG, ACROSS, VERTICAL, NONE = 0, 1, 2, -1
 _MIN_PIXEL_SD = 0.3  # px: Canny's pixel grid, the floor of a line fit's scatter
 _EDGE_SD_RAD = math.radians(0.1)  # real edges are not perfectly straight: a floor per line
+_TURN_RAD = math.radians(0.5)  # a refit may turn its line this much beyond what its band allows
 _CAUCHY = 3.0  # residuals beyond 3 standard deviations are tapered
 _MAX_COND = 1e12  # a normal matrix worse conditioned than this leaves a rotation unobserved
 _SQUARE = np.ones((3, 3), np.uint8)
@@ -380,7 +381,8 @@ def _refit(segments, label, groups, edges, camera, g_ideal, g_len):
 
     Of the Canny pixels within 3 px of the line's Hough pieces, the first fit takes those
     within 1.5 px of the line through the extreme Hough end points, the second those within
-    1 px of the first fit (so that the pieces' quantised angles do not pull the fit). Returns the
+    1 px of the first fit (so that the pieces' quantised angles do not pull the fit); a fit
+    that turns the line further than those pixels allow keeps the Hough ends. Returns the
     lines' direction variances (rad^2): the pixels' scatter over their spread along the line,
     plus a floor for edges that are not perfectly straight; and their end points (M, 4)."""
     h, w = edges.shape
@@ -403,6 +405,7 @@ def _refit(segments, label, groups, edges, camera, g_ideal, g_len):
     # first fit: the pixels within 1.5 px of the line through the group's extreme Hough ends
     a, b = g_ideal[:, :2], g_ideal[:, 2:]
     u = (b - a) / np.maximum(_norm(b - a), 1e-9)[:, None]
+    chord = u
     # per pixel (take: fancy indexing is many times slower on 2-d arrays)
     ax, ay, ux, uy = np.array([a[:, 0], a[:, 1], u[:, 0], u[:, 1]]).take(g, axis=1)
     on = np.abs((y - ay) * ux - (x - ax) * uy) <= 1.5
@@ -423,7 +426,11 @@ def _refit(segments, label, groups, edges, camera, g_ideal, g_len):
     u = _columns(ux, uy)
     p0 = c + ((a - c) * u).sum(axis=1, keepdims=True) * u
     p1 = c + ((b - c) * u).sum(axis=1, keepdims=True) * u
-    fit_ok = (cnt >= 3) & (s_tt > 0)
+    # pixels within 1.5 px of the chord along its length turn it by at most 3 px over its
+    # length: a fit turned further took a few pixels at one place (of a parallel edge, where
+    # the pieces' bands overlap), not the line's
+    turn = np.abs(chord[:, 0] * uy - chord[:, 1] * ux)
+    fit_ok = (cnt >= 3) & (s_tt > 0) & (turn <= 3.0 / np.maximum(g_len, 1.0) + _TURN_RAD)
     ends = np.where(fit_ok[:, None], np.concatenate([p0, p1], axis=1), g_ideal)
     var = np.where(fit_ok, var, 2.0 / np.maximum(g_len, 1.0) ** 2 + _EDGE_SD_RAD**2)
     return var, ends
