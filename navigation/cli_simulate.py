@@ -44,24 +44,23 @@ def find_person(world: World, name: str) -> str:
                      f"(its people: {known}); give one of them or another --map")  # fmt: skip
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value}: give at least 1")
-    return value
+def _whole(least: int, words: str):
+    """An argparse type: a whole number of at least ``least``, else ``words`` in the error."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"{value}: {words}")
+        return value
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value}: give a non-negative seed")
-    return value
+_positive_int = _whole(1, "give at least 1")
+_seed = _whole(0, "give a non-negative seed")
 
 
 def _trial(job: tuple) -> MissionRecord:
