@@ -111,17 +111,21 @@ def main() -> int:
         ref_rate = ref_frames / (time.perf_counter() - t0)
         passed = rate >= 50_000
         ok &= passed
-        print(f"decoder, {name:20s}: {rate:10,.0f} frames/s ({frames:,} frames)  reference "
-              f"byte-at-a-time {ref_rate:9,.0f} frames/s  ratio {rate / ref_rate:5.1f}x  "
-              f"(bar >= 50,000: {'PASS' if passed else 'FAIL'})")  # fmt: skip
+        print(
+            f"decoder, {name:20s}: {rate:10,.0f} frames/s ({frames:,} frames)  reference "
+            f"byte-at-a-time {ref_rate:9,.0f} frames/s  ratio {rate / ref_rate:5.1f}x  "
+            f"(bar >= 50,000: {'PASS' if passed else 'FAIL'})"
+        )
     for label, two in (("speed and turn (2 frames)", True), ("speed only (1 frame)", False)):
         ms = latency(args.commands, two)
         p50, p99 = np.percentile(ms, [50, 99])
         passed = p99 < 17.0
         ok &= passed
-        print(f"latency set_velocity -> last byte at the board, {label}: median {p50:5.2f} ms, "
-              f"p99 {p99:5.2f} ms, max {ms.max():5.2f} ms over {len(ms)}  "
-              f"(bar p99 < 17 ms: {'PASS' if passed else 'FAIL'})")  # fmt: skip
+        print(
+            f"latency set_velocity -> last byte at the board, {label}: median {p50:5.2f} ms, "
+            f"p99 {p99:5.2f} ms, max {ms.max():5.2f} ms over {len(ms)}  "
+            f"(bar p99 < 17 ms: {'PASS' if passed else 'FAIL'})"
+        )
     return 0 if ok else 1
 
 

@@ -88,13 +88,19 @@ def main() -> int:
     t_mh = best_time(mahotas_loop, max(3, args.repeats // 2))
 
     print("texture features, 300 blocks of 32 x 32 px, one 640 x 480 image (Ng = 8, d = 1)")
-    print(f"versions: numpy {np.__version__}, OpenCV {cv2.__version__}, scikit-image "
-          f"{skimage.__version__}, mahotas {mahotas.__version__}")  # fmt: skip
+    print(
+        f"versions: numpy {np.__version__}, OpenCV {cv2.__version__}, scikit-image "
+        f"{skimage.__version__}, mahotas {mahotas.__version__}"
+    )
     print(f"{'what':58s} {'time':>10s}")
-    print(f"{'mailbot, thesis set (4 features x 4 dirs + means), incl. preprocessing':58s} "
-          f"{t_thesis * 1e3:8.2f} ms")  # fmt: skip
-    print(f"{'scikit-image graycomatrix + graycoprops, same 4 x 4, per block':58s} "
-          f"{t_sk * 1e3:8.2f} ms")  # fmt: skip
+    print(
+        f"{'mailbot, thesis set (4 features x 4 dirs + means), incl. preprocessing':58s} "
+        f"{t_thesis * 1e3:8.2f} ms"
+    )
+    print(
+        f"{'scikit-image graycomatrix + graycoprops, same 4 x 4, per block':58s} "
+        f"{t_sk * 1e3:8.2f} ms"
+    )
     print(f"{'mailbot, mahotas 13 features x 4 dirs (quantised input)':58s} {t_13 * 1e3:8.2f} ms")
     print(f"{'mahotas haralick, 13 x 4, per block':58s} {t_mh * 1e3:8.2f} ms")
     r_sk = t_sk / t_thesis

@@ -43,16 +43,20 @@ def main() -> int:
         t, e = timed(lambda X=X, y=y: loo_error(X, y, 1))
         passed = t < 1.0
         ok &= passed
-        print(f"  mailbot, 10,000 samples x {d:2d} features: {t:6.3f} s  error {e:.4f}  "
-              f"(bar < 1 s: {'PASS' if passed else 'FAIL'})")  # fmt: skip
+        print(
+            f"  mailbot, 10,000 samples x {d:2d} features: {t:6.3f} s  error {e:.4f}  "
+            f"(bar < 1 s: {'PASS' if passed else 'FAIL'})"
+        )
     X, y = data(2_000, 20)
     t_ref, acc = timed(
         lambda: cross_val_score(KNeighborsClassifier(1), X, y, cv=LeaveOneOut()).mean()
     )
     t_ours, e = timed(lambda: loo_error(X, y, 1))
     assert abs((1 - acc) - e) < 1e-12, "scikit-learn gives another error"
-    print(f"  2,000 x 20: scikit-learn cross_val_score {t_ref:.2f} s, mailbot {t_ours:.3f} s, "
-          f"ratio {t_ref / t_ours:.0f}x, same error {e:.4f}")  # fmt: skip
+    print(
+        f"  2,000 x 20: scikit-learn cross_val_score {t_ref:.2f} s, mailbot {t_ours:.3f} s, "
+        f"ratio {t_ref / t_ours:.0f}x, same error {e:.4f}"
+    )
     return 0 if ok else 1
 
 

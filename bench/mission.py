@@ -41,14 +41,18 @@ def main() -> int:
         speedups.append(record.speedup)
         mission += record.time_s
         wall += record.wall_time_s
-        print(f"  to {scenario.recipient:18s} door {record.door_id or '-':3s}: "
-              f"{record.time_s:5.1f} s of mission time in {record.wall_time_s:5.1f} s "
-              f"({record.speedup:.1f}x)")  # fmt: skip
+        print(
+            f"  to {scenario.recipient:18s} door {record.door_id or '-':3s}: "
+            f"{record.time_s:5.1f} s of mission time in {record.wall_time_s:5.1f} s "
+            f"({record.speedup:.1f}x)"
+        )
     overall = mission / wall
     ok = overall >= 5
-    print(f"whole deliveries, {args.runs} runs: {mission:.0f} s of mission time in {wall:.0f} s "
-          f"of wall time: {overall:.1f}x real time (median {np.median(speedups):.1f}x; "
-          f"bar >= 5x: {'PASS' if ok else 'FAIL'})")  # fmt: skip
+    print(
+        f"whole deliveries, {args.runs} runs: {mission:.0f} s of mission time in {wall:.0f} s "
+        f"of wall time: {overall:.1f}x real time (median {np.median(speedups):.1f}x; "
+        f"bar >= 5x: {'PASS' if ok else 'FAIL'})"
+    )
     return 0 if ok else 1
 
 

@@ -50,8 +50,11 @@ def main() -> int:
     frames = []
     for i in range(args.frames):
         if i % 2:
-            pose = (float(rng.uniform(0.5, 4.5)), float(rng.uniform(-0.3, 0.3)),
-                    math.radians(rng.uniform(-15, 15)))  # fmt: skip
+            pose = (
+                float(rng.uniform(0.5, 4.5)),
+                float(rng.uniform(-0.3, 0.3)),
+                math.radians(rng.uniform(-15, 15)),
+            )
         else:
             x, y, yaw = pose_facing(world, doors[i % len(doors)], float(rng.uniform(1.3, 1.9)))
             pose = (x, y, yaw + math.radians(rng.uniform(-20, 20)))
@@ -67,8 +70,10 @@ def main() -> int:
         per_frame.append((time.perf_counter() - t0) * 1000)
     med, p90 = np.percentile(per_frame, [50, 90])
     ok = med <= 15
-    print(f"lines + corners + plate candidates, {len(frames)} frames: median {med:.1f} ms, "
-          f"p90 {p90:.1f} ms  (bar median <= 15 ms: {'PASS' if ok else 'FAIL'})")  # fmt: skip
+    print(
+        f"lines + corners + plate candidates, {len(frames)} frames: median {med:.1f} ms, "
+        f"p90 {p90:.1f} ms  (bar median <= 15 ms: {'PASS' if ok else 'FAIL'})"
+    )
 
     crops = []
     for f in frames[::2]:
@@ -84,9 +89,11 @@ def main() -> int:
     f_med, s_med = float(np.median(t_fast)), float(np.median(t_slow))
     ok_read = f_med <= 30
     ok &= ok_read
-    print(f"plate read ({len(crops)} crops of 300 x 120): tesserocr in-process median "
-          f"{f_med:.1f} ms (bar <= 30 ms: {'PASS' if ok_read else 'FAIL'}); pytesseract "
-          f"{s_med:.1f} ms ({s_med / f_med:.1f}x slower)")  # fmt: skip
+    print(
+        f"plate read ({len(crops)} crops of 300 x 120): tesserocr in-process median "
+        f"{f_med:.1f} ms (bar <= 30 ms: {'PASS' if ok_read else 'FAIL'}); pytesseract "
+        f"{s_med:.1f} ms ({s_med / f_med:.1f}x slower)"
+    )
     return 0 if ok else 1
 
 

@@ -37,31 +37,40 @@ def main() -> int:
     renderer.render(world.home)
     setup_s = time.perf_counter() - t0
     rng = np.random.default_rng(0)
-    poses = [(0.6 + 4.8 * i / args.frames, rng.uniform(-0.3, 0.3), rng.uniform(-0.25, 0.25))
-             for i in range(args.frames)]  # fmt: skip
+    poses = [
+        (0.6 + 4.8 * i / args.frames, rng.uniform(-0.3, 0.3), rng.uniform(-0.25, 0.25))
+        for i in range(args.frames)
+    ]
     doors = [d for d in world.doors if d.plate]
     ok = True
     for label, opts, pose_list in (
         ("corridor, noise", RenderOptions(), poses),
-        ("at doors, glare + motion blur", RenderOptions(glare="all", motion_blur_px=7),
-         [pose_facing(world, doors[i % len(doors)], 1.3) for i in range(args.frames)]),
-    ):  # fmt: skip
+        (
+            "at doors, glare + motion blur",
+            RenderOptions(glare="all", motion_blur_px=7),
+            [pose_facing(world, doors[i % len(doors)], 1.3) for i in range(args.frames)],
+        ),
+    ):
         t0 = time.perf_counter()
         for i, pose in enumerate(pose_list):
             renderer.render(pose, np.random.default_rng(i), opts)
         fps = len(pose_list) / (time.perf_counter() - t0)
         passed = fps >= 20
         ok &= passed
-        print(f"{label:32s}: {fps:6.1f} frames/s  (bar >= 20: {'PASS' if passed else 'FAIL'}, "
-              f"{fps / 20:4.2f}x)")  # fmt: skip
+        print(
+            f"{label:32s}: {fps:6.1f} frames/s  (bar >= 20: {'PASS' if passed else 'FAIL'}, "
+            f"{fps / 20:4.2f}x)"
+        )
     mx = np.random.default_rng(1).uniform(0, 600, (480, 640)).astype(np.float32)
     src = renderer._atlas.image
     t0 = time.perf_counter()
     for _ in range(50):
         cv2.remap(src, mx, mx, cv2.INTER_LINEAR)
     remap_ms = (time.perf_counter() - t0) / 50 * 1000
-    print(f"reference: one cv2.remap of the texture atlas takes {remap_ms:.1f} ms; "
-          f"set-up of the renderer {setup_s:.2f} s")  # fmt: skip
+    print(
+        f"reference: one cv2.remap of the texture atlas takes {remap_ms:.1f} ms; "
+        f"set-up of the renderer {setup_s:.2f} s"
+    )
     return 0 if ok else 1
 
 

@@ -147,8 +147,7 @@ class VirtualClock(Clock):
         with self._lock:
             if self._thread is None:
                 self._closed = False
-                self._thread = threading.Thread(target=self._run, name="mailbot-clock",
-                                                daemon=True)  # fmt: skip
+                self._thread = threading.Thread(target=self._run, name="mailbot-clock", daemon=True)
                 self._thread.start()
         return self
 
@@ -368,8 +367,11 @@ class VirtualClock(Clock):
                     continue
                 self._t = earliest
                 self.steps += 1
-                wakes = [w.wake for w in self._parts.waiting.values()
-                         if w.deadline <= self._t and w.wake is not None]  # fmt: skip
+                wakes = [
+                    w.wake
+                    for w in self._parts.waiting.values()
+                    if w.deadline <= self._t and w.wake is not None
+                ]
                 self._changed.notify_all()
             for wake in wakes:
                 wake()

@@ -266,11 +266,26 @@ class SetOdom(Command):
 _COMMANDS: dict[int, type[Command]] = {
     cls.OPCODE: cls
     for cls in (
-        OpenController, CloseController, EnableMotors, ResetOrigo, TransVel, RotVel, SetSonar,
-        Stop, SetAnalog, SetPidP, SetPidI, SetPidD, SetTransAccel, SetRotAccel, SetDriftFactor,
-        SetRobotWidth, SetRobotWheel, SetOdom,
+        OpenController,
+        CloseController,
+        EnableMotors,
+        ResetOrigo,
+        TransVel,
+        RotVel,
+        SetSonar,
+        Stop,
+        SetAnalog,
+        SetPidP,
+        SetPidI,
+        SetPidD,
+        SetTransAccel,
+        SetRotAccel,
+        SetDriftFactor,
+        SetRobotWidth,
+        SetRobotWheel,
+        SetOdom,
     )
-}  # fmt: skip
+}
 
 _I16 = struct.Struct("<h")
 _U16 = struct.Struct("<H")
@@ -404,9 +419,15 @@ def encode_report(report: Report) -> bytes:
     try:
         if isinstance(report, MotorReport):
             return _MOTOR.pack(
-                report.kind, report.y_mm, report.x_mm, report.heading_deg, report.left_raw,
-                report.right_raw, report.battery_raw, report.stall,
-            )  # fmt: skip
+                report.kind,
+                report.y_mm,
+                report.x_mm,
+                report.heading_deg,
+                report.left_raw,
+                report.right_raw,
+                report.battery_raw,
+                report.stall,
+            )
         if isinstance(report, AnalogReport):
             return _ANALOG.pack(ReportType.ANALOG, *report.analog_raw, *report.digital)
         if isinstance(report, SonarReport):

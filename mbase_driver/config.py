@@ -64,27 +64,49 @@ class BaseConfig:
         _require(bool(self.port), s, "port", self.port, "give a port URL such as /dev/ttyUSB0")
         _require(self.baud > 0, s, "baud", self.baud, "use a positive baud rate such as 115200")
         for name, lo, hi in (
-            ("wheel_diameter_m", 0.05, 0.5), ("wheelbase_m", 0.1, 1.5),
-            ("trans_accel_m_s2", 0.001, 1.5), ("rot_accel_rad_s2", 0.001, 20.0),
-            ("max_speed_m_s", 0.01, 1.5), ("max_turn_rad_s", 0.01, math.radians(180)),
-            ("command_timeout_s", 0.05, 60.0), ("report_timeout_s", 0.05, 60.0),
-            ("open_timeout_s", 0.1, 120.0), ("pacing_s", 0.0, 1.0), ("refresh_s", 0.02, 10.0),
-            ("reconnect_min_s", 0.01, 60.0), ("reconnect_max_s", 0.01, 600.0),
-        ):  # fmt: skip
+            ("wheel_diameter_m", 0.05, 0.5),
+            ("wheelbase_m", 0.1, 1.5),
+            ("trans_accel_m_s2", 0.001, 1.5),
+            ("rot_accel_rad_s2", 0.001, 20.0),
+            ("max_speed_m_s", 0.01, 1.5),
+            ("max_turn_rad_s", 0.01, math.radians(180)),
+            ("command_timeout_s", 0.05, 60.0),
+            ("report_timeout_s", 0.05, 60.0),
+            ("open_timeout_s", 0.1, 120.0),
+            ("pacing_s", 0.0, 1.0),
+            ("refresh_s", 0.02, 10.0),
+            ("reconnect_min_s", 0.01, 60.0),
+            ("reconnect_max_s", 0.01, 600.0),
+        ):
             v = getattr(self, name)
             _require(lo <= v <= hi, s, name, v, f"use a value from {lo:g} to {hi:g}")
         for name in ("pid_p", "pid_i", "pid_d"):
             v = getattr(self, name)
             _require(0 <= v <= 65535, s, name, v, "use 0 to 65535")
-        _require(-65535 <= self.drift_factor <= 65535, s, "drift_factor", self.drift_factor,
-                 "use -65535 to 65535")  # fmt: skip
+        _require(
+            -65535 <= self.drift_factor <= 65535,
+            s,
+            "drift_factor",
+            self.drift_factor,
+            "use -65535 to 65535",
+        )
         _require(
             self.yaw_rate_sign in (1, -1), s, "yaw_rate_sign", self.yaw_rate_sign, "use 1 or -1"
         )
-        _require(0 <= self.ir_obstacle_raw <= 4095, s, "ir_obstacle_raw", self.ir_obstacle_raw,
-                 "use 0 to 4095")  # fmt: skip
-        _require(self.reconnect_min_s <= self.reconnect_max_s, s, "reconnect_min_s",
-                 self.reconnect_min_s, "must not exceed reconnect_max_s")  # fmt: skip
+        _require(
+            0 <= self.ir_obstacle_raw <= 4095,
+            s,
+            "ir_obstacle_raw",
+            self.ir_obstacle_raw,
+            "use 0 to 4095",
+        )
+        _require(
+            self.reconnect_min_s <= self.reconnect_max_s,
+            s,
+            "reconnect_min_s",
+            self.reconnect_min_s,
+            "must not exceed reconnect_max_s",
+        )
 
 
 @dataclass(frozen=True)
@@ -111,10 +133,20 @@ class SimBoardConfig:
         s = "sim_board"
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name in ("wheel_scale_error", "slip_sigma", "battery_drain_v_per_h",
-                          "battery_drive_v_per_h", "seed"):  # fmt: skip
+            if f.name in (
+                "wheel_scale_error",
+                "slip_sigma",
+                "battery_drain_v_per_h",
+                "battery_drive_v_per_h",
+                "seed",
+            ):
                 _require(v >= 0 or f.name == "wheel_scale_error", s, f.name, v, "use a value >= 0")
                 continue
             _require(v > 0, s, f.name, v, "use a positive value")
-        _require(abs(self.wheel_scale_error) < 0.2, s, "wheel_scale_error", self.wheel_scale_error,
-                 "use a fraction between -0.2 and 0.2")  # fmt: skip
+        _require(
+            abs(self.wheel_scale_error) < 0.2,
+            s,
+            "wheel_scale_error",
+            self.wheel_scale_error,
+            "use a fraction between -0.2 and 0.2",
+        )

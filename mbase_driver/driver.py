@@ -115,10 +115,18 @@ class MBase:
         self._battery: BatteryState | None = None
         self._ir: IrState | None = None
         self._counts = dict.fromkeys(
-            ("frames_sent", "bytes_sent", "bytes_received", "unknown_reports", "reconnects",
-             "command_timeouts", "report_timeouts", "callback_errors"),
+            (
+                "frames_sent",
+                "bytes_sent",
+                "bytes_received",
+                "unknown_reports",
+                "reconnects",
+                "command_timeouts",
+                "report_timeouts",
+                "callback_errors",
+            ),
             0,
-        )  # fmt: skip
+        )
         self._threads: list[threading.Thread] = []
         self._thread_errors: list[BaseException] = []
 
@@ -126,9 +134,12 @@ class MBase:
 
     @classmethod
     def open(
-        cls, url: str | None = None, config: BaseConfig = BaseConfig(),
-        sim_config: SimBoardConfig | None = None, clock: Clock | None = None,
-    ) -> "MBase":  # fmt: skip
+        cls,
+        url: str | None = None,
+        config: BaseConfig = BaseConfig(),
+        sim_config: SimBoardConfig | None = None,
+        clock: Clock | None = None,
+    ) -> "MBase":
         """Open the port, run the session start, and start the threads.
 
         ``clock`` is real time by default; a :class:`~mbase_driver.clock.VirtualClock` runs
@@ -403,10 +414,20 @@ class MBase:
         d = self._decoder.stats
         c = self._counts
         return LinkStats(
-            self._link_up, c["frames_sent"], c["bytes_sent"], d.frames, c["bytes_received"],
-            d.bad_checksum, d.bad_length, d.skipped_bytes, c["unknown_reports"],
-            c["reconnects"], c["command_timeouts"], c["report_timeouts"], c["callback_errors"],
-        )  # fmt: skip
+            self._link_up,
+            c["frames_sent"],
+            c["bytes_sent"],
+            d.frames,
+            c["bytes_received"],
+            d.bad_checksum,
+            d.bad_length,
+            d.skipped_bytes,
+            c["unknown_reports"],
+            c["reconnects"],
+            c["command_timeouts"],
+            c["report_timeouts"],
+            c["callback_errors"],
+        )
 
     # --- the threads -----------------------------------------------------------------------
 
@@ -582,9 +603,12 @@ class MBase:
                 self._wait_sent(self._clock.now() + 2 * c.pacing_s + 0.005)
                 self._link_lost(None, f"no report for more than {c.report_timeout_s:g} s")
             elif (
-                not up and not self._closing and self._port is None and self._started
+                not up
+                and not self._closing
+                and self._port is None
+                and self._started
                 and now >= self._next_attempt_s
-            ):  # fmt: skip
+            ):
                 self._reconnect()
 
     def _reconnect(self) -> None:

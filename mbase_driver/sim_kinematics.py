@@ -88,9 +88,10 @@ class Kinematics:
         targets = self._targets_rev_s()
         circumference = math.pi * self.board_wheel_mm
         accel = (
-            self.cfg.max_wheel_accel_m_s2 * 1000 if self.stopping or not self.motors_enabled
+            self.cfg.max_wheel_accel_m_s2 * 1000
+            if self.stopping or not self.motors_enabled
             else self.accel_mm_s2
-        )  # fmt: skip
+        )
         max_dv = accel / circumference * dt_s
         true_d = (
             self.cfg.true_wheel_diameter_m,

@@ -95,8 +95,16 @@ def distortion_field(
     }
     if component not in keep:
         raise ValueError(f"component {component!r}: use radial, tangential or complete")
-    part = CameraModel(camera.fx, camera.fy, camera.cx, camera.cy, camera.skew,
-                       keep[component], camera.width_px, camera.height_px)  # fmt: skip
+    part = CameraModel(
+        camera.fx,
+        camera.fy,
+        camera.cx,
+        camera.cy,
+        camera.skew,
+        keep[component],
+        camera.width_px,
+        camera.height_px,
+    )
     u, v = np.meshgrid(
         np.arange(0, camera.width_px + 1, step_px, dtype=float),
         np.arange(0, camera.height_px + 1, step_px, dtype=float),
@@ -117,8 +125,14 @@ def _plot_distortion(cal: Calibration, component: str, path: Path) -> Path:
         levels = np.unique(np.round(np.linspace(0, mag.max(), 9)[1:], 2))
         contours = ax.contour(uc, vc, mag, levels=levels, colors="tab:gray", linewidths=0.8)
         ax.clabel(contours, fmt="%.2g", fontsize=7)
-    ax.plot(cam.width_px / 2 - 0.5, cam.height_px / 2 - 0.5, "x", color="tab:red", ms=9,
-            label="image centre")  # fmt: skip
+    ax.plot(
+        cam.width_px / 2 - 0.5,
+        cam.height_px / 2 - 0.5,
+        "x",
+        color="tab:red",
+        ms=9,
+        label="image centre",
+    )
     ax.plot(cam.cx, cam.cy, "o", mfc="none", color="tab:green", ms=9, label="principal point")
     ax.set_xlim(0, cam.width_px)
     ax.set_ylim(cam.height_px, 0)
@@ -129,8 +143,10 @@ def _plot_distortion(cal: Calibration, component: str, path: Path) -> Path:
     k = dict(zip(_DIST_NAMES, cam.dist, strict=True))
     s = dict(zip(_DIST_NAMES, std.dist, strict=True))
     if component == "radial":
-        coeffs = f"k1 {k['k1']:.4g} ± {s['k1']:.2g}, k2 {k['k2']:.4g} ± {s['k2']:.2g}, " \
-                 f"k3 {k['k3']:.4g} ± {s['k3']:.2g}"  # fmt: skip
+        coeffs = (
+            f"k1 {k['k1']:.4g} ± {s['k1']:.2g}, k2 {k['k2']:.4g} ± {s['k2']:.2g}, "
+            f"k3 {k['k3']:.4g} ± {s['k3']:.2g}"
+        )
     elif component == "tangential":
         coeffs = f"p1 {k['p1']:.3g} ± {s['p1']:.2g}, p2 {k['p2']:.3g} ± {s['p2']:.2g}"
     else:
@@ -158,8 +174,10 @@ def _board_outline(cal: Calibration) -> np.ndarray:
 
 def _frustum(cam: CameraModel, depth_m: float) -> list[np.ndarray]:
     """Lines of the camera's field of view out to depth_m, in the camera frame."""
-    corners = np.array([[0, 0], [cam.width_px, 0], [cam.width_px, cam.height_px],
-                        [0, cam.height_px], [0, 0]], dtype=float)  # fmt: skip
+    corners = np.array(
+        [[0, 0], [cam.width_px, 0], [cam.width_px, cam.height_px], [0, cam.height_px], [0, 0]],
+        dtype=float,
+    )
     far = cam.without_distortion().unproject(corners) * depth_m
     lines = [far]
     lines += [np.array([[0.0, 0.0, 0.0], f]) for f in far[:4]]

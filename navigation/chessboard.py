@@ -255,9 +255,13 @@ def _reflectance(X: np.ndarray, Y: np.ndarray, pattern: tuple[int, int], s: floa
 
 
 def _radiance(
-    xs: np.ndarray, ys: np.ndarray, H_inv: np.ndarray, pattern: tuple[int, int], s: float,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    H_inv: np.ndarray,
+    pattern: tuple[int, int],
+    s: float,
     background: float,
-) -> np.ndarray:  # fmt: skip
+) -> np.ndarray:
     """What the ideal image shows at ideal pixels (xs, ys): the sheet, or the wall behind it."""
     bx = H_inv[0, 0] * xs + H_inv[0, 1] * ys + H_inv[0, 2]
     by = H_inv[1, 0] * xs + H_inv[1, 1] * ys + H_inv[1, 2]
@@ -282,9 +286,13 @@ def _sample_offsets(supersample: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _render_radiance(
-    camera: CameraModel, H_inv: np.ndarray, pattern: tuple[int, int], s: float,
-    background: float, supersample: int,
-) -> np.ndarray:  # fmt: skip
+    camera: CameraModel,
+    H_inv: np.ndarray,
+    pattern: tuple[int, int],
+    s: float,
+    background: float,
+    supersample: int,
+) -> np.ndarray:
     """The lens's image of the scene, box-filtered over every pixel, (H, W) float.
 
     Each pixel is first sampled at its centre; where that differs from a neighbour's (an edge

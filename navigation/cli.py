@@ -37,9 +37,19 @@ _HANDLED = (TextureError, VisionError, NavigationError, MBaseError, OSError, Val
 
 
 def _message(err: BaseException) -> str:
-    if isinstance(err, OSError) and err.filename and err.strerror and type(err) in (
-        OSError, FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError,
-    ):  # fmt: skip
+    if (
+        isinstance(err, OSError)
+        and err.filename
+        and err.strerror
+        and type(err)
+        in (
+            OSError,
+            FileNotFoundError,
+            PermissionError,
+            IsADirectoryError,
+            NotADirectoryError,
+        )
+    ):
         return f"{err.filename}: {err.strerror.lower()}; check the path and its permissions"
     return str(err)
 
@@ -72,9 +82,10 @@ def build_parser() -> argparse.ArgumentParser:
     cli_read.add_parsers(groups)
     cli_simulate.add_parsers(groups)
     show = groups.add_parser(
-        "config", help="print the default configuration, every key documented",
+        "config",
+        help="print the default configuration, every key documented",
         description="Print mailbot.toml with every key at its default and what it means.",
-    )  # fmt: skip
+    )
     show.set_defaults(handler=_config_show)
     return parser
 

@@ -29,20 +29,31 @@ def _config(args: argparse.Namespace):
 def _state(base: MBase) -> dict:
     odo, wheels, battery, ir = base.odometry(), base.wheel_speeds(), base.battery(), base.ir()
     return {
-        "odometry": None if odo is None else {
-            "x_m": odo.x_m, "y_m": odo.y_m, "yaw_rad": odo.yaw_rad, "yaw_deg": odo.yaw_deg,
+        "odometry": None
+        if odo is None
+        else {
+            "x_m": odo.x_m,
+            "y_m": odo.y_m,
+            "yaw_rad": odo.yaw_rad,
+            "yaw_deg": odo.yaw_deg,
         },
-        "wheels": None if wheels is None else {
-            "left_m_s": wheels.left_m_s, "right_m_s": wheels.right_m_s,
+        "wheels": None
+        if wheels is None
+        else {
+            "left_m_s": wheels.left_m_s,
+            "right_m_s": wheels.right_m_s,
             "yaw_rate_rad_s": wheels.yaw_rate_rad_s,
         },
         "battery_v": None if battery is None else battery.volts,
-        "ir": None if ir is None else {
-            "analog_v": list(ir.analog_v), "obstacle": ir.obstacle,
+        "ir": None
+        if ir is None
+        else {
+            "analog_v": list(ir.analog_v),
+            "obstacle": ir.obstacle,
             "digital": list(ir.digital_obstacle),
         },
         "link": asdict(base.stats()),
-    }  # fmt: skip
+    }
 
 
 def _line(state: dict) -> str:
@@ -93,10 +104,11 @@ def _drive(args: argparse.Namespace) -> int:
             "port": base.url,
             "commanded": {"speed_m_s": commanded[0], "turn_rad_s": commanded[1]},
             "seconds": args.seconds,
-            "start": None if start is None else {"x_m": start.x_m, "y_m": start.y_m,
-                                                 "yaw_rad": start.yaw_rad},
+            "start": None
+            if start is None
+            else {"x_m": start.x_m, "y_m": start.y_m, "yaw_rad": start.yaw_rad},
             **state,
-        }  # fmt: skip
+        }
     if args.json:
         print_json(result)
     else:
@@ -121,53 +133,68 @@ def _sim(args: argparse.Namespace) -> int:
 def _replay(args: argparse.Namespace) -> int:
     lines, stats = replay(args.file)
     if args.json:
-        print_json({
-            "frames": [{"t_s": ln.stamp_s, "dir": ln.direction, "frame": ln.text} for ln in lines],
-            "stats": {k: asdict(v) for k, v in stats.items()},
-        })  # fmt: skip
+        print_json(
+            {
+                "frames": [
+                    {"t_s": ln.stamp_s, "dir": ln.direction, "frame": ln.text} for ln in lines
+                ],
+                "stats": {k: asdict(v) for k, v in stats.items()},
+            }
+        )
         return 0
     for ln in lines:
         print(f"{ln.stamp_s:10.6f} {ln.direction} {ln.text}")
     for name, s in stats.items():
-        print(f"# {name}: {s.frames} frames, {s.bad_checksum} bad checksums, "
-              f"{s.bad_length} bad lengths, {s.skipped_bytes} bytes skipped")  # fmt: skip
+        print(
+            f"# {name}: {s.frames} frames, {s.bad_checksum} bad checksums, "
+            f"{s.bad_length} bad lengths, {s.skipped_bytes} bytes skipped"
+        )
     return 0
 
 
 def add_parsers(groups: argparse._SubParsersAction) -> None:
     base = groups.add_parser(
-        "base", help="the mBase-MR5 base: sim, status, drive, replay",
+        "base",
+        help="the mBase-MR5 base: sim, status, drive, replay",
         description="The mBase-MR5 base over RS232 (or the simulated board).",
-    )  # fmt: skip
+    )
     sub = base.add_subparsers(dest="command", metavar="COMMAND", required=True)
     port_help = "port URL: /dev/ttyUSB0, a pty path, socket://host:port, sim:// (default: config)"
 
     sim = sub.add_parser(
-        "sim", help="serve a simulated board on a pseudo-terminal",
+        "sim",
+        help="serve a simulated board on a pseudo-terminal",
         description="Start a simulated mBase board; print the path of its pty (a stable "
         "symlink) on stdout and serve until Ctrl-C.",
-    )  # fmt: skip
+    )
     sim.add_argument("--for", dest="seconds", type=float, help="stop after this many seconds")
     sim.set_defaults(handler=_sim)
 
     st = sub.add_parser(
-        "status", help="live odometry, battery, IR and link statistics",
+        "status",
+        help="live odometry, battery, IR and link statistics",
         description="Open the base and print odometry, battery, IR and link statistics.",
-    )  # fmt: skip
+    )
     st.add_argument("--port", help=port_help)
-    st.add_argument("--for", dest="seconds", type=float, default=0.0,
-                    help="keep printing for this many seconds (default: once)")  # fmt: skip
+    st.add_argument(
+        "--for",
+        dest="seconds",
+        type=float,
+        default=0.0,
+        help="keep printing for this many seconds (default: once)",
+    )
     st.add_argument("--interval", type=float, default=0.5, help="seconds between lines")
     st.add_argument("--capture", type=Path, help="record every byte each way to this file")
     st.add_argument("--json", action="store_true", help="print one JSON object at the end")
     st.set_defaults(handler=_status)
 
     dr = sub.add_parser(
-        "drive", help="drive at a speed and turn rate for a time, then stop",
+        "drive",
+        help="drive at a speed and turn rate for a time, then stop",
         description="Drive at --speed (m/s) and --turn (rad/s, counter-clockwise positive) "
         "for --for seconds, then stop and print the odometry. The base is stopped on any "
         "error or Ctrl-C.",
-    )  # fmt: skip
+    )
     dr.add_argument("--port", help=port_help)
     dr.add_argument("--speed", type=float, default=0.0, help="forward speed, m/s")
     dr.add_argument("--turn", type=float, default=0.0, help="turn rate, rad/s")
@@ -177,10 +204,11 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     dr.set_defaults(handler=_drive)
 
     rp = sub.add_parser(
-        "replay", help="decode a raw capture and print its frames",
+        "replay",
+        help="decode a raw capture and print its frames",
         description="Decode a capture written with --capture (format in "
         "mbase_driver/capture.py): every frame each way with its time.",
-    )  # fmt: skip
+    )
     rp.add_argument("file", type=Path, help="capture file")
     rp.add_argument("--json", action="store_true", help="print JSON on stdout")
     rp.set_defaults(handler=_replay)

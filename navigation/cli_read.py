@@ -29,10 +29,10 @@ def _read(args: argparse.Namespace) -> int:
     m = reading.match
     verdict = {
         "match": f"{m.person.name}, room {m.room} (score {m.score:.2f})" if m.person else "",
-        "ambiguous": "ambiguous: " + ", ".join(f"{c.occupant.name} ({c.score:.2f})"
-                                               for c in m.candidates[:3]),
+        "ambiguous": "ambiguous: "
+        + ", ".join(f"{c.occupant.name} ({c.score:.2f})" for c in m.candidates[:3]),
         "unknown": f"not in the directory (best score {m.score:.2f})",
-    }[str(m.kind)]  # fmt: skip
+    }[str(m.kind)]
     print(f"text:    {reading.text}")
     print(f"match:   {verdict}")
     print(f"corners: {corners}")
@@ -42,16 +42,25 @@ def _read(args: argparse.Namespace) -> int:
 
 def add_parsers(groups: argparse._SubParsersAction) -> None:
     rd = groups.add_parser(
-        "read", help="find, read and match the doorplate in an image",
+        "read",
+        help="find, read and match the doorplate in an image",
         description="Find the doorplate in an image (Harris corners, rectangle hypotheses), "
         "rectify it, read it (Tesseract, or the thesis's template matching) and match the "
         "text against the directory of occupants; print the text, the match, its score and "
         "the plate's corners. No plate, or a plate spoilt by glare, is a result, not an error.",
-    )  # fmt: skip
+    )
     rd.add_argument("image", type=Path, help="photograph (PNG, JPEG, ...)")
-    rd.add_argument("--directory", type=Path, metavar="MAP",
-                    help="map file with the occupants (default: the thesis corridor)")  # fmt: skip
-    rd.add_argument("--engine", choices=("tesseract", "template"), default="tesseract",
-                    help="OCR engine (default tesseract)")  # fmt: skip
+    rd.add_argument(
+        "--directory",
+        type=Path,
+        metavar="MAP",
+        help="map file with the occupants (default: the thesis corridor)",
+    )
+    rd.add_argument(
+        "--engine",
+        choices=("tesseract", "template"),
+        default="tesseract",
+        help="OCR engine (default tesseract)",
+    )
     rd.add_argument("--json", action="store_true", help="print JSON on stdout")
     rd.set_defaults(handler=_read)

@@ -40,8 +40,10 @@ def find_person(world: World, name: str) -> str:
         if want in (canonical(p.name), canonical(f"{p.title} {p.name}")):
             return p.name
     known = ", ".join(p.name for p in world.people)
-    raise UsageError(f"--to {name!r}: nobody of that name in the map {world.source} "
-                     f"(its people: {known}); give one of them or another --map")  # fmt: skip
+    raise UsageError(
+        f"--to {name!r}: nobody of that name in the map {world.source} "
+        f"(its people: {known}); give one of them or another --map"
+    )
 
 
 def _whole(least: int, words: str):
@@ -72,8 +74,7 @@ def _trial(job: tuple) -> MissionRecord:
 
 def _settings(cfg) -> dict:
     """run_delivery's keyword arguments from the configuration file."""
-    return {"params": cfg.mission_params(), "base_config": cfg.base,
-            "board_config": cfg.sim_board}  # fmt: skip
+    return {"params": cfg.mission_params(), "base_config": cfg.base, "board_config": cfg.sim_board}
 
 
 def _say(line: str) -> None:
@@ -85,8 +86,9 @@ def _simulate(args: argparse.Namespace) -> int:
     out = args.out
     if args.trials is not None:
         if args.to is not None:
-            raise UsageError("--to and --trials: trials draw their recipients; give one or the "
-                             "other")  # fmt: skip
+            raise UsageError(
+                "--to and --trials: trials draw their recipients; give one or the other"
+            )
         cfg = args.config_data
         jobs = [(world, args.seed + i, args.engine, cfg) for i in range(args.trials)]
         records = run_all(_trial, jobs, args.workers, progress_bar("trials", "trial"))
@@ -101,27 +103,37 @@ def _simulate(args: argparse.Namespace) -> int:
     scenario = make_scenario(world, args.seed, recipient)
     if not args.json:
         x, y, yaw = scenario.start_pose
-        print(f"delivering to {recipient} (door {scenario.expected_door or 'none'}); start "
-              f"x {x:.2f} m, y {y:+.2f} m, yaw {yaw * 57.29578:+.1f} deg; "
-              f"{'real' if args.realtime else 'virtual'} time")  # fmt: skip
-    record = run_delivery(scenario, realtime=args.realtime, engine=args.engine,
-                          progress=None if args.json else _say,
-                          **_settings(args.config_data))  # fmt: skip
+        print(
+            f"delivering to {recipient} (door {scenario.expected_door or 'none'}); start "
+            f"x {x:.2f} m, y {y:+.2f} m, yaw {yaw * 57.29578:+.1f} deg; "
+            f"{'real' if args.realtime else 'virtual'} time"
+        )
+    record = run_delivery(
+        scenario,
+        realtime=args.realtime,
+        engine=args.engine,
+        progress=None if args.json else _say,
+        **_settings(args.config_data),
+    )
     paths = write_run(record, world, out)
     if args.json:
         print_json(json.loads(paths["summary"].read_text()))
     else:
         verdict = f"delivered at door {record.door_id}" if record.success else "not delivered"
-        print(f"{verdict}: {record.reason}; {record.time_s:.1f} s of mission time in "
-              f"{record.wall_time_s:.1f} s ({record.speedup:.1f}x), {record.distance_m:.1f} m; "
-              f"run folder {out}")  # fmt: skip
+        print(
+            f"{verdict}: {record.reason}; {record.time_s:.1f} s of mission time in "
+            f"{record.wall_time_s:.1f} s ({record.speedup:.1f}x), {record.distance_m:.1f} m; "
+            f"run folder {out}"
+        )
     return 0 if record.success else NOT_DELIVERED
 
 
 def _print_trials(summary: dict, paths: dict) -> None:
     s = summary
-    print(f"{s['successes']}/{s['trials']} delivered ({100 * s['success_rate']:.1f} %), "
-          f"right door {s['right_doors']}/{s['trials']}")  # fmt: skip
+    print(
+        f"{s['successes']}/{s['trials']} delivered ({100 * s['success_rate']:.1f} %), "
+        f"right door {s['right_doors']}/{s['trials']}"
+    )
     for key, value in s.items():
         if key not in ("successes", "trials", "success_rate", "right_doors"):
             print(f"  {key}: {value}")
@@ -139,45 +151,70 @@ def _diagram(args: argparse.Namespace) -> int:
 
 def mission_doc() -> str:
     """docs/mission.md: the state machine as a mermaid picture, from the table itself."""
-    return ("# The delivery mission\n\nGenerated from `navigation/mission_fsm.py` by "
-            "`mailbot mission diagram --out docs/mission.md`; a test keeps it equal to the "
-            "table.\n\n```mermaid\n" + mermaid() + "```\n")  # fmt: skip
+    return (
+        "# The delivery mission\n\nGenerated from `navigation/mission_fsm.py` by "
+        "`mailbot mission diagram --out docs/mission.md`; a test keeps it equal to the "
+        "table.\n\n```mermaid\n" + mermaid() + "```\n"
+    )
 
 
 def add_parsers(groups: argparse._SubParsersAction) -> None:
     mission = groups.add_parser(
-        "mission", help="the mission's state machine",
+        "mission",
+        help="the mission's state machine",
         description="The delivery mission's state machine, from its table.",
-    )  # fmt: skip
+    )
     sub = mission.add_subparsers(dest="action", metavar="ACTION", required=True)
-    dia = sub.add_parser("diagram", help="print the state machine as a mermaid picture",
-                         description="Print the mission's state machine as a mermaid "
-                         "stateDiagram (markdown), generated from its table.")  # fmt: skip
+    dia = sub.add_parser(
+        "diagram",
+        help="print the state machine as a mermaid picture",
+        description="Print the mission's state machine as a mermaid "
+        "stateDiagram (markdown), generated from its table.",
+    )
     dia.add_argument("--out", type=Path, help="write it to this file instead")
     dia.set_defaults(handler=_diagram)
     sim = groups.add_parser(
-        "simulate", help="deliver mail in simulation (board on a pty, driver, camera, mission)",
+        "simulate",
+        help="deliver mail in simulation (board on a pty, driver, camera, mission)",
         description="Run a delivery mission against the simulated base (on a real pty, through "
         "the production driver) and the simulated camera: centre in the corridor, drive along "
         "it, stop at each door, read the plate, deliver at the recipient's office. Prints the "
         "progress and writes a run folder (summary.json, trajectory.png, timeline.png, "
         "keyframes/). With --trials, runs randomised trials and reports the success rate. "
         f"Exit code {NOT_DELIVERED} when a single mission does not deliver.",
-    )  # fmt: skip
-    sim.add_argument("--to", metavar="NAME",
-                     help=f"the recipient, in the map (default {DEFAULT_RECIPIENT!r})")  # fmt: skip
+    )
+    sim.add_argument(
+        "--to", metavar="NAME", help=f"the recipient, in the map (default {DEFAULT_RECIPIENT!r})"
+    )
     sim.add_argument("--map", type=Path, help="map TOML (default: the thesis corridor)")
-    sim.add_argument("--seed", type=_seed, default=0,
-                     help="seed of the start pose, light, noise (default 0)")  # fmt: skip
-    sim.add_argument("--trials", type=_positive_int, metavar="N",
-                     help="run N randomised trials (seeds S, S+1, ...)")  # fmt: skip
-    sim.add_argument("--realtime", action="store_true",
-                     help="real time, to watch it (default: virtual time, faster)")  # fmt: skip
-    sim.add_argument("--engine", choices=("tesseract", "template"), default="tesseract",
-                     help="OCR engine (default tesseract)")  # fmt: skip
-    sim.add_argument("--workers", type=_positive_int, default=None,
-                     help="processes for --trials (default: every core)")  # fmt: skip
-    sim.add_argument("--out", type=Path, default=Path("out/simulate"),
-                     help="run folder (default out/simulate)")  # fmt: skip
+    sim.add_argument(
+        "--seed", type=_seed, default=0, help="seed of the start pose, light, noise (default 0)"
+    )
+    sim.add_argument(
+        "--trials",
+        type=_positive_int,
+        metavar="N",
+        help="run N randomised trials (seeds S, S+1, ...)",
+    )
+    sim.add_argument(
+        "--realtime",
+        action="store_true",
+        help="real time, to watch it (default: virtual time, faster)",
+    )
+    sim.add_argument(
+        "--engine",
+        choices=("tesseract", "template"),
+        default="tesseract",
+        help="OCR engine (default tesseract)",
+    )
+    sim.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="processes for --trials (default: every core)",
+    )
+    sim.add_argument(
+        "--out", type=Path, default=Path("out/simulate"), help="run folder (default out/simulate)"
+    )
     sim.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     sim.set_defaults(handler=_simulate)

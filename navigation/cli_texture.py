@@ -65,9 +65,15 @@ def _report(args: argparse.Namespace) -> int:
     test_dirs = _class_pairs(args.test, "--test")
     test = build_dataset(test_dirs, params, progress_bar("test features"), 1) if test_dirs else None
     settings = AnalysisSettings(
-        cfg.k, cfg.top_1d, cfg.top_2d, cfg.sfs_max, cfg.select_features, cfg.folds, cfg.seed,
+        cfg.k,
+        cfg.top_1d,
+        cfg.top_2d,
+        cfg.sfs_max,
+        cfg.select_features,
+        cfg.folds,
+        cfg.seed,
         cfg.confidence,
-    )  # fmt: skip
+    )
     analysis = analyse(data, settings, test)
     written = write_report(data, analysis, args.out, test)
     names = params.features
@@ -156,8 +162,10 @@ def _classify(args: argparse.Namespace) -> int:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--features", help='"thesis", "full", or names like cor_0,ent_90 '
-                   "(default: [texture] features, thesis)")  # fmt: skip
+    p.add_argument(
+        "--features",
+        help='"thesis", "full", or names like cor_0,ent_90 (default: [texture] features, thesis)',
+    )
     p.add_argument("--block", type=int, help="block side in px (default: [texture] block_px, 32)")
     p.add_argument("--levels", type=int, help="grey levels Ng (default: [texture] levels, 8)")
     p.add_argument(
@@ -171,19 +179,21 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def add_parsers(groups: argparse._SubParsersAction) -> None:
     tex = groups.add_parser(
-        "texture", help="texture classifier (floor, ceiling, ...)",
+        "texture",
+        help="texture classifier (floor, ceiling, ...)",
         description="GLCM Haralick features of image blocks, Bhattacharyya feature selection, "
         "kNN with leave-one-out and cross-validated error rates.",
-    )  # fmt: skip
+    )
     sub = tex.add_subparsers(dest="command", metavar="COMMAND", required=True)
     cls_help = "a class and its folder of images, NAME=DIR; give it once per class"
 
     rep = sub.add_parser(
-        "report", help="analyse a labelled data set and write a report",
+        "report",
+        help="analyse a labelled data set and write a report",
         description="Write OUT/report.md, report.json, CSV tables and PNG figures: "
         "Bhattacharyya distances of all single features and pairs, forward selection, "
         "leave-one-out kNN errors, stratified cross-validation and an optional test set.",
-    )  # fmt: skip
+    )
     rep.add_argument(
         "--class", dest="cls", action="append", required=True, metavar="NAME=DIR", help=cls_help
     )
@@ -194,8 +204,12 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="held-out test images, NAME=DIR per class",
     )
     rep.add_argument("--out", type=Path, required=True, help="output folder")
-    rep.add_argument("--folds", type=int, help="most cross-validation folds (default: [texture] "
-                     "folds, 10; fewer when a class has fewer photographs)")  # fmt: skip
+    rep.add_argument(
+        "--folds",
+        type=int,
+        help="most cross-validation folds (default: [texture] "
+        "folds, 10; fewer when a class has fewer photographs)",
+    )
     rep.add_argument(
         "--seed", type=int, help="seed of the fold shuffling (default: [texture] seed, 0)"
     )
@@ -203,9 +217,10 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     rep.set_defaults(handler=_report)
 
     tr = sub.add_parser(
-        "train", help="train a kNN model and save it",
+        "train",
+        help="train a kNN model and save it",
         description="Train the kNN texture classifier on folders of images and save it (.npz).",
-    )  # fmt: skip
+    )
     tr.add_argument(
         "--class", dest="cls", action="append", required=True, metavar="NAME=DIR", help=cls_help
     )
@@ -215,13 +230,15 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     tr.set_defaults(handler=_train)
 
     cl = sub.add_parser(
-        "classify", help="classify the blocks of an image",
+        "classify",
+        help="classify the blocks of an image",
         description="Classify every block of an image; print the share of each class and "
         "write a PNG map of the blocks.",
-    )  # fmt: skip
+    )
     cl.add_argument("image", type=Path, help="image file")
     cl.add_argument("--model", type=Path, required=True, help="model from `mailbot texture train`")
-    cl.add_argument("--out", type=Path,
-                    help="PNG map to write (default: ./<image stem>_classes.png)")  # fmt: skip
+    cl.add_argument(
+        "--out", type=Path, help="PNG map to write (default: ./<image stem>_classes.png)"
+    )
     cl.add_argument("--json", action="store_true", help="print JSON on stdout")
     cl.set_defaults(handler=_classify)

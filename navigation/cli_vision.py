@@ -182,17 +182,19 @@ def _positive(text: str) -> float:
 
 def add_parsers(groups: argparse._SubParsersAction) -> None:
     cal = groups.add_parser(
-        "calibrate", help="calibrate the camera from chessboard images",
+        "calibrate",
+        help="calibrate the camera from chessboard images",
         description="Find a chessboard in every image, calibrate the camera (Zhang; "
         "intrinsics and k1, k2, p1, p2, k3 with their standard errors), check the result by "
         "reconstructing the board, and write OUT/camera.json, camera.yml, report.md and "
         "figures. Views without a usable board are left out, with the reason.",
-    )  # fmt: skip
+    )
     cal.add_argument("images", type=Path, nargs="+", metavar="IMAGE", help="chessboard images")
     cal.add_argument(
-        "--pattern", default="9x6",
+        "--pattern",
+        default="9x6",
         help="inner corners COLSxROWS (a board of 10 x 7 squares is 9x6; default 9x6)",
-    )  # fmt: skip
+    )
     cal.add_argument(
         "--square-mm", type=_positive, default=25.0, help="side of a square in mm (default 25)"
     )
@@ -204,22 +206,29 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     cal.set_defaults(handler=_calibrate)
 
     mea = groups.add_parser(
-        "measure", help="real size between two image points at a known distance",
+        "measure",
+        help="real size between two image points at a known distance",
         description="Print the real distance (m and mm) between two points of an image of an "
         "object at distance Z: the points are undistorted and back-projected onto the plane "
         "z = Z of the camera frame (the thesis's eq. 2.22-2.24).",
-    )  # fmt: skip
+    )
     mea.add_argument("image", type=Path, help="the image the points are in")
     mea.add_argument(
-        "--camera", type=Path, required=True,
+        "--camera",
+        type=Path,
+        required=True,
         help="camera file: camera.json of `mailbot calibrate`, or OpenCV YAML",
-    )  # fmt: skip
+    )
     mea.add_argument(
         "--distance-m", type=_positive, required=True, help="depth Z of the object, metres"
     )
     mea.add_argument(
-        "--points", type=_point, nargs=2, required=True, metavar="X,Y",
+        "--points",
+        type=_point,
+        nargs=2,
+        required=True,
+        metavar="X,Y",
         help="the two image points, pixels",
-    )  # fmt: skip
+    )
     mea.add_argument("--json", action="store_true", help="print JSON on stdout")
     mea.set_defaults(handler=_measure)

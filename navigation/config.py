@@ -46,8 +46,17 @@ class TextureConfig:
     confidence: float = _doc(0.95, "level of the confidence intervals")
 
     def __post_init__(self) -> None:
-        _positive(self, "block_px", "levels", "distance_px", "k", "top_1d", "top_2d", "sfs_max",
-                  "select_features")  # fmt: skip
+        _positive(
+            self,
+            "block_px",
+            "levels",
+            "distance_px",
+            "k",
+            "top_1d",
+            "top_2d",
+            "sfs_max",
+            "select_features",
+        )
         if self.block_px < 2:
             raise ConfigError(f"[texture] block_px = {self.block_px}: use at least 2")
         if not 2 <= self.levels <= 256:
@@ -215,8 +224,11 @@ def default_toml() -> str:
     for section in fields(Config):
         cls = section.default_factory
         summary = cls.__doc__.strip().split("\n\n")[0].replace("\n", " ")
-        lines += ["", f"# [{section.name}]: {summary}" if not summary.startswith("[") else
-                  f"# {summary}", f"[{section.name}]"]  # fmt: skip
+        lines += [
+            "",
+            f"# [{section.name}]: {summary}" if not summary.startswith("[") else f"# {summary}",
+            f"[{section.name}]",
+        ]
         docs = _docs(cls)
         for f in _keys(cls):
             default = f.default if f.default is not MISSING else f.default_factory()

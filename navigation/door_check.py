@@ -134,16 +134,25 @@ def offset_from_door_edges(
     for a camera looking back along the corridor (towards -x): its left is the map's right
     wall and "ahead" is towards smaller x; the offset returned is still the map's y.
     """
-    seen = [(e.bearing_deg, math.tan(math.radians(abs(e.bearing_deg)))) for e in view.edges
-            if e.bearing_deg is not None and abs(e.bearing_deg) >= 3.0]  # fmt: skip
+    seen = [
+        (e.bearing_deg, math.tan(math.radians(abs(e.bearing_deg))))
+        for e in view.edges
+        if e.bearing_deg is not None and abs(e.bearing_deg) >= 3.0
+    ]
     if len(seen) < 3:
         return None
     if direction not in (1, -1):
         raise UsageError(f"direction = {direction!r}: use +1 (towards +x) or -1 (back)")
-    mapped = {w: [direction * (d.center_m + k * half - camera_x_m) for d in world.doors
-                  if d.wall == w
-                  for k in (-1, 1) for half in (d.width_m / 2, d.width_m / 2 + d.frame_m)]
-              for w in ("left", "right")}  # fmt: skip
+    mapped = {
+        w: [
+            direction * (d.center_m + k * half - camera_x_m)
+            for d in world.doors
+            if d.wall == w
+            for k in (-1, 1)
+            for half in (d.width_m / 2, d.width_m / 2 + d.frame_m)
+        ]
+        for w in ("left", "right")
+    }
     camera_left = "left" if direction == 1 else "right"
     best: tuple[int, float, list[float]] | None = None  # (matches, -error, ys)
     steps = round(y_range_m / 0.005)

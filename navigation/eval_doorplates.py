@@ -31,8 +31,12 @@ from vision.doorplate import rectify_plate
 
 __all__ = ["FIELDS", "cer", "evaluate_doorplates", "levenshtein"]
 
-FIELDS = (Field("text", "text"), Field("corners", "any"), Field("glare", "bool"),
-          Field("visible", "bool"))  # fmt: skip
+FIELDS = (
+    Field("text", "text"),
+    Field("corners", "any"),
+    Field("glare", "bool"),
+    Field("visible", "bool"),
+)
 
 
 def _check_corners(items: tuple[Labelled, ...]) -> None:
@@ -97,10 +101,14 @@ def _evaluate(job: _Job) -> dict:
         m = directory.match(truth_text)
         truth_person = m.person.name if m.person is not None and str(m.kind) == "match" else None
     record: dict = {
-        "image": item.name, "text": truth_text, "corners": truth_corners,
-        "glare_label": bool(labels.get("glare", False)), "visible": labels.get("visible"),
-        "truth_person": truth_person, "engines": {},
-    }  # fmt: skip
+        "image": item.name,
+        "text": truth_text,
+        "corners": truth_corners,
+        "glare_label": bool(labels.get("glare", False)),
+        "visible": labels.get("visible"),
+        "truth_person": truth_person,
+        "engines": {},
+    }
     first = None
     for engine in job.engines:
         reading = _reader(job.world, engine).read(image)
@@ -112,9 +120,10 @@ def _evaluate(job: _Job) -> dict:
         elif truth_text and reading.found and not reading.glare:
             entry["cer"] = entry["cer_folded"] = 1.0
         entry["right_person"] = (
-            truth_person is not None and entry["person"] == truth_person
+            truth_person is not None
+            and entry["person"] == truth_person
             and entry["kind"] == "match"
-        )  # fmt: skip
+        )
         record["engines"][engine] = entry
     record["found"] = first.found
     record["detected_corners"] = (
@@ -132,19 +141,39 @@ def _evaluate(job: _Job) -> dict:
         crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR) if crop.ndim == 2 else crop
         band = np.full((26, crop.shape[1], 3), 255, np.uint8)
         shown = first.text if not first.glare else f"glare: {first.advice}"
-        cv2.putText(band, shown.encode("ascii", "replace").decode()[:40], (4, 19),
-                    cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)  # fmt: skip
+        cv2.putText(
+            band,
+            shown.encode("ascii", "replace").decode()[:40],
+            (4, 19),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.5,
+            (0, 0, 0),
+            1,
+            cv2.LINE_AA,
+        )
         (job.out_dir / "crops").mkdir(parents=True, exist_ok=True)
         crop_name = f"crops/{Path(item.name).stem}.png"
         cv2.imwrite(str(job.out_dir / crop_name), np.vstack([crop, band]))
         record["crop"] = crop_name
     annotated = image.copy()
     if truth_corners is not None:
-        cv2.polylines(annotated, [np.round(np.array(truth_corners)).astype(np.int32)], True,
-                      (0, 200, 0), 1, cv2.LINE_AA)  # fmt: skip
+        cv2.polylines(
+            annotated,
+            [np.round(np.array(truth_corners)).astype(np.int32)],
+            True,
+            (0, 200, 0),
+            1,
+            cv2.LINE_AA,
+        )
     if first.corners_px is not None:
-        cv2.polylines(annotated, [np.round(np.array(first.corners_px)).astype(np.int32)], True,
-                      (0, 0, 255) if first.glare else (255, 0, 0), 2, cv2.LINE_AA)  # fmt: skip
+        cv2.polylines(
+            annotated,
+            [np.round(np.array(first.corners_px)).astype(np.int32)],
+            True,
+            (0, 0, 255) if first.glare else (255, 0, 0),
+            2,
+            cv2.LINE_AA,
+        )
     (job.out_dir / "annotated").mkdir(parents=True, exist_ok=True)
     record["annotated"] = f"annotated/{Path(item.name).stem}.jpg"
     cv2.imwrite(str(job.out_dir / record["annotated"]), annotated)
@@ -178,8 +207,11 @@ def _summary(records: list[dict], engines: tuple[str, ...], match_px: float) -> 
         folded = [r["engines"][e]["cer_folded"] for r in clean if "cer_folded" in r["engines"][e]]
         named = [r for r in clean if r["truth_person"]]
         right = sum(r["engines"][e]["right_person"] for r in named)
-        wrong = sum(1 for r in named if r["engines"][e]["kind"] == "match"
-                    and not r["engines"][e]["right_person"])  # fmt: skip
+        wrong = sum(
+            1
+            for r in named
+            if r["engines"][e]["kind"] == "match" and not r["engines"][e]["right_person"]
+        )
         ms = [1000 * r["engines"][e]["elapsed_s"] for r in clean if r["found"]]
         out["engines"][e] = {
             "cer": float(np.mean(cers)) if cers else None,
@@ -199,19 +231,24 @@ def _pct(x: float | None) -> str:
 def _report(results: dict, folder: Path) -> str:
     s = results["summary"]
     lines = [
-        "# Doorplate evaluation", "",
+        "# Doorplate evaluation",
+        "",
         f"{s['views']} views from `{folder}`; {s['plates_to_find']} plates fully in view and "
-        f"not glared, {s['glared_plates']} glared.", "",
-        "| detection | value |", "|---|---:|",
+        f"not glared, {s['glared_plates']} glared.",
+        "",
+        "| detection | value |",
+        "|---|---:|",
         f"| recall | {_pct(s['recall'])} |",
         f"| precision | {_pct(s['precision'])} |",
         "| median corner error | "
         + ("-" if s["median_corner_error_px"] is None else f"{s['median_corner_error_px']:.2f} px")
         + " |",
-        f"| glared plates flagged | {_pct(s['glare_flagged'])} |", "",
+        f"| glared plates flagged | {_pct(s['glare_flagged'])} |",
+        "",
         "| engine | CER | CER (case, accents folded) | exact reads | name match | wrong person "
-        "| median ms per plate |", "|---|---:|---:|---:|---:|---:|---:|",
-    ]  # fmt: skip
+        "| median ms per plate |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for e, m in s["engines"].items():
         ms = "-" if m["median_ms"] is None else f"{m['median_ms']:.0f}"
         cer_txt = "-" if m["cer"] is None else f"{m['cer']:.3f}"
@@ -236,9 +273,11 @@ def _html(results: dict) -> str:
             f'<tr><td><a href="{r["annotated"]}"><img src="{r["annotated"]}" width="200"></a></td>'
             f"<td>{crop}</td><td>{html.escape(r['text'] or '')}</td><td>{reads}</td></tr>"
         )
-    return ("<!doctype html><meta charset='utf-8'><title>Doorplates</title>"
-            "<table border=1 cellpadding=4><tr><th>view</th><th>crop</th><th>label</th>"
-            "<th>read</th></tr>" + "".join(rows) + "</table>\n")  # fmt: skip
+    return (
+        "<!doctype html><meta charset='utf-8'><title>Doorplates</title>"
+        "<table border=1 cellpadding=4><tr><th>view</th><th>crop</th><th>label</th>"
+        "<th>read</th></tr>" + "".join(rows) + "</table>\n"
+    )
 
 
 def evaluate_doorplates(

@@ -128,10 +128,19 @@ class MissionParams:
     timeouts_s: tuple[tuple[State, float], ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("tick_s", "centring_frame_s", "cruising_frame_s", "reading_distance_m",
-                     "reading_frame_s", "reapproach_step_m", "obstacle_clear_s",
-                     "centring_lead_m", "centring_room_m", "fine_turn_rad_s",
-                     "gate_sigmas"):  # fmt: skip
+        for name in (
+            "tick_s",
+            "centring_frame_s",
+            "cruising_frame_s",
+            "reading_distance_m",
+            "reading_frame_s",
+            "reapproach_step_m",
+            "obstacle_clear_s",
+            "centring_lead_m",
+            "centring_room_m",
+            "fine_turn_rad_s",
+            "gate_sigmas",
+        ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"[mission] {name} = {value!r}: give a positive number")
@@ -280,10 +289,14 @@ class Mission:
             self.base.stop()
         last = self._transitions[-1]
         return MissionOutcome(
-            self.state, self.state == State.DONE, last.why,
+            self.state,
+            self.state == State.DONE,
+            last.why,
             self._delivered_at if self.state == State.DONE else None,
-            tuple(self._transitions), tuple(self._readings), self.clock.now() - self._t0,
-        )  # fmt: skip
+            tuple(self._transitions),
+            tuple(self._readings),
+            self.clock.now() - self._t0,
+        )
 
     def _now(self) -> float:
         return self.clock.now() - self._t0
@@ -298,19 +311,32 @@ class Mission:
         waiting = (State.WAITING_OBSTACLE, State.WAITING_LINK)
         if target in waiting and source not in waiting:
             self._resume = source
-        record = TransitionRecord(round(self._now(), 3), source.name, row.event.name,
-                                  target.name, row.why, detail)  # fmt: skip
+        record = TransitionRecord(
+            round(self._now(), 3), source.name, row.event.name, target.name, row.why, detail
+        )
         self._transitions.append(record)
-        log.info("%.1f s: %s -> %s (%s: %s%s)", record.t_s, source.name, target.name,
-                 row.event.value, row.why, f"; {detail}" if detail else "")  # fmt: skip
+        log.info(
+            "%.1f s: %s -> %s (%s: %s%s)",
+            record.t_s,
+            source.name,
+            target.name,
+            row.event.value,
+            row.why,
+            f"; {detail}" if detail else "",
+        )
         self.observer.on_transition(record)
         self.state = target
         self._entered = self.clock.now()
         self._legs = []
         self._next_frame = self.clock.now()
         self._clear_since = None
-        if target in (State.READING, State.DELIVERING, *ENDS,
-                      State.WAITING_OBSTACLE, State.WAITING_LINK):  # fmt: skip
+        if target in (
+            State.READING,
+            State.DELIVERING,
+            *ENDS,
+            State.WAITING_OBSTACLE,
+            State.WAITING_LINK,
+        ):
             self.base.stop()
         getattr(self, f"_enter_{target.name.lower()}", lambda: None)()
 
@@ -329,8 +355,9 @@ class Mission:
         obstacle = ir is not None and ir.obstacle
         if obstacle and (self.state, Event.OBSTACLE) in TABLE:
             seen = ir.analog_obstacle + ir.digital_obstacle
-            return self._go(Event.OBSTACLE, "IR sensor " + ", ".join(
-                str(i) for i, o in enumerate(seen) if o))  # fmt: skip
+            return self._go(
+                Event.OBSTACLE, "IR sensor " + ", ".join(str(i) for i, o in enumerate(seen) if o)
+            )
         if self.clock.now() - self._entered > self.params.timeout_s(self.state):
             return self._go(Event.TIMEOUT, f"after {self.params.timeout_s(self.state):g} s")
         handler = getattr(self, f"_do_{self.state.name.lower()}")
@@ -354,8 +381,9 @@ class Mission:
             # the door edges it sees against the map's: the lateral offset by geometry,
             # preferred to the view's own (from the floor-wall lines, which a door frame or
             # low contrast can mislead); looking either way along the corridor
-            by_doors = offset_from_door_edges(view, self.world, self.fuser.pose.x_m,
-                                              direction=1 if along > 0 else -1)  # fmt: skip
+            by_doors = offset_from_door_edges(
+                view, self.world, self.fuser.pose.x_m, direction=1 if along > 0 else -1
+            )
             offset = by_doors or offset
         if math.cos(self.fuser.pose.yaw_rad) < 0:
             # looking back along the corridor: the view's heading is from the -x axis, its
@@ -459,8 +487,11 @@ class Mission:
         pose = self.fuser.pose
         if self._fixes and self._centred(pose, view):
             self.observer.on_centred(self._now(), pose)
-            self._go(Event.CENTRED, f"y {pose.y_m * 100:+.1f} cm, yaw "
-                     f"{math.degrees(pose.yaw_rad):+.2f} deg (estimated)")  # fmt: skip
+            self._go(
+                Event.CENTRED,
+                f"y {pose.y_m * 100:+.1f} cm, yaw "
+                f"{math.degrees(pose.yaw_rad):+.2f} deg (estimated)",
+            )
             return None
         self._legs = self._centring_move(pose)
         self._looked = 0
@@ -507,8 +538,10 @@ class Mission:
             return False
         # a single view is noisier than the fused pose: 1.6 times the tolerance (0.8 deg and
         # 3.2 cm by default, inside the mission's bar of 1 deg and 5 cm)
-        return (abs(heading[0]) <= 1.6 * c.centred_heading_rad
-                and abs(offset[0]) <= 1.6 * c.centred_offset_m)  # fmt: skip
+        return (
+            abs(heading[0]) <= 1.6 * c.centred_heading_rad
+            and abs(offset[0]) <= 1.6 * c.centred_offset_m
+        )
 
     def _do_cruising(self, pose, odom, obstacle) -> Command | None:
         if not self._pending:
@@ -557,8 +590,9 @@ class Mission:
         door, pose = self._door, self.fuser.pose
         distance = abs(self.world.wall_y(door.wall) - pose.y_m)
         view = corridor_view(image, self.camera_model)
-        return door_in_view(view, self.world, door.wall, pose.x_m, distance, pose.yaw_rad,
-                            self.camera_model)  # fmt: skip
+        return door_in_view(
+            view, self.world, door.wall, pose.x_m, distance, pose.yaw_rad, self.camera_model
+        )
 
     def _where(self) -> str:
         """What the door frame in view said about the door, for the log."""
@@ -573,8 +607,11 @@ class Mission:
 
     def _vote(self) -> None:
         door = self._door
-        people = Counter(r.match.person.name for r in self._votes
-                         if r.kind == "match" and r.match.person is not None)  # fmt: skip
+        people = Counter(
+            r.match.person.name
+            for r in self._votes
+            if r.kind == "match" and r.match.person is not None
+        )
         kinds = Counter(r.kind for r in self._votes)
         n = len(self._votes)
         best = people.most_common(1)
@@ -588,12 +625,17 @@ class Mission:
             status = kinds.most_common(1)[0][0] if kinds else "no plate"
             status = "ambiguous" if status == "match" else status
         score = max((r.match.score for r in self._votes if r.match is not None), default=0.0)
-        self._readings.append(ReadRecord(round(self._now(), 3), door.id, status, text, person,
-                                         float(score), votes, n))  # fmt: skip
+        self._readings.append(
+            ReadRecord(round(self._now(), 3), door.id, status, text, person, float(score), votes, n)
+        )
         where = self._where()
         if person is None:
-            self._go(Event.UNREADABLE, f"door {door.id}: " + ", ".join(
-                f"{k} x{v}" for k, v in kinds.most_common()) + where)  # fmt: skip
+            self._go(
+                Event.UNREADABLE,
+                f"door {door.id}: "
+                + ", ".join(f"{k} x{v}" for k, v in kinds.most_common())
+                + where,
+            )
         elif person == self.recipient:
             self._delivered_at = door.id
             self._go(Event.RIGHT_NAME, f"door {door.id}: {person} ({votes}/{n}){where}")
@@ -617,8 +659,10 @@ class Mission:
     def _do_reapproaching(self, pose, odom, obstacle) -> Command | None:
         door = self._door
         if self._attempts[door.id] > self.params.max_reapproaches:
-            self._go(Event.RETRIES_EXHAUSTED, f"door {door.id}: "
-                     f"{self.params.max_reapproaches} re-approaches")  # fmt: skip
+            self._go(
+                Event.RETRIES_EXHAUSTED,
+                f"door {door.id}: {self.params.max_reapproaches} re-approaches",
+            )
             return None
         command = self._follow_legs(pose)
         if command is None:

@@ -125,14 +125,21 @@ _ROWS: list[Transition] = [
     Transition(S.WAITING_LINK, E.TIMEOUT, S.FAILED, "the base stayed silent"),
 ]
 _MOVING = (S.CENTRING, S.CRUISING, S.TURNING, S.REAPPROACHING, S.TURNING_BACK, S.RETURNING)
-_ROWS += [Transition(s, E.OBSTACLE, S.WAITING_OBSTACLE, "the IR sensors see something")
-          for s in _MOVING]  # fmt: skip
-_ROWS += [Transition(s, E.LINK_LOST, S.WAITING_LINK, "the driver stopped the base")
-          for s in sorted(ACTIVE - {S.WAITING_LINK}, key=lambda s: s.value)]  # fmt: skip
-_ROWS += [Transition(s, E.CANCEL, S.CANCELLED, "cancelled") for s in (S.IDLE, *sorted(
-    ACTIVE, key=lambda s: s.value))]  # fmt: skip
-_ROWS += [Transition(s, E.ESTOP, S.CANCELLED, "emergency stop") for s in (S.IDLE, *sorted(
-    ACTIVE, key=lambda s: s.value))]  # fmt: skip
+_ROWS += [
+    Transition(s, E.OBSTACLE, S.WAITING_OBSTACLE, "the IR sensors see something") for s in _MOVING
+]
+_ROWS += [
+    Transition(s, E.LINK_LOST, S.WAITING_LINK, "the driver stopped the base")
+    for s in sorted(ACTIVE - {S.WAITING_LINK}, key=lambda s: s.value)
+]
+_ROWS += [
+    Transition(s, E.CANCEL, S.CANCELLED, "cancelled")
+    for s in (S.IDLE, *sorted(ACTIVE, key=lambda s: s.value))
+]
+_ROWS += [
+    Transition(s, E.ESTOP, S.CANCELLED, "emergency stop")
+    for s in (S.IDLE, *sorted(ACTIVE, key=lambda s: s.value))
+]
 
 TABLE: dict[tuple[State, Event], Transition] = {(t.source, t.event): t for t in _ROWS}
 assert len(TABLE) == len(_ROWS), "the table has two rows for one (state, event)"
@@ -155,8 +162,10 @@ def step(state: State, event: Event, resume_to: State | None = None) -> tuple[St
     """
     row = TABLE.get((state, event))
     if row is None:
-        raise InvalidTransition(f"event {event.name} ({event.value!r}) is not valid in state "
-                                f"{state.name} ({state.value!r})")  # fmt: skip
+        raise InvalidTransition(
+            f"event {event.name} ({event.value!r}) is not valid in state "
+            f"{state.name} ({state.value!r})"
+        )
     if row.target == RESUME:
         if resume_to is None or resume_to not in ACTIVE:
             raise InvalidTransition(f"{state.name}: nowhere to resume to ({resume_to})")
@@ -174,8 +183,10 @@ def mermaid() -> str:
         target = "RESUME" if t.target == RESUME else t.target.name
         lines.append(f"    {t.source.name} --> {target}: {t.event.value}")
     lines.append("    note right of IDLE: cancel or emergency stop from every state -> CANCELLED")
-    lines.append("    note right of CRUISING: obstacle (while moving) -> WAITING_OBSTACLE; "
-                 "link lost -> WAITING_LINK; both resume where they were")  # fmt: skip
+    lines.append(
+        "    note right of CRUISING: obstacle (while moving) -> WAITING_OBSTACLE; "
+        "link lost -> WAITING_LINK; both resume where they were"
+    )
     for end in (S.DONE, S.FAILED, S.CANCELLED):
         lines.append(f"    {end.name} --> [*]")
     return "\n".join(lines) + "\n"

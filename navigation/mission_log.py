@@ -199,14 +199,18 @@ class KeyFrame:
     def __post_init__(self) -> None:
         img = self.image
         if not isinstance(img, np.ndarray):
-            raise UsageError(f"key frame {self.kind!r}: image is a {type(img).__name__}; "
-                             "give a numpy array")  # fmt: skip
+            raise UsageError(
+                f"key frame {self.kind!r}: image is a {type(img).__name__}; give a numpy array"
+            )
         if img.dtype != np.uint8:
-            raise UsageError(f"key frame {self.kind!r}: image is {img.dtype}; convert it to "
-                             "uint8 first")  # fmt: skip
+            raise UsageError(
+                f"key frame {self.kind!r}: image is {img.dtype}; convert it to uint8 first"
+            )
         if not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 3)) or min(img.shape[:2]) < 1:
-            raise UsageError(f"key frame {self.kind!r}: image of shape {img.shape}; give "
-                             "(H, W) grey or (H, W, 3) BGR")  # fmt: skip
+            raise UsageError(
+                f"key frame {self.kind!r}: image of shape {img.shape}; give "
+                "(H, W) grey or (H, W, 3) BGR"
+            )
         segments = tuple(tuple(float(v) for v in s) for s in self.segments)
         if any(len(s) != 4 for s in segments):
             raise UsageError(f"key frame {self.kind!r}: segments must be (x1, y1, x2, y2)")
@@ -214,8 +218,9 @@ class KeyFrame:
         if self.plate_corners is not None:
             corners = tuple(tuple(float(v) for v in c) for c in self.plate_corners)
             if len(corners) < 3 or any(len(c) != 2 for c in corners):
-                raise UsageError(f"key frame {self.kind!r}: plate_corners must be 3 or more "
-                                 "(x, y) points")  # fmt: skip
+                raise UsageError(
+                    f"key frame {self.kind!r}: plate_corners must be 3 or more (x, y) points"
+                )
             object.__setattr__(self, "plate_corners", corners)
 
     def file_name(self, index: int) -> str:
@@ -286,8 +291,9 @@ class MissionRecord:
         if self.centring_error is not None:
             ce = tuple(abs(float(v)) for v in self.centring_error)
             if len(ce) != 2:
-                raise UsageError(f"centring_error = {self.centring_error!r}: give (|heading| "
-                                 "rad, |offset| m)")  # fmt: skip
+                raise UsageError(
+                    f"centring_error = {self.centring_error!r}: give (|heading| rad, |offset| m)"
+                )
             object.__setattr__(self, "centring_error", ce)
 
     @property

@@ -63,14 +63,34 @@ __all__ = [
 KIND = "photoplates"
 SIZE_PX = (640, 480)  # width, height of every view
 PHOTOS = (
-    "astronaut", "brick", "camera", "cell", "chelsea", "clock", "coffee", "coins", "grass",
-    "gravel", "hubble_deep_field", "immunohistochemistry", "moon", "motorcycle_left",
-    "motorcycle_right", "page", "retina", "rocket", "text",
-)  # fmt: skip
+    "astronaut",
+    "brick",
+    "camera",
+    "cell",
+    "chelsea",
+    "clock",
+    "coffee",
+    "coins",
+    "grass",
+    "gravel",
+    "hubble_deep_field",
+    "immunohistochemistry",
+    "moon",
+    "motorcycle_left",
+    "motorcycle_right",
+    "page",
+    "retina",
+    "rocket",
+    "text",
+)
 FONTS = (
-    "DejaVuSerif.ttf", "DejaVuSerif-Bold.ttf", "DejaVuSansMono.ttf", "DejaVuSansMono-Bold.ttf",
-    "STIXGeneral.ttf", "STIXGeneralBol.ttf",
-)  # fmt: skip
+    "DejaVuSerif.ttf",
+    "DejaVuSerif-Bold.ttf",
+    "DejaVuSansMono.ttf",
+    "DejaVuSansMono-Bold.ttf",
+    "STIXGeneral.ttf",
+    "STIXGeneralBol.ttf",
+)
 PLATE_WIDTH_M = 0.30
 _NO_PLATE_EVERY = 5  # the fifth view of every five is a bare photograph
 _SUPERSAMPLE = 4  # plates are warped at this many times the view's resolution
@@ -175,8 +195,11 @@ def plate_face(text: str, style: PlateStyle, width_px: int) -> np.ndarray:
     h = max(4, round(w / style.aspect))
     img = Image.new("RGB", (w, h), style.face_bgr[::-1])
     draw = ImageDraw.Draw(img)
-    draw.rectangle([0, 0, w - 1, h - 1], outline=style.border_bgr[::-1],
-                   width=max(1, round(style.border_frac * h)))  # fmt: skip
+    draw.rectangle(
+        [0, 0, w - 1, h - 1],
+        outline=style.border_bgr[::-1],
+        width=max(1, round(style.border_frac * h)),
+    )
     room = w * (1 - 2 * style.margin_frac)
     size = max(6, int(style.text_frac * h))
     font = ImageFont.truetype(str(font_path(style.font)), size)
@@ -258,12 +281,16 @@ def composite_plate(photo: np.ndarray, face: np.ndarray, homography: np.ndarray)
     n = _SUPERSAMPLE
     # face pixel (u, v) -> unit plate; view pixel x -> fine pixel n (x - x0) + (n - 1) / 2
     face_to_unit = np.array([[1 / fw, 0, 0.5 / fw], [0, 1 / fh, 0.5 / fh], [0, 0, 1]])
-    view_to_fine = np.array([[n, 0, (n - 1) / 2 - n * x0], [0, n, (n - 1) / 2 - n * y0],
-                             [0, 0, 1]])  # fmt: skip
+    view_to_fine = np.array([[n, 0, (n - 1) / 2 - n * x0], [0, n, (n - 1) / 2 - n * y0], [0, 0, 1]])
     rgba = np.dstack([face.astype(np.float32), np.ones((fh, fw), np.float32)])
-    fine = cv2.warpPerspective(rgba, view_to_fine @ homography @ face_to_unit,
-                               (n * (x1 - x0), n * (y1 - y0)), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_CONSTANT, borderValue=0)  # fmt: skip
+    fine = cv2.warpPerspective(
+        rgba,
+        view_to_fine @ homography @ face_to_unit,
+        (n * (x1 - x0), n * (y1 - y0)),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0,
+    )
     # colour and coverage fall to 0 alike outside the face: a premultiplied plate
     small = cv2.resize(fine, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
     out = photo.copy()
@@ -328,11 +355,13 @@ def _view(i: int, rng: np.random.Generator, texts: tuple[str, ...]) -> tuple[np.
     image, finish = _finish(composite_plate(image, face, homography), rng)
     corners = _apply(homography, UNIT_CORNERS)
     record = {
-        "image": f"{KIND}_{i:04d}.png", "text": text,
-        "corners": [[float(x), float(y)] for x, y in corners], "glare": False, "visible": True,
-        "truth": {**truth, **asdict(style), **pose, **finish,
-                  "homography": homography.tolist()},
-    }  # fmt: skip
+        "image": f"{KIND}_{i:04d}.png",
+        "text": text,
+        "corners": [[float(x), float(y)] for x, y in corners],
+        "glare": False,
+        "visible": True,
+        "truth": {**truth, **asdict(style), **pose, **finish, "homography": homography.tolist()},
+    }
     return image, record
 
 

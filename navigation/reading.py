@@ -82,13 +82,15 @@ class Reading:
             "person": None if m is None or m.person is None else m.person.name,
             "room": None if m is None else m.room,
             "score": None if m is None else m.score,
-            "candidates": [] if m is None else [
+            "candidates": []
+            if m is None
+            else [
                 {"person": c.occupant.name, "room": c.occupant.room, "score": c.score}
                 for c in m.candidates
             ],
             "engine": self.engine,
             "elapsed_s": self.elapsed_s,
-        }  # fmt: skip
+        }
 
 
 class PlateReader:
@@ -141,13 +143,24 @@ class PlateReader:
         found = detect_plate(image, camera=self.camera)
         name = getattr(self.engine, "name", type(self.engine).__name__)
         if isinstance(found, NoPlate):
-            return Reading(False, None, False, None, found.reason.value, "", None, name,
-                           time.perf_counter() - t0)  # fmt: skip
+            return Reading(
+                False,
+                None,
+                False,
+                None,
+                found.reason.value,
+                "",
+                None,
+                name,
+                time.perf_counter() - t0,
+            )
         corners = tuple((float(x), float(y)) for x, y in found.corners)
         if found.glare:
             advice = found.advice.value if found.advice else None
-            return Reading(True, corners, True, advice, None, "", None, name,
-                           time.perf_counter() - t0)  # fmt: skip
+            return Reading(
+                True, corners, True, advice, None, "", None, name, time.perf_counter() - t0
+            )
         text, match, reads = self.read_detection(image, found)
-        return Reading(True, corners, False, None, None, text, match, name,
-                       time.perf_counter() - t0, reads)  # fmt: skip
+        return Reading(
+            True, corners, False, None, None, text, match, name, time.perf_counter() - t0, reads
+        )

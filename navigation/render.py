@@ -224,8 +224,10 @@ class Renderer:
                 return slice(max(0, round(lo * _WALL_PPM)), min(w, round(hi * _WALL_PPM)))
 
             def rows(z_lo, z_hi):
-                return slice(max(0, round((world.height_m - z_hi) * _WALL_PPM)),
-                             min(h, round((world.height_m - z_lo) * _WALL_PPM)))  # fmt: skip
+                return slice(
+                    max(0, round((world.height_m - z_hi) * _WALL_PPM)),
+                    min(h, round((world.height_m - z_lo) * _WALL_PPM)),
+                )
 
             base[rows(0, door.height_m + f), cols(a - half - f, a + half + f)] = _FRAME
             leaf = _LEAF if door.kind == "office" else _EXIT_LEAF
@@ -353,8 +355,9 @@ class Renderer:
         for door, truth in plates:
             self._paint_plate(door, truth, o, d, face, mx, my, glare, rng)
 
-        img = cv2.remap(self._atlas.image, mx, my, cv2.INTER_LINEAR,
-                        borderMode=cv2.BORDER_REPLICATE).astype(np.float32)  # fmt: skip
+        img = cv2.remap(
+            self._atlas.image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        ).astype(np.float32)
         light = self._light(o, d, t, options)
         img *= light[..., None]
         if glare is not None:
@@ -366,8 +369,9 @@ class Renderer:
             start = int(rng.integers(0, len(self._noise) - n))
             img += options.noise_sigma * self._noise[start : start + n].reshape(h, w, 3)
         image = np.clip(img, 0, 255).astype(np.uint8)
-        truth = FrameTruth(tuple(pose), mount, self._edge_truth(pose, mount),
-                           tuple(t_ for _, t_ in plates))  # fmt: skip
+        truth = FrameTruth(
+            tuple(pose), mount, self._edge_truth(pose, mount), tuple(t_ for _, t_ in plates)
+        )
         return Frame(image, truth)
 
     def _light(self, o: np.ndarray, d: np.ndarray, t: np.ndarray, options: RenderOptions):
@@ -436,9 +440,11 @@ class Renderer:
         cam = self.camera
         return (
             np.isfinite(uv).all(axis=1)
-            & (uv[:, 0] >= 0) & (uv[:, 0] <= cam.width_px - 1)
-            & (uv[:, 1] >= 0) & (uv[:, 1] <= cam.height_px - 1)
-        )  # fmt: skip
+            & (uv[:, 0] >= 0)
+            & (uv[:, 0] <= cam.width_px - 1)
+            & (uv[:, 1] >= 0)
+            & (uv[:, 1] <= cam.height_px - 1)
+        )
 
     def _project(self, points_map: np.ndarray, pose, mount) -> tuple[np.ndarray, np.ndarray]:
         pc = mount.map_to_camera(points_map, *pose)
@@ -450,9 +456,11 @@ class Renderer:
         ideal = self.camera.without_distortion().project(pc)
         cam = self.camera
         near = (
-            (ideal[:, 0] > -0.5 * cam.width_px) & (ideal[:, 0] < 1.5 * cam.width_px)
-            & (ideal[:, 1] > -0.5 * cam.height_px) & (ideal[:, 1] < 1.5 * cam.height_px)
-        )  # fmt: skip
+            (ideal[:, 0] > -0.5 * cam.width_px)
+            & (ideal[:, 0] < 1.5 * cam.width_px)
+            & (ideal[:, 1] > -0.5 * cam.height_px)
+            & (ideal[:, 1] < 1.5 * cam.height_px)
+        )
         uv[~near] = np.nan
         return uv, pc
 
@@ -487,9 +495,17 @@ class Renderer:
             idx = np.flatnonzero(ok[i])
             if len(idx) >= 2:
                 p0, p1 = uv[i, idx[0]], uv[i, idx[-1]]
-                out.append(DoorEdgeTruth(door.id, side, kind, (float(p0[0]), float(p0[1])),
-                                         (float(p1[0]), float(p1[1])), True,
-                                         bool(len(idx) < len(samples))))  # fmt: skip
+                out.append(
+                    DoorEdgeTruth(
+                        door.id,
+                        side,
+                        kind,
+                        (float(p0[0]), float(p0[1])),
+                        (float(p1[0]), float(p1[1])),
+                        True,
+                        bool(len(idx) < len(samples)),
+                    )
+                )
             else:
                 out.append(DoorEdgeTruth(door.id, side, kind, None, None, False, False))
         return tuple(out)
@@ -507,9 +523,21 @@ class Renderer:
             width_px = float(np.linalg.norm(uv[1] - uv[0])) if ok[:2].all() else 0.0
             has_glare = glare == "all" or door.id in glare
             corners_px = tuple((float(a), float(b)) for a, b in uv)
-            out.append((door, PlateTruth(door.id, door.plate.text, corners_px, bool(ok.all()),
-                                         bool(ok.any() and not ok.all()), width_px, centre_dist,
-                                         bool(has_glare and ok.any()))))  # fmt: skip
+            out.append(
+                (
+                    door,
+                    PlateTruth(
+                        door.id,
+                        door.plate.text,
+                        corners_px,
+                        bool(ok.all()),
+                        bool(ok.any() and not ok.all()),
+                        width_px,
+                        centre_dist,
+                        bool(has_glare and ok.any()),
+                    ),
+                )
+            )
         return out
 
 

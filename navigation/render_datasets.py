@@ -73,15 +73,18 @@ def _sample(kind: str, world: World, rng: np.random.Generator):
     mount = CameraMount()
     extra: dict = {}
     if kind == "corridor":
-        pose = (float(rng.uniform(0.4, world.length_m - 1.0)),
-                float(rng.uniform(-0.5, 0.5) * world.width_m / 2.5),
-                float(math.radians(rng.uniform(-25, 25))))  # fmt: skip
+        pose = (
+            float(rng.uniform(0.4, world.length_m - 1.0)),
+            float(rng.uniform(-0.5, 0.5) * world.width_m / 2.5),
+            float(math.radians(rng.uniform(-25, 25))),
+        )
         return pose, mount, _options(rng), extra
     if kind == "doorplates":
         doors = [d for d in world.doors if d.plate is not None]
         door = doors[int(rng.integers(len(doors)))]
-        pose = _view_of_plate(world, door, float(rng.uniform(0.8, 2.0)),
-                              math.radians(rng.uniform(-30, 30)))  # fmt: skip
+        pose = _view_of_plate(
+            world, door, float(rng.uniform(0.8, 2.0)), math.radians(rng.uniform(-30, 30))
+        )
         x, y, yaw = pose
         yaw += math.radians(rng.uniform(-3, 3))
         glare = (door.id,) if rng.random() < 0.2 else ()
@@ -89,10 +92,14 @@ def _sample(kind: str, world: World, rng: np.random.Generator):
         return (x, y, yaw), mount, _options(rng, glare, moving=False), extra
     # positioning
     hx, _, hyaw = world.home
-    pose = (hx + float(rng.uniform(-0.2, 0.4)), float(rng.uniform(-0.4, 0.4)),
-            hyaw + math.radians(rng.uniform(-15, 15)))  # fmt: skip
-    mount = CameraMount(roll_rad=math.radians(rng.uniform(-4, 4)),
-                        pitch_rad=math.radians(rng.uniform(-4, 4)))  # fmt: skip
+    pose = (
+        hx + float(rng.uniform(-0.2, 0.4)),
+        float(rng.uniform(-0.4, 0.4)),
+        hyaw + math.radians(rng.uniform(-15, 15)),
+    )
+    mount = CameraMount(
+        roll_rad=math.radians(rng.uniform(-4, 4)), pitch_rad=math.radians(rng.uniform(-4, 4))
+    )
     return pose, mount, _options(rng), extra
 
 
@@ -111,9 +118,15 @@ def _sample_negative(world: World, rng: np.random.Generator):
         wall = "left" if rng.random() < 0.5 else "right"
         # where the camera (+-25 deg, and a margin) sees no door of that wall
         reach = d * math.tan(math.radians(30)) + 0.1
-        xs = [x for x in np.arange(0.5, world.length_m - 0.5, 0.05)
-              if all(abs(x - door.center_m) > reach + door.width_m / 2 + door.frame_m
-                     for door in world.doors if door.wall == wall)]  # fmt: skip
+        xs = [
+            x
+            for x in np.arange(0.5, world.length_m - 0.5, 0.05)
+            if all(
+                abs(x - door.center_m) > reach + door.width_m / 2 + door.frame_m
+                for door in world.doors
+                if door.wall == wall
+            )
+        ]
         x = float(rng.choice(xs)) if xs else world.length_m / 2
         y = world.wall_y(wall)
         pose = (x, y - math.copysign(d, y), math.copysign(math.pi / 2, y))

@@ -172,20 +172,45 @@ def _door_label(world: World, door: Door, ax: plt.Axes, bold: bool) -> None:
     text = f"{door.id}\n{name}"
     weight = "bold" if bold else "normal"
     if door.wall == "end":
-        ax.text(world.length_m + 0.12, door.center_m, text, ha="left", va="center", fontsize=7,
-                weight=weight)  # fmt: skip
+        ax.text(
+            world.length_m + 0.12,
+            door.center_m,
+            text,
+            ha="left",
+            va="center",
+            fontsize=7,
+            weight=weight,
+        )
     elif door.wall == "left":
-        ax.text(door.center_m, world.width_m / 2 + 0.1, text, ha="center", va="bottom",
-                fontsize=7, weight=weight)  # fmt: skip
+        ax.text(
+            door.center_m,
+            world.width_m / 2 + 0.1,
+            text,
+            ha="center",
+            va="bottom",
+            fontsize=7,
+            weight=weight,
+        )
     else:
-        ax.text(door.center_m, -world.width_m / 2 - 0.1, text, ha="center", va="top",
-                fontsize=7, weight=weight)  # fmt: skip
+        ax.text(
+            door.center_m,
+            -world.width_m / 2 - 0.1,
+            text,
+            ha="center",
+            va="top",
+            fontsize=7,
+            weight=weight,
+        )
 
 
 def _arrow(ax: plt.Axes, pose: Sequence[float], colour: str, length: float = 0.3) -> None:
     x, y, yaw = pose
-    ax.annotate("", xy=(x + length * math.cos(yaw), y + length * math.sin(yaw)), xytext=(x, y),
-                arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.5})  # fmt: skip
+    ax.annotate(
+        "",
+        xy=(x + length * math.cos(yaw), y + length * math.sin(yaw)),
+        xytext=(x, y),
+        arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.5},
+    )
 
 
 def _plot_trajectory(record: MissionRecord, world: World, path: Path) -> Path:
@@ -208,9 +233,18 @@ def _plot_trajectory(record: MissionRecord, world: World, path: Path) -> Path:
             ax.plot([x0, x1], [y0, y1], color="tab:brown", lw=6, solid_capstyle="butt", zorder=3)
         if door.id == record.expected_door and not stop:
             pad = 0.08
-            ax.add_patch(Rectangle((min(x0, x1) - pad, min(y0, y1) - pad),
-                                   abs(x1 - x0) + 2 * pad, abs(y1 - y0) + 2 * pad, fill=False,
-                                   ec="tab:green", ls="--", lw=1.5, zorder=4))  # fmt: skip
+            ax.add_patch(
+                Rectangle(
+                    (min(x0, x1) - pad, min(y0, y1) - pad),
+                    abs(x1 - x0) + 2 * pad,
+                    abs(y1 - y0) + 2 * pad,
+                    fill=False,
+                    ec="tab:green",
+                    ls="--",
+                    lw=1.5,
+                    zorder=4,
+                )
+            )
             handles.append(Line2D([], [], color="tab:green", ls="--", label=f"expected {door.id}"))
         _door_label(world, door, ax, bold=stop)
     ax.plot(*world.home[:2], "s", color="tab:purple", ms=8, zorder=5)
@@ -237,32 +271,59 @@ def _plot_trajectory(record: MissionRecord, world: World, path: Path) -> Path:
             x, y = np.interp(when, t, true[:, 0]), np.interp(when, t, true[:, 1])
             ax.plot(x, y, "o", mfc=_state_colour(state), mec="black", ms=6, zorder=7)
             # alternate above and below: changes often come at one place (turning in place)
-            ax.annotate(str(number), (x, y), xytext=(0, 6 if number % 2 else -6),
-                        textcoords="offset points", ha="center",
-                        va="bottom" if number % 2 else "top", fontsize=6, zorder=8)  # fmt: skip
+            ax.annotate(
+                str(number),
+                (x, y),
+                xytext=(0, 6 if number % 2 else -6),
+                textcoords="offset points",
+                ha="center",
+                va="bottom" if number % 2 else "top",
+                fontsize=6,
+                zorder=8,
+            )
         if changes:
-            handles.append(Line2D([], [], marker="o", mfc="white", mec="black", ls="",
-                                  label="state change (numbered as in timeline.png)"))  # fmt: skip
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    marker="o",
+                    mfc="white",
+                    mec="black",
+                    ls="",
+                    label="state change (numbered as in timeline.png)",
+                )
+            )
     ax.set_xlim(min(xs) - 0.3, max(xs) + 1.2)
     ax.set_ylim(min(ys) - 0.6, max(ys) + 0.6)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m), along the corridor")
     ax.set_ylabel("y (m), left")
     ax.grid(alpha=0.3)
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=5,
-              fontsize=7, frameon=False)  # fmt: skip
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.14),
+        ncol=5,
+        fontsize=7,
+        frameon=False,
+    )
     outcome = "delivered" if record.success else f"failed: {record.reason}"
-    lines = [f"Mail for {record.recipient}: {outcome} "
-             f"(door {record.door_id or '-'}, expected {record.expected_door or '-'})",
-             f"{record.time_s:.1f} s simulated, {record.distance_m:.2f} m driven"]  # fmt: skip
+    lines = [
+        f"Mail for {record.recipient}: {outcome} "
+        f"(door {record.door_id or '-'}, expected {record.expected_door or '-'})",
+        f"{record.time_s:.1f} s simulated, {record.distance_m:.2f} m driven",
+    ]
     if record.centring_error is not None:
         h, o = record.centring_error
-        lines.append(f"after centring |heading| {math.degrees(h):.2f} deg, |offset| "
-                     f"{100 * o:.1f} cm")  # fmt: skip
+        lines.append(
+            f"after centring |heading| {math.degrees(h):.2f} deg, |offset| {100 * o:.1f} cm"
+        )
     if record.final_pose_error is not None:
         dx, dy, dyaw = record.final_pose_error
-        lines[-1] += (f"; final estimate error {math.hypot(dx, dy) * 100:.1f} cm, "
-                      f"{math.degrees(dyaw):.1f} deg")  # fmt: skip
+        lines[-1] += (
+            f"; final estimate error {math.hypot(dx, dy) * 100:.1f} cm, "
+            f"{math.degrees(dyaw):.1f} deg"
+        )
     ax.set_title("\n".join(lines), fontsize=9)
     return _save(fig, path)
 
@@ -275,15 +336,26 @@ def _plot_timeline(record: MissionRecord, path: Path) -> Path:
     rows = _state_rows([s for s, _, _ in segments])
     fig, ax = plt.subplots(figsize=(10, max(3.2, 0.42 * len(rows) + 2.4)))
     if not segments:
-        ax.text(0.5, 0.5, "no transitions or track recorded", ha="center", va="center",
-                transform=ax.transAxes)  # fmt: skip
+        ax.text(
+            0.5,
+            0.5,
+            "no transitions or track recorded",
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+        )
         ax.set_yticks([])
     else:
         span = max(segments[-1][2], 1e-6)
         for state, start, end in segments:
             width = max(end - start, 0.004 * span)  # a state left at once still shows
-            ax.broken_barh([(start, width)], (rows[state] - 0.35, 0.7),
-                           color=_state_colour(state), ec="black", lw=0.4)  # fmt: skip
+            ax.broken_barh(
+                [(start, width)],
+                (rows[state] - 0.35, 0.7),
+                color=_state_colour(state),
+                ec="black",
+                lw=0.4,
+            )
         steps_t = [s for _, s, _ in segments] + [segments[-1][2]]
         steps_y = [rows[s] for s, _, _ in segments] + [rows[segments[-1][0]]]
         ax.plot(steps_t, steps_y, drawstyle="steps-post", color="gray", lw=0.8)
@@ -291,15 +363,29 @@ def _plot_timeline(record: MissionRecord, path: Path) -> Path:
         # the state changes on trajectory.png
         for number, (when, state, event) in enumerate(_events(record), 1):
             ax.axvline(when, color="gray", ls=":", lw=0.6, zorder=0)
-            ax.text(when, rows[state] + 0.36, f"{number} {event}", fontsize=6, ha="left",
-                    va="bottom", zorder=5, bbox={"fc": "white", "ec": "none", "alpha": 0.7,
-                                                 "pad": 0.5})  # fmt: skip
+            ax.text(
+                when,
+                rows[state] + 0.36,
+                f"{number} {event}",
+                fontsize=6,
+                ha="left",
+                va="bottom",
+                zorder=5,
+                bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.5},
+            )
         reading = next((rows[s] for s in rows if _state(s) is State.READING), None)
         for r in record.readings:
             y = (reading if reading is not None else 0) - 0.36
             ax.plot(r.t_s, y, "^", color="black", ms=4, zorder=5)
-            ax.annotate(f"{r.door_id}: {r.status}", (r.t_s, y), xytext=(3, -1),
-                        textcoords="offset points", fontsize=6, va="top", zorder=5)  # fmt: skip
+            ax.annotate(
+                f"{r.door_id}: {r.status}",
+                (r.t_s, y),
+                xytext=(3, -1),
+                textcoords="offset points",
+                fontsize=6,
+                va="top",
+                zorder=5,
+            )
         ax.set_yticks(list(rows.values()), list(rows.keys()))
         ax.set_ylim(-0.6, len(rows) - 0.4)
         ax.set_xlim(0, span * 1.02)
@@ -408,11 +494,15 @@ def _markdown(summary: TrialsSummary, records: Sequence[MissionRecord]) -> str:
         ("time per delivery, median", _num(s.time_median_s, ".1f", " s")),
         ("time per delivery, p90", _num(s.time_p90_s, ".1f", " s")),
         ("speed-up over real time, median", _num(s.speedup_median, ".1f", "x")),
-        ("\\|heading\\| after centring, median / max",
-         f"{_num(s.heading_median_deg, '.2f')} / {_num(s.heading_max_deg, '.2f')} deg"),
-        ("\\|offset\\| after centring, median / max",
-         f"{_num(s.offset_median_cm, '.1f')} / {_num(s.offset_max_cm, '.1f')} cm"),
-    ]  # fmt: skip
+        (
+            "\\|heading\\| after centring, median / max",
+            f"{_num(s.heading_median_deg, '.2f')} / {_num(s.heading_max_deg, '.2f')} deg",
+        ),
+        (
+            "\\|offset\\| after centring, median / max",
+            f"{_num(s.offset_median_cm, '.1f')} / {_num(s.offset_max_cm, '.1f')} cm",
+        ),
+    ]
     text = [f"# Simulated deliveries: {n} trials", "", "| measure | value |", "|---|---|"]
     text += [f"| {a} | {b} |" for a, b in rows]
     text += ["", "## Failures by cause", ""]
@@ -426,9 +516,11 @@ def _markdown(summary: TrialsSummary, records: Sequence[MissionRecord]) -> str:
     for i, r in enumerate(records):
         outcome = "delivered" if r.success else f"failed: {r.reason}"
         speedup = f"{r.speedup:.1f}x" if math.isfinite(r.speedup) else "-"
-        text.append(f"| {i} | {'-' if r.seed is None else r.seed} | {_cell(r.recipient)} | "
-                    f"{r.expected_door or '-'} | {r.door_id or '-'} | {_cell(outcome)} | "
-                    f"{r.time_s:.1f} | {speedup} |")  # fmt: skip
+        text.append(
+            f"| {i} | {'-' if r.seed is None else r.seed} | {_cell(r.recipient)} | "
+            f"{r.expected_door or '-'} | {r.door_id or '-'} | {_cell(outcome)} | "
+            f"{r.time_s:.1f} | {speedup} |"
+        )
     return "\n".join(text) + "\n"
 
 
@@ -437,8 +529,10 @@ def _plot_trials(summary: TrialsSummary, records: Sequence[MissionRecord], path:
     times = [r.time_s for r in records if r.success]
     if times:
         a.hist(times, bins=min(20, max(5, len(times) // 2)), color="tab:blue", ec="white")
-        for value, label, style in ((summary.time_median_s, "median", "-"),
-                                    (summary.time_p90_s, "p90", "--")):  # fmt: skip
+        for value, label, style in (
+            (summary.time_median_s, "median", "-"),
+            (summary.time_p90_s, "p90", "--"),
+        ):
             a.axvline(value, color="black", ls=style, lw=1, label=f"{label} {value:.1f} s")
         a.legend(fontsize=7)
     else:

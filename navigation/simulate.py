@@ -57,12 +57,48 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-_FIRST = ("Álvaro", "María", "Iñigo", "Sofía", "Begoña", "Joaquín", "Ramón", "Lucía",
-          "Núria", "Andrés", "Inés", "José", "Ángela", "Martín", "Elena", "Óscar", "Carmen",
-          "Ignacio")  # fmt: skip
-_LAST = ("Muñoz", "Núñez", "Ibáñez", "Peña", "Castaño", "Ordóñez", "García", "Martínez",
-         "López", "Jiménez", "Sánchez", "Gómez", "Díaz", "Hernández", "Ruiz", "Álvarez",
-         "Rodríguez", "Fernández", "Moreno", "Romero")  # fmt: skip
+_FIRST = (
+    "Álvaro",
+    "María",
+    "Iñigo",
+    "Sofía",
+    "Begoña",
+    "Joaquín",
+    "Ramón",
+    "Lucía",
+    "Núria",
+    "Andrés",
+    "Inés",
+    "José",
+    "Ángela",
+    "Martín",
+    "Elena",
+    "Óscar",
+    "Carmen",
+    "Ignacio",
+)
+_LAST = (
+    "Muñoz",
+    "Núñez",
+    "Ibáñez",
+    "Peña",
+    "Castaño",
+    "Ordóñez",
+    "García",
+    "Martínez",
+    "López",
+    "Jiménez",
+    "Sánchez",
+    "Gómez",
+    "Díaz",
+    "Hernández",
+    "Ruiz",
+    "Álvarez",
+    "Rodríguez",
+    "Fernández",
+    "Moreno",
+    "Romero",
+)
 _TITLES = ("Dr.", "Ing.", "Prof.", "Lic.", "Dra.")
 
 
@@ -163,10 +199,12 @@ def make_scenario(
         recipient = world.people[int(rng.integers(len(world.people)))].name
     hx, hy, hyaw = world.home
     start = (hx, hy + float(rng.uniform(-0.4, 0.4)), hyaw + math.radians(rng.uniform(-15, 15)))
-    options = RenderOptions(noise_sigma=float(rng.uniform(1.5, 3.5)),
-                            gain=float(rng.uniform(0.75, 1.25)),
-                            ambient=float(rng.uniform(0.45, 0.65)),
-                            lamp=float(rng.uniform(0.45, 0.65)))  # fmt: skip
+    options = RenderOptions(
+        noise_sigma=float(rng.uniform(1.5, 3.5)),
+        gain=float(rng.uniform(0.75, 1.25)),
+        ambient=float(rng.uniform(0.45, 0.65)),
+        lamp=float(rng.uniform(0.45, 0.65)),
+    )
     glare = rng.random() < 0.2
     s = Scenario(world, recipient, start, options, seed=seed)
     return replace(s, glare_door=s.expected_door if glare else None)
@@ -218,9 +256,12 @@ class _Recorder(MissionObserver):
     board during the scenario's link outage, cancels or stops the mission when it says."""
 
     def __init__(
-        self, board: SimulatedBoard, start: Pose, progress: Callable[[str], None] | None,
+        self,
+        board: SimulatedBoard,
+        start: Pose,
+        progress: Callable[[str], None] | None,
         outage: tuple[float, float] | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         self.board = board
         self.outage = outage
         self.mission: Mission | None = None
@@ -242,8 +283,10 @@ class _Recorder(MissionObserver):
         p = self.board.true_pose()
         detail = f" ({record.detail})" if record.detail else ""
         where = f"true x {p.x_m:.2f} y {p.y_m:+.2f} yaw {math.degrees(p.yaw_rad):+.1f}"
-        self._say(f"{record.t_s:7.1f} s  {record.source} -> {record.target}: {record.why}"
-                  f"{detail}  [{where}]")  # fmt: skip
+        self._say(
+            f"{record.t_s:7.1f} s  {record.source} -> {record.target}: {record.why}"
+            f"{detail}  [{where}]"
+        )
 
     def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None:
         if self.outage is not None:  # the board falls silent for a while
@@ -257,9 +300,15 @@ class _Recorder(MissionObserver):
             self.mission.emergency_stop()
         p = self.board.true_pose()
         o = compose(self.start, odom)
-        self.track.append(TrackPoint(t_s, state.name, (p.x_m, p.y_m, p.yaw_rad),
-                                     (o.x_m, o.y_m, o.yaw_rad),
-                                     (estimate.x_m, estimate.y_m, estimate.yaw_rad)))  # fmt: skip
+        self.track.append(
+            TrackPoint(
+                t_s,
+                state.name,
+                (p.x_m, p.y_m, p.yaw_rad),
+                (o.x_m, o.y_m, o.yaw_rad),
+                (estimate.x_m, estimate.y_m, estimate.yaw_rad),
+            )
+        )
 
     def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None:
         self._views += 1
@@ -277,14 +326,20 @@ class _Recorder(MissionObserver):
     def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None:
         person = reading.match.person.name if reading.match and reading.match.person else "-"
         caption = f"door {door.id}: {reading.kind}"
-        self.keyframes.append(KeyFrame(t_s, "plate", caption, image,
-                                       plate_corners=reading.corners_px,
-                                       text=f"{reading.text} -> {person}"))  # fmt: skip
+        self.keyframes.append(
+            KeyFrame(
+                t_s,
+                "plate",
+                caption,
+                image,
+                plate_corners=reading.corners_px,
+                text=f"{reading.text} -> {person}",
+            )
+        )
         self._say(f"{t_s:7.1f} s  read door {door.id}: {reading.kind} {reading.text!r} -> {person}")
 
     def _keep(self, t_s, kind, caption, image, view: CorridorView) -> None:
-        segs = tuple((e.segment.x0, e.segment.y0, e.segment.x1, e.segment.y1)
-                     for e in view.edges)  # fmt: skip
+        segs = tuple((e.segment.x0, e.segment.y0, e.segment.x1, e.segment.y1) for e in view.edges)
         segs += tuple((c.x0, c.y0, c.x1, c.y1) for c in view.corridor_lines)
         self.keyframes.append(KeyFrame(t_s, kind, caption, image, segments=segs))
 
@@ -292,8 +347,10 @@ class _Recorder(MissionObserver):
 def _describe(view: CorridorView) -> str:
     h = view.heading_deg
     o = view.offset_m
-    return (f"{view.verdict.value}; heading {'?' if h is None else f'{h.value:+.2f} deg'}, "
-            f"offset {'?' if o is None else f'{o.value * 100:+.1f} cm'}")  # fmt: skip
+    return (
+        f"{view.verdict.value}; heading {'?' if h is None else f'{h.value:+.2f} deg'}, "
+        f"offset {'?' if o is None else f'{o.value * 100:+.1f} cm'}"
+    )
 
 
 def run_delivery(
@@ -334,8 +391,9 @@ def run_delivery(
             if isinstance(clock, VirtualClock):
                 stack.enter_context(clock)
             stack.enter_context(clock.participant())
-            board = SimulatedBoard(sim_cfg, _ir_source(scenario, clock, t0),
-                                   Pose2D(*scenario.start_pose), clock=clock)  # fmt: skip
+            board = SimulatedBoard(
+                sim_cfg, _ir_source(scenario, clock, t0), Pose2D(*scenario.start_pose), clock=clock
+            )
             stack.enter_context(board)
             base = stack.enter_context(MBase.open(board.port, base_config, clock=clock))
             t0[0] = clock.now()
@@ -343,8 +401,18 @@ def run_delivery(
             recorder.cancel_at_s, recorder.estop_at_s = scenario.cancel_at_s, scenario.estop_at_s
             taken = _Taker(scenario, clock)
             camera = _Camera(scenario, board)
-            mission = Mission(scenario.world, scenario.recipient, base, camera, reader, clock,
-                              params, taken, recorder, start_pose=scenario.start_pose)  # fmt: skip
+            mission = Mission(
+                scenario.world,
+                scenario.recipient,
+                base,
+                camera,
+                reader,
+                clock,
+                params,
+                taken,
+                recorder,
+                start_pose=scenario.start_pose,
+            )
             recorder.mission = mission
             outcome = mission.run()
             end = board.true_pose()
@@ -354,18 +422,35 @@ def run_delivery(
         if own_reader:
             reader.close()
     track = tuple(recorder.track)
-    distance = float(sum(math.hypot(b.true[0] - a.true[0], b.true[1] - a.true[1])
-                         for a, b in itertools.pairwise(track)))  # fmt: skip
-    error = (est.x_m - end.x_m, est.y_m - end.y_m,
-             math.remainder(est.yaw_rad - end.yaw_rad, math.tau))  # fmt: skip
+    distance = float(
+        sum(
+            math.hypot(b.true[0] - a.true[0], b.true[1] - a.true[1])
+            for a, b in itertools.pairwise(track)
+        )
+    )
+    error = (
+        est.x_m - end.x_m,
+        est.y_m - end.y_m,
+        math.remainder(est.yaw_rad - end.yaw_rad, math.tau),
+    )
     return MissionRecord(
-        recipient=scenario.recipient, expected_door=scenario.expected_door,
-        success=outcome.success, reason=outcome.reason, door_id=outcome.door_id,
-        time_s=sim_time, wall_time_s=time.perf_counter() - wall0, distance_m=distance,
-        final_pose_error=error, centring_error=recorder.centring_error,
-        transitions=outcome.transitions, track=track, readings=outcome.readings,
-        keyframes=tuple(recorder.keyframes), seed=scenario.seed, start_pose=scenario.start_pose,
-    )  # fmt: skip
+        recipient=scenario.recipient,
+        expected_door=scenario.expected_door,
+        success=outcome.success,
+        reason=outcome.reason,
+        door_id=outcome.door_id,
+        time_s=sim_time,
+        wall_time_s=time.perf_counter() - wall0,
+        distance_m=distance,
+        final_pose_error=error,
+        centring_error=recorder.centring_error,
+        transitions=outcome.transitions,
+        track=track,
+        readings=outcome.readings,
+        keyframes=tuple(recorder.keyframes),
+        seed=scenario.seed,
+        start_pose=scenario.start_pose,
+    )
 
 
 class _Taker:
@@ -407,8 +492,13 @@ def run_trials(
     records = []
     for i in range(trials):
         scenario = make_scenario(world, seed + i)
-        record = run_delivery(scenario, params=params, base_config=base_config,
-                              board_config=board_config, engine=engine)  # fmt: skip
+        record = run_delivery(
+            scenario,
+            params=params,
+            base_config=base_config,
+            board_config=board_config,
+            engine=engine,
+        )
         records.append(record)
         if on_trial is not None:
             on_trial(i, record)

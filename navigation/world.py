@@ -112,8 +112,12 @@ class World:
         # right wall (facing -y), -y at the end wall (facing +x)
         right = {"left": 1.0, "right": -1.0, "end": -1.0}[door.wall]
         c = door.center_m
-        pts = [[c - right * hw, zc + hh], [c + right * hw, zc + hh],
-               [c + right * hw, zc - hh], [c - right * hw, zc - hh]]  # fmt: skip
+        pts = [
+            [c - right * hw, zc + hh],
+            [c + right * hw, zc + hh],
+            [c + right * hw, zc - hh],
+            [c - right * hw, zc - hh],
+        ]
         return self._on_wall(door.wall, np.array(pts))
 
     def _on_wall(self, wall: str, along_z: np.ndarray) -> np.ndarray:
@@ -216,8 +220,17 @@ def _parse(data: dict, source: str) -> World:
         if person.room not in rooms:
             raise WorldError(f"{w}: room {person.room!r} of {person.name!r} has no door")
         people.append(person)
-    return World(str(c.get("name", "corridor")), length, width, height, (hx, hy, hyaw), lights,
-                 tuple(doors), tuple(people), source)  # fmt: skip
+    return World(
+        str(c.get("name", "corridor")),
+        length,
+        width,
+        height,
+        (hx, hy, hyaw),
+        lights,
+        tuple(doors),
+        tuple(people),
+        source,
+    )
 
 
 def load_world(path: Path) -> World:

@@ -99,8 +99,13 @@ def test_single_features_ranked_best_first_by_closed_form(data, analysis):
 def test_pairs_ranked_best_first(analysis):
     assert len(analysis.bd_2d) == 6
     assert sorted(r.features for r in analysis.bd_2d) == [
-        (0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3),
-    ]  # fmt: skip
+        (0, 1),
+        (0, 2),
+        (0, 3),
+        (1, 2),
+        (1, 3),
+        (2, 3),
+    ]
     bds = [r.bd for r in analysis.bd_2d]
     assert bds == sorted(bds, reverse=True)
 

@@ -180,9 +180,14 @@ def test_undistort_points_returns_distorted_points_to_their_ideal_place(u, v):
     # by OpenCV, then undistorted by the model.
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-14)
     ideal = cv2.undistortPoints(
-        np.array([[[u, v]]]), THESIS_CAMERA.K, THESIS_CAMERA.dist_coeffs, None, None,
-        THESIS_CAMERA.K, criteria,
-    ).reshape(1, 2)  # fmt: skip
+        np.array([[[u, v]]]),
+        THESIS_CAMERA.K,
+        THESIS_CAMERA.dist_coeffs,
+        None,
+        None,
+        THESIS_CAMERA.K,
+        criteria,
+    ).reshape(1, 2)
     distorted = cv_distort_ideal_pixels(THESIS_CAMERA, ideal)
     got = THESIS_CAMERA.undistort_points(distorted)
     assert np.abs(got - ideal).max() < 0.01
@@ -274,8 +279,12 @@ def test_to_dict_has_the_fields_of_camera_json():
     assert d["image_size"] == [640, 480]
     assert d["dist"] == {"k1": -0.16807, "k2": 0.11262, "p1": 0.00008, "p2": -0.00223, "k3": 0.0}
     assert (d["fx"], d["fy"], d["cx"], d["cy"], d["skew"]) == (
-        677.852, 680.841, 309.828, 245.802, 0.0
-    )  # fmt: skip
+        677.852,
+        680.841,
+        309.828,
+        245.802,
+        0.0,
+    )
 
 
 @settings(max_examples=50, deadline=None)
@@ -297,9 +306,17 @@ def test_json_round_trip(tmp_path):
 def test_json_with_a_list_of_dist_and_no_skew_loads(tmp_path):
     path = tmp_path / "camera.json"
     path.write_text(
-        json.dumps({"image_size": [640, 480], "fx": 1.0, "fy": 2.0, "cx": 3.0, "cy": 4.0,
-                    "dist": [0.1, 0.2, 0.3, 0.4, 0.5]})
-    )  # fmt: skip
+        json.dumps(
+            {
+                "image_size": [640, 480],
+                "fx": 1.0,
+                "fy": 2.0,
+                "cx": 3.0,
+                "cy": 4.0,
+                "dist": [0.1, 0.2, 0.3, 0.4, 0.5],
+            }
+        )
+    )
     assert CameraModel.load_json(path) == CameraModel(1, 2, 3, 4, 0.0, (0.1, 0.2, 0.3, 0.4, 0.5))
 
 

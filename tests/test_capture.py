@@ -22,15 +22,19 @@ def test_format_written_by_hand_reads_back(tmp_path):
     path = tmp_path / "c.bin"
     stop = codec.frame(b"\x1d")
     raw = (
-        MAGIC + struct.pack("<q", 1_700_000_000_000_000_000)
-        + struct.pack("<qcI", 1_500_000, b">", len(stop)) + stop
-        + struct.pack("<qcI", 2_000_000, b"<", 2) + b"\xfa\xfb"
-    )  # fmt: skip
+        MAGIC
+        + struct.pack("<q", 1_700_000_000_000_000_000)
+        + struct.pack("<qcI", 1_500_000, b">", len(stop))
+        + stop
+        + struct.pack("<qcI", 2_000_000, b"<", 2)
+        + b"\xfa\xfb"
+    )
     path.write_bytes(raw)
     records = list(read_capture(path))
     assert [(r.stamp_s, r.direction, r.data) for r in records] == [
-        (0.0015, b">", stop), (0.002, b"<", b"\xfa\xfb"),
-    ]  # fmt: skip
+        (0.0015, b">", stop),
+        (0.002, b"<", b"\xfa\xfb"),
+    ]
 
 
 def test_writer_then_replay_decodes_both_directions(tmp_path):

@@ -34,8 +34,14 @@ def _cv_project(camera: CameraModel, pose: BoardPose, points: np.ndarray) -> np.
 def test_board_points_by_hand():
     pts = board_points((3, 2), 25.0)
     assert pts.shape == (6, 3)
-    expected = [[0, 0, 0], [0.025, 0, 0], [0.05, 0, 0], [0, 0.025, 0], [0.025, 0.025, 0],
-                [0.05, 0.025, 0]]  # fmt: skip
+    expected = [
+        [0, 0, 0],
+        [0.025, 0, 0],
+        [0.05, 0, 0],
+        [0, 0.025, 0],
+        [0.025, 0.025, 0],
+        [0.05, 0.025, 0],
+    ]
     assert np.allclose(pts, expected)
 
 
@@ -124,8 +130,9 @@ def test_random_poses_keep_the_sheet_in_view(seed):
     rng = np.random.default_rng(seed)
     pose = random_board_pose(THESIS_CAMERA, rng)
     s = 0.025
-    sheet = np.array([[-2 * s, -2 * s, 0], [10 * s, -2 * s, 0], [10 * s, 7 * s, 0],
-                      [-2 * s, 7 * s, 0]])  # fmt: skip
+    sheet = np.array(
+        [[-2 * s, -2 * s, 0], [10 * s, -2 * s, 0], [10 * s, 7 * s, 0], [-2 * s, 7 * s, 0]]
+    )
     uv = _cv_project(THESIS_CAMERA, pose, sheet)
     assert np.all((uv >= 0) & (uv <= [639, 479]))
     centre = pose.to_camera([[4 * s, 2.5 * s, 0.0]])[0]

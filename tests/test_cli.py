@@ -452,18 +452,28 @@ def test_usage_error_exits_2(capsys):
 def test_error_class_name_that_cannot_name_a_file(capsys, tmp_path, texture_train):
     assert_error(
         capsys,
-        ["texture", "report", "--class", f"floor/x={texture_train / 'floor'}", "--class",
-         f"ceiling={texture_train / 'ceiling'}", "--out", str(tmp_path / "o")],
-        "floor/x", "a class name is letters",
-    )  # fmt: skip
+        [
+            "texture",
+            "report",
+            "--class",
+            f"floor/x={texture_train / 'floor'}",
+            "--class",
+            f"ceiling={texture_train / 'ceiling'}",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        "floor/x",
+        "a class name is letters",
+    )
 
 
 def test_error_model_folder_missing_is_found_before_training(capsys, tmp_path, texture_train):
     assert_error(
         capsys,
         ["texture", "train", *classes(texture_train), "--model", str(tmp_path / "no" / "m.npz")],
-        "the folder", "does not exist",
-    )  # fmt: skip
+        "the folder",
+        "does not exist",
+    )
 
 
 def test_classify_writes_its_map_beside_the_caller(capsys, tmp_path, texture_train, monkeypatch):
@@ -495,8 +505,17 @@ def test_report_warns_when_a_class_has_one_photograph(capsys, tmp_path, texture_
     one.mkdir()
     (one / "a.png").write_bytes((texture_train / "floor" / "floor_0000.png").read_bytes())
     out = tmp_path / "rep"
-    code, _, err = run(capsys, "texture", "report", "--class", f"floor={one}", "--class",
-                       f"ceiling={texture_train / 'ceiling'}", "--out", str(out))  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "texture",
+        "report",
+        "--class",
+        f"floor={one}",
+        "--class",
+        f"ceiling={texture_train / 'ceiling'}",
+        "--out",
+        str(out),
+    )
     assert code == 0, err
     md = (out / "report.md").read_text()
     assert "A class has a single photograph" in md

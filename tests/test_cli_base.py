@@ -20,8 +20,20 @@ def run(capsys, *argv):
 
 def test_drive_then_stop_reports_odometry(capsys, tmp_path):
     cap = tmp_path / "drive.bin"
-    code, out, err = run(capsys, "base", "drive", "--port", "sim://", "--speed", "0.3",
-                         "--for", "0.8", "--capture", str(cap), "--json")  # fmt: skip
+    code, out, err = run(
+        capsys,
+        "base",
+        "drive",
+        "--port",
+        "sim://",
+        "--speed",
+        "0.3",
+        "--for",
+        "0.8",
+        "--capture",
+        str(cap),
+        "--json",
+    )
     assert code == 0, err
     result = json.loads(out)
     assert result["commanded"] == {"speed_m_s": 0.3, "turn_rad_s": 0.0}
@@ -44,8 +56,9 @@ def test_status_json(capsys):
 
 
 def test_status_lines(capsys):
-    code, out, err = run(capsys, "base", "status", "--port", "sim://", "--for", "0.6",
-                         "--interval", "0.2")  # fmt: skip
+    code, out, err = run(
+        capsys, "base", "status", "--port", "sim://", "--for", "0.6", "--interval", "0.2"
+    )
     assert code == 0, err
     lines = out.strip().splitlines()
     assert len(lines) >= 3 and all("battery 12.80 V" in ln for ln in lines)
@@ -53,13 +66,18 @@ def test_status_lines(capsys):
 
 def test_base_sim_as_its_own_process(capsys):
     exe = str(Path(sys.executable).parent / "mailbot")
-    sim = subprocess.Popen([exe, "base", "sim", "--for", "20"], stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)  # fmt: skip
+    sim = subprocess.Popen(
+        [exe, "base", "sim", "--for", "20"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         path = sim.stdout.readline().strip()
         assert path.endswith("/tty")
-        code, out, err = run(capsys, "base", "drive", "--port", path, "--speed", "0.2",
-                             "--for", "0.5", "--json")  # fmt: skip
+        code, out, err = run(
+            capsys, "base", "drive", "--port", path, "--speed", "0.2", "--for", "0.5", "--json"
+        )
         assert code == 0, err
         assert json.loads(out)["odometry"]["x_m"] > 0.02
     finally:
@@ -80,8 +98,13 @@ def assert_error(capsys, argv, *fragments, within_s=None):
 
 
 def test_error_port_does_not_exist(capsys):
-    assert_error(capsys, ["base", "status", "--port", "/dev/ttyUSB99"], "/dev/ttyUSB99",
-                 "no such port", within_s=2)  # fmt: skip
+    assert_error(
+        capsys,
+        ["base", "status", "--port", "/dev/ttyUSB99"],
+        "/dev/ttyUSB99",
+        "no such port",
+        within_s=2,
+    )
 
 
 def test_error_device_sends_garbage(capsys, tmp_path):
@@ -99,9 +122,13 @@ def test_error_device_sends_garbage(capsys, tmp_path):
     cfg = tmp_path / "m.toml"
     cfg.write_text("[base]\nopen_timeout_s = 0.6\n")
     try:
-        assert_error(capsys, ["--config", str(cfg), "base", "status", "--port", path],
-                     f"no mBase report on {path} within 0.6 s", "none a valid report",
-                     within_s=3)  # fmt: skip
+        assert_error(
+            capsys,
+            ["--config", str(cfg), "base", "status", "--port", path],
+            f"no mBase report on {path} within 0.6 s",
+            "none a valid report",
+            within_s=3,
+        )
     finally:
         stop.set()
         t.join(1)
@@ -112,13 +139,19 @@ def test_error_device_sends_garbage(capsys, tmp_path):
 def test_error_config_out_of_range(capsys, tmp_path):
     cfg = tmp_path / "m.toml"
     cfg.write_text("[base]\nmax_speed_m_s = 5.0\n")
-    assert_error(capsys, ["--config", str(cfg), "base", "status"], "m.toml",
-                 "[base] max_speed_m_s = 5.0", "0.01 to 1.5")  # fmt: skip
+    assert_error(
+        capsys,
+        ["--config", str(cfg), "base", "status"],
+        "m.toml",
+        "[base] max_speed_m_s = 5.0",
+        "0.01 to 1.5",
+    )
 
 
 def test_error_bad_duration(capsys):
-    assert_error(capsys, ["base", "drive", "--port", "sim://", "--speed", "0.1", "--for", "-1"],
-                 "--for -1")  # fmt: skip
+    assert_error(
+        capsys, ["base", "drive", "--port", "sim://", "--speed", "0.1", "--for", "-1"], "--for -1"
+    )
 
 
 def test_error_replay_not_a_capture(capsys, tmp_path):

@@ -12,8 +12,9 @@ from navigation.world import default_world
 
 def test_a_delivery_writes_its_run_folder_and_prints_json(tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["simulate", "--to", "dr. alvaro munoz", "--seed", "3", "--out", str(out),
-                 "--json"])  # fmt: skip
+    code = main(
+        ["simulate", "--to", "dr. alvaro munoz", "--seed", "3", "--out", str(out), "--json"]
+    )
     summary = json.loads(capsys.readouterr().out)
     assert code == 0
     assert summary["recipient"] == "Álvaro Muñoz" and summary["door_id"] == "L2"
@@ -46,9 +47,13 @@ def test_to_and_trials_together_are_an_error(capsys, tmp_path):
 
 @pytest.mark.parametrize(
     ("argv", "words"),
-    [(["--trials", "0"], "give at least 1"), (["--trials", "x"], "not a whole number"),
-     (["--seed", "-1"], "non-negative seed"), (["--seed", "1.5"], "not a whole number")],
-)  # fmt: skip
+    [
+        (["--trials", "0"], "give at least 1"),
+        (["--trials", "x"], "not a whole number"),
+        (["--seed", "-1"], "non-negative seed"),
+        (["--seed", "1.5"], "not a whole number"),
+    ],
+)
 def test_bad_counts_and_seeds_are_usage_errors(argv, words, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["simulate", *argv])

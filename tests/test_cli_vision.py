@@ -46,8 +46,20 @@ def calibrated(tmp_path_factory, boards, blank) -> tuple[int, dict, Path]:
     out = tmp_path_factory.mktemp("calibration")
     stdout = io.StringIO()
     with contextlib.redirect_stdout(stdout):
-        code = main(["calibrate", *map(str, boards), str(blank), "--pattern", "9x6",
-                     "--square-mm", "25", "--out", str(out), "--json"])  # fmt: skip
+        code = main(
+            [
+                "calibrate",
+                *map(str, boards),
+                str(blank),
+                "--pattern",
+                "9x6",
+                "--square-mm",
+                "25",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
     return code, json.loads(stdout.getvalue()), out
 
 
@@ -81,9 +93,15 @@ def test_calibrate_writes_report_and_figures(calibrated):
     _, summary, out = calibrated
     figures = [
         f"{name}.png"
-        for name in ("distortion_radial", "distortion_tangential", "distortion_complete",
-                     "extrinsics_camera", "extrinsics_world", "reprojection_errors")
-    ]  # fmt: skip
+        for name in (
+            "distortion_radial",
+            "distortion_tangential",
+            "distortion_complete",
+            "extrinsics_camera",
+            "extrinsics_world",
+            "reprojection_errors",
+        )
+    ]
     assert summary["files"] == ["camera.json", "camera.yml", "report.md", *figures]
     for name in figures:
         image = cv2.imread(str(out / name))
@@ -203,8 +221,9 @@ def scene(tmp_path):
     image = tmp_path / "object.png"
     cv2.imwrite(str(image), np.full((480, 640, 3), 90, np.uint8))
     points = np.array([[-0.21, 0.14, 0.8], [0.17, -0.12, 0.8]])
-    uv, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), THESIS_CAMERA.K,
-                              THESIS_CAMERA.dist_coeffs)  # fmt: skip
+    uv, _ = cv2.projectPoints(
+        points, np.zeros(3), np.zeros(3), THESIS_CAMERA.K, THESIS_CAMERA.dist_coeffs
+    )
     uv = uv.reshape(-1, 2)
     args = ["--points", f"{uv[0, 0]:.6f},{uv[0, 1]:.6f}", f"{uv[1, 0]:.6f},{uv[1, 1]:.6f}"]
     return tmp_path, image, points, args
@@ -212,8 +231,17 @@ def scene(tmp_path):
 
 def test_measure_real_size_between_two_points(capsys, scene):
     folder, image, points, args = scene
-    code, out, err = run(capsys, "measure", image, "--camera", folder / "camera.json",
-                         "--distance-m", "0.8", *args, "--json")  # fmt: skip
+    code, out, err = run(
+        capsys,
+        "measure",
+        image,
+        "--camera",
+        folder / "camera.json",
+        "--distance-m",
+        "0.8",
+        *args,
+        "--json",
+    )
     assert code == 0, err
     result = json.loads(out)
     true_m = np.linalg.norm(points[1] - points[0])
@@ -226,8 +254,9 @@ def test_measure_real_size_between_two_points(capsys, scene):
 
 def test_measure_text_and_yaml_camera(capsys, scene):
     folder, image, points, args = scene
-    code, out, _ = run(capsys, "measure", image, "--camera", folder / "camera.yml",
-                       "--distance-m", "0.8", *args)  # fmt: skip
+    code, out, _ = run(
+        capsys, "measure", image, "--camera", folder / "camera.yml", "--distance-m", "0.8", *args
+    )
     true_m = np.linalg.norm(points[1] - points[0])
     assert code == 0
     assert out.startswith(f"{true_m:.4f} m ({true_m * 1000:.1f} mm) between (")
@@ -236,8 +265,19 @@ def test_measure_text_and_yaml_camera(capsys, scene):
 
 def test_measure_with_calibrated_camera(capsys, calibrated, boards):
     _, _, out_dir = calibrated
-    code, out, _ = run(capsys, "measure", boards[0], "--camera", out_dir / "camera.json",
-                       "--distance-m", "1", "--points", "320,240", "420,240", "--json")  # fmt: skip
+    code, out, _ = run(
+        capsys,
+        "measure",
+        boards[0],
+        "--camera",
+        out_dir / "camera.json",
+        "--distance-m",
+        "1",
+        "--points",
+        "320,240",
+        "420,240",
+        "--json",
+    )
     assert code == 0
     assert json.loads(out)["size_m"] == pytest.approx(100 / THESIS_CAMERA.fx, rel=0.01)
 
@@ -246,24 +286,36 @@ def test_measure_image_of_another_size(capsys, scene):
     folder, _, _, args = scene
     small = folder / "small.png"
     cv2.imwrite(str(small), np.zeros((240, 320), np.uint8))
-    code, _, err = run(capsys, "measure", small, "--camera", folder / "camera.json",
-                       "--distance-m", "0.8", *args)  # fmt: skip
+    code, _, err = run(
+        capsys, "measure", small, "--camera", folder / "camera.json", "--distance-m", "0.8", *args
+    )
     line = _error_line(code, err)
     assert f"{small} is 320 x 240 px but {folder / 'camera.json'} describes a 640 x 480" in line
 
 
 def test_measure_point_outside_the_image(capsys, scene):
     folder, image, _, _ = scene
-    code, _, err = run(capsys, "measure", image, "--camera", folder / "camera.json",
-                       "--distance-m", "0.8", "--points", "10,10", "700,10")  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "measure",
+        image,
+        "--camera",
+        folder / "camera.json",
+        "--distance-m",
+        "0.8",
+        "--points",
+        "10,10",
+        "700,10",
+    )
     line = _error_line(code, err)
     assert str(image) in line and "(700, 10) px is outside" in line
 
 
 def test_measure_missing_camera_file(capsys, scene):
     folder, image, _, args = scene
-    code, _, err = run(capsys, "measure", image, "--camera", folder / "none.json",
-                       "--distance-m", "0.8", *args)  # fmt: skip
+    code, _, err = run(
+        capsys, "measure", image, "--camera", folder / "none.json", "--distance-m", "0.8", *args
+    )
     assert f"{folder / 'none.json'}: cannot read the camera file" in _error_line(code, err)
 
 
@@ -271,8 +323,9 @@ def test_measure_image_that_does_not_open(capsys, scene):
     folder, _, _, args = scene
     broken = folder / "broken.jpg"
     broken.write_bytes(b"\xff\xd8 truncated")
-    code, _, err = run(capsys, "measure", broken, "--camera", folder / "camera.json",
-                       "--distance-m", "0.8", *args)  # fmt: skip
+    code, _, err = run(
+        capsys, "measure", broken, "--camera", folder / "camera.json", "--distance-m", "0.8", *args
+    )
     assert f"{broken}: not a readable image" in _error_line(code, err)
 
 

@@ -227,8 +227,9 @@ def test_the_watchdog_stops_a_silent_caller_after_its_timeout_in_virtual_time():
             with clock.participant(), MBase.open(board.port, cfg, clock=clock) as base:
                 base.set_velocity(0.2, 0.0)
                 t0 = clock.now()
-                while not any(type(c.command).__name__ == "Stop" and c.stamp_s > t0
-                              for c in board.received()):  # fmt: skip
+                while not any(
+                    type(c.command).__name__ == "Stop" and c.stamp_s > t0 for c in board.received()
+                ):
                     clock.sleep(0.01)
                 stopped_after = clock.now() - t0
                 assert base.stats().command_timeouts == 1

@@ -85,9 +85,7 @@ def test_opcode_values_are_the_protocol_bytes():
 
 # Motor report, 20 bytes: y first (i32), then x (i32), heading (i16), left, right (i16),
 # battery u16 in a 4-byte field, stall u8.
-MOTOR_WIRE = bytes.fromhex(
-    "80" "FFFFFFFF" "E8030000" "A6FF" "6400" "9CFF" "AC0D0000" "00"
-)  # fmt: skip
+MOTOR_WIRE = bytes.fromhex("80FFFFFFFFE8030000A6FF64009CFFAC0D000000")
 
 
 def test_motor_report_golden():
@@ -200,21 +198,36 @@ byte = st.integers(0, 255)
 signed = st.integers(-65535, 65535)
 commands = st.one_of(
     st.sampled_from([OpenController(), CloseController(), Stop(), ResetOrigo()]),
-    st.builds(TransVel, signed), st.builds(RotVel, signed), st.builds(SetPidP, signed),
-    st.builds(SetPidI, signed), st.builds(SetPidD, signed), st.builds(SetDriftFactor, signed),
-    st.builds(EnableMotors, u16), st.builds(SetSonar, u16), st.builds(SetAnalog, u16),
-    st.builds(SetTransAccel, u16), st.builds(SetRotAccel, u16), st.builds(SetRobotWidth, u16),
-    st.builds(SetRobotWheel, u16), st.builds(SetOdom, i16, i16, i16),
-)  # fmt: skip
+    st.builds(TransVel, signed),
+    st.builds(RotVel, signed),
+    st.builds(SetPidP, signed),
+    st.builds(SetPidI, signed),
+    st.builds(SetPidD, signed),
+    st.builds(SetDriftFactor, signed),
+    st.builds(EnableMotors, u16),
+    st.builds(SetSonar, u16),
+    st.builds(SetAnalog, u16),
+    st.builds(SetTransAccel, u16),
+    st.builds(SetRotAccel, u16),
+    st.builds(SetRobotWidth, u16),
+    st.builds(SetRobotWheel, u16),
+    st.builds(SetOdom, i16, i16, i16),
+)
 reports = st.one_of(
     st.builds(
-        MotorReport, st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1), i16,
-        i16, i16, u16, st.integers(0, 255),
+        MotorReport,
+        st.integers(-(2**31), 2**31 - 1),
+        st.integers(-(2**31), 2**31 - 1),
+        i16,
+        i16,
+        i16,
+        u16,
+        st.integers(0, 255),
         st.sampled_from([ReportType.MOTOR, ReportType.MOTOR_2, ReportType.MOTOR_3]),
     ),
     st.builds(AnalogReport, st.tuples(u16, u16, u16), st.tuples(byte, byte)),
     st.builds(SonarReport, st.lists(st.tuples(st.integers(0, 255), u16), max_size=20).map(tuple)),
-)  # fmt: skip
+)
 
 
 @given(commands)

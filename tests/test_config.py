@@ -22,10 +22,20 @@ def test_default_toml_parses_back_to_the_defaults(tmp_path):
     data = tomllib.loads(default_toml())
     # The thesis's settings: 32 px blocks, Ng = 8, d = 1, 1-NN, the 20-feature vector.
     assert data["texture"] == {
-        "block_px": 32, "levels": 8, "distance_px": 1, "features": "thesis", "equalise": True,
-        "k": 1, "top_1d": 3, "top_2d": 4, "sfs_max": 5, "select_features": 2, "folds": 10,
-        "seed": 0, "confidence": 0.95,
-    }  # fmt: skip
+        "block_px": 32,
+        "levels": 8,
+        "distance_px": 1,
+        "features": "thesis",
+        "equalise": True,
+        "k": 1,
+        "top_1d": 3,
+        "top_2d": 4,
+        "sfs_max": 5,
+        "select_features": 2,
+        "folds": 10,
+        "seed": 0,
+        "confidence": 0.95,
+    }
 
 
 def test_every_key_is_documented():
@@ -127,8 +137,10 @@ def test_every_key_has_words_after_its_hash():
 
 def test_mission_control_and_fusion_come_from_the_file(tmp_path):
     path = tmp_path / "m.toml"
-    path.write_text("[mission]\nreading_frames = 5\n[control]\ncruise_speed_m_s = 0.25\n"
-                    "[fusion]\ngate_sigma = 3.0\n")  # fmt: skip
+    path.write_text(
+        "[mission]\nreading_frames = 5\n[control]\ncruise_speed_m_s = 0.25\n"
+        "[fusion]\ngate_sigma = 3.0\n"
+    )
     p = load_config(path).mission_params()
     assert p.reading_frames == 5
     assert p.control.cruise_speed_m_s == 0.25 and p.fusion.gate_sigma == 3.0

@@ -216,9 +216,13 @@ def greedy_peaks(r: np.ndarray, radius: int) -> set:
     """corner_peaks' suppression written out: every window maximum above 0, from the
     strongest down (row-major among equals), suppressing the others within the radius."""
     h, w = r.shape
-    cands = [(-r[y, x], y, x) for y in range(radius, h - radius) for x in range(radius, w - radius)
-             if r[y, x] > 0 and r[y, x] == r[y - radius : y + radius + 1,
-                                             x - radius : x + radius + 1].max()]  # fmt: skip
+    cands = [
+        (-r[y, x], y, x)
+        for y in range(radius, h - radius)
+        for x in range(radius, w - radius)
+        if r[y, x] > 0
+        and r[y, x] == r[y - radius : y + radius + 1, x - radius : x + radius + 1].max()
+    ]
     kept: list = []
     for _, y, x in sorted(cands):
         if all(max(abs(x - kx), abs(y - ky)) > radius for kx, ky in kept):

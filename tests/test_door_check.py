@@ -30,9 +30,14 @@ def _facing(renderer, door_id, along_m, distance_m, yaw_off_deg=0.0):
 
 @pytest.mark.parametrize(
     ("door_id", "along_m", "distance_m", "yaw_off_deg"),
-    [("L2", 0.0, 1.5, 0.0), ("L2", 0.12, 1.5, 2.0), ("R2", -0.1, 1.6, -2.0),
-     ("L4", 0.0, 1.8, 0.0), ("R4", 0.1, 1.4, 1.5)],
-)  # fmt: skip
+    [
+        ("L2", 0.0, 1.5, 0.0),
+        ("L2", 0.12, 1.5, 2.0),
+        ("R2", -0.1, 1.6, -2.0),
+        ("L4", 0.0, 1.8, 0.0),
+        ("R4", 0.1, 1.4, 1.5),
+    ],
+)
 def test_the_door_ahead_is_found_where_the_map_has_it(
     renderer, door_id, along_m, distance_m, yaw_off_deg
 ):
@@ -72,7 +77,7 @@ def test_no_doors_on_the_wall_or_no_distance_gives_none(renderer):
 @pytest.mark.parametrize(
     ("x", "y", "yaw_deg"),
     [(0.6, 0.0, 5.0), (0.6, 0.3, -10.0), (0.6, -0.35, 12.0), (1.2, 0.1, 0.0), (1.6, -0.2, 3.0)],
-)  # fmt: skip
+)
 def test_the_lateral_offset_from_door_edges_is_the_true_one(renderer, x, y, yaw_deg):
     from navigation.door_check import offset_from_door_edges
 

@@ -35,9 +35,15 @@ from vision.errors import ImageError, ParameterError
 
 
 def plate_image(
-    text=("DR. ANA LI",), border=0.05, w=600, h=240, face=225, ink=25, edge=30,
+    text=("DR. ANA LI",),
+    border=0.05,
+    w=600,
+    h=240,
+    face=225,
+    ink=25,
+    edge=30,
     font=cv2.FONT_HERSHEY_DUPLEX,
-) -> np.ndarray:  # fmt: skip
+) -> np.ndarray:
     """A plate face on, w x h px: a light face, a dark border of border * h, centred lines."""
     img = np.full((h, w), face, np.uint8)
     if border:
@@ -50,13 +56,13 @@ def plate_image(
             scale *= 0.9
             (tw, th), _ = cv2.getTextSize(line, font, scale, 1)
         y = int(h * (i + 0.5) / len(text) + th / 2)
-        cv2.putText(img, line, ((w - tw) // 2, y), font, scale, ink, max(1, round(2 * scale)),
-                    cv2.LINE_AA)  # fmt: skip
+        cv2.putText(
+            img, line, ((w - tw) // 2, y), font, scale, ink, max(1, round(2 * scale)), cv2.LINE_AA
+        )
     return img
 
 
-def place(plate, quad, size=(480, 640), background=110.0, noise=2.0, blur=0.7, seed=0,
-          onto=None):  # fmt: skip
+def place(plate, quad, size=(480, 640), background=110.0, noise=2.0, blur=0.7, seed=0, onto=None):
     """The plate seen through the homography that puts its outline on ``quad`` (TL, TR, BR,
     BL, pixel-centre coordinates), on a mottled wall (or on ``onto``, float32), blurred and
     noisy, as uint8 grey; with ``noise=None``, the float32 image before blur and noise."""
@@ -107,8 +113,9 @@ def test_finds_a_drawn_plate_at_its_corners(quad, border, font):
 
 
 def test_finds_a_two_line_plate_and_a_small_one():
-    two = place(plate_image(("PROF. J. SMITH", "ROOM 2.01"), font=cv2.FONT_HERSHEY_TRIPLEX),
-                QUADS["turned"])  # fmt: skip
+    two = place(
+        plate_image(("PROF. J. SMITH", "ROOM 2.01"), font=cv2.FONT_HERSHEY_TRIPLEX), QUADS["turned"]
+    )
     assert corner_errors(detect_plate(two), QUADS["turned"]).max() < 2.0
     small = [[300, 200], [380, 200], [380, 232], [300, 232]]  # 80 x 32 px
     assert corner_errors(detect_plate(place(plate_image(border=0.08), small)), small).max() < 1.0
@@ -129,20 +136,28 @@ def test_colour_input_gives_the_grey_result():
 
 @settings(max_examples=20, deadline=None)
 @given(
-    yaw=st.floats(-30, 30), pitch=st.floats(-12, 12), roll=st.floats(-6, 6),
-    width=st.floats(110, 280), cx=st.floats(200, 440), cy=st.floats(150, 330),
-    border=st.sampled_from([0.0, 0.04, 0.08]), seed=st.integers(0, 1000),
-)  # fmt: skip
+    yaw=st.floats(-30, 30),
+    pitch=st.floats(-12, 12),
+    roll=st.floats(-6, 6),
+    width=st.floats(110, 280),
+    cx=st.floats(200, 440),
+    cy=st.floats(150, 330),
+    border=st.sampled_from([0.0, 0.04, 0.08]),
+    seed=st.integers(0, 1000),
+)
 def test_finds_plates_in_any_plausible_pose(yaw, pitch, roll, width, cx, cy, border, seed):
     # a 0.30 x 0.12 m plate 1.5 m in front of a 680 px camera, turned in 3-D
     f, z = 680.0, 1.5
     r = np.radians([yaw, pitch, roll])
-    ry = np.array([[math.cos(r[0]), 0, math.sin(r[0])], [0, 1, 0],
-                   [-math.sin(r[0]), 0, math.cos(r[0])]])  # fmt: skip
-    rx = np.array([[1, 0, 0], [0, math.cos(r[1]), -math.sin(r[1])],
-                   [0, math.sin(r[1]), math.cos(r[1])]])  # fmt: skip
-    rz = np.array([[math.cos(r[2]), -math.sin(r[2]), 0], [math.sin(r[2]), math.cos(r[2]), 0],
-                   [0, 0, 1]])  # fmt: skip
+    ry = np.array(
+        [[math.cos(r[0]), 0, math.sin(r[0])], [0, 1, 0], [-math.sin(r[0]), 0, math.cos(r[0])]]
+    )
+    rx = np.array(
+        [[1, 0, 0], [0, math.cos(r[1]), -math.sin(r[1])], [0, math.sin(r[1]), math.cos(r[1])]]
+    )
+    rz = np.array(
+        [[math.cos(r[2]), -math.sin(r[2]), 0], [math.sin(r[2]), math.cos(r[2]), 0], [0, 0, 1]]
+    )
     half = np.array([[-1, -0.4, 0], [1, -0.4, 0], [1, 0.4, 0], [-1, 0.4, 0]]) * width * z / f / 2
     p = half @ (rz @ rx @ ry).T + [0, 0, z]
     quad = (p[:, :2] / p[:, 2:] * f + [cx, cy]).tolist()
@@ -174,8 +189,10 @@ def test_overlap_of_hypotheses_is_cv2s_point_in_polygon(seed):
     on_side = quad + rng.uniform(0, 1, (4, 1)) * (quad[[1, 2, 3, 0]] - quad)
     points = np.concatenate([rng.uniform([50, 50], [600, 350], (40, 2)), on_side])
     quads = np.broadcast_to(quad, (len(points), 4, 2))
-    expected = [cv2.pointPolygonTest(quad.astype(np.float32), (float(x), float(y)), False) >= 0
-                for x, y in points]  # fmt: skip
+    expected = [
+        cv2.pointPolygonTest(quad.astype(np.float32), (float(x), float(y)), False) >= 0
+        for x, y in points
+    ]
     assert inside_quads(points, quads).tolist() == expected
 
 

@@ -87,10 +87,19 @@ def test_session_start_sends_the_protocol_sequence_paced(board, tmp_path):
     received = board.received()
     cfg = FAST
     expected = [
-        OpenController(), Stop(), SetTransAccel(500), SetRotAccel(100),
-        SetDriftFactor(cfg.drift_factor), SetRobotWidth(410), SetRobotWheel(200),
-        SetPidP(10), SetPidD(6000), SetPidI(10), EnableMotors(1), SetAnalog(1),
-    ]  # fmt: skip
+        OpenController(),
+        Stop(),
+        SetTransAccel(500),
+        SetRotAccel(100),
+        SetDriftFactor(cfg.drift_factor),
+        SetRobotWidth(410),
+        SetRobotWheel(200),
+        SetPidP(10),
+        SetPidD(6000),
+        SetPidI(10),
+        EnableMotors(1),
+        SetAnalog(1),
+    ]
     assert [r.command for r in received[: len(expected)]] == expected
     # close: STOP, then CLOSE_CONTROLLER
     assert [r.command for r in received[-2:]] == [Stop(), CloseController()]
@@ -183,8 +192,11 @@ def test_watchdog_stops_when_the_board_goes_silent(board):
         t.start()
         try:
             wait_until(lambda: base.stats().report_timeouts >= 1, 1.5)
-            stops = [r for r in board.received() if isinstance(r.command, Stop)
-                     and r.stamp_s > silent_since]  # fmt: skip
+            stops = [
+                r
+                for r in board.received()
+                if isinstance(r.command, Stop) and r.stamp_s > silent_since
+            ]
             assert stops and stops[0].stamp_s - silent_since <= 0.6
             assert not base.link_up
         finally:
@@ -210,8 +222,10 @@ def test_reconnect_after_disconnect_and_stay_stopped(board):
         assert not board.moving
         assert isinstance(board.received()[-1].command, Stop | SetAnalog)
         drive_for(base, 0.2, 0.0, 0.3)
-        assert any(isinstance(r.command, TransVel) and r.command.value == 200
-                   for r in board.received()[-10:])  # fmt: skip
+        assert any(
+            isinstance(r.command, TransVel) and r.command.value == 200
+            for r in board.received()[-10:]
+        )
 
 
 def test_stop_one_millisecond_after_a_drive_command_reaches_the_board(board):
@@ -232,8 +246,10 @@ def test_newest_command_wins_within_a_slot(board):
             base.set_velocity(mm_s / 1000, 0.0)
 
         def newest_arrived() -> bool:
-            return any(isinstance(r.command, TransVel) and r.command.value == 190
-                       for r in board.received()[before:])  # fmt: skip
+            return any(
+                isinstance(r.command, TransVel) and r.command.value == 190
+                for r in board.received()[before:]
+            )
 
         wait_until(newest_arrived, 1.0)  # a slot or two; more on a loaded machine
         time.sleep(0.05)
@@ -344,8 +360,10 @@ def test_port_without_permission(tmp_path):
     )
     done = subprocess.run(
         [setpriv, "--bounding-set=-dac_override,-dac_read_search", sys.executable, "-c", code],
-        capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 3, done.stderr
     assert "permission denied" in done.stdout and str(path) in done.stdout
 

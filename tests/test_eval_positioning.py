@@ -114,12 +114,29 @@ def test_annotation_draws_on_a_copy(dataset):
 
 
 def test_the_cli_prints_a_summary_and_json(dataset, tmp_path, capsys):
-    assert main(["eval", "positioning", str(dataset), "--out", str(tmp_path / "a"),
-                 "--workers", "1"]) == 0  # fmt: skip
+    assert (
+        main(["eval", "positioning", str(dataset), "--out", str(tmp_path / "a"), "--workers", "1"])
+        == 0
+    )
     text = capsys.readouterr().out
     assert "5 images; verdict right in" in text and "report:" in text
-    assert main(["eval", "positioning", str(dataset), "--out", str(tmp_path / "b"), "--json",
-                 "--workers", "2", "--tolerance-deg", "20"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "eval",
+                "positioning",
+                str(dataset),
+                "--out",
+                str(tmp_path / "b"),
+                "--json",
+                "--workers",
+                "2",
+                "--tolerance-deg",
+                "20",
+            ]
+        )
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out)
     assert summary["images"] == 5 and summary["tolerances"]["heading_deg"] == 20.0
     # with 20-degree tolerances every view of the data set is well positioned, truth too
@@ -139,8 +156,11 @@ def test_unlabelled_folders_are_evaluated_without_scores(dataset, tmp_path):
 def test_partial_labels(dataset, tmp_path):
     folder = tmp_path / "partial"
     a, b = copy_images(dataset, folder, 2)
-    write_labels(folder, json.dumps({"image": a, "heading_deg": 1.0}),
-                 json.dumps({"image": b, "verdict": "down-tilted", "offset_m": None}))  # fmt: skip
+    write_labels(
+        folder,
+        json.dumps({"image": a, "heading_deg": 1.0}),
+        json.dumps({"image": b, "verdict": "down-tilted", "offset_m": None}),
+    )
     results = evaluate_positioning(folder, tmp_path / "out", workers=1)
     first, second = results["images"]
     assert set(first["errors"]) == {"heading_deg"} and first["verdict_truth"] is None
@@ -191,13 +211,18 @@ def test_an_empty_labels_file(dataset, tmp_path):
 
 @pytest.mark.parametrize(
     ("line", "match"),
-    [("{not json", "not JSON"), ("[1, 2]", "JSON object"), ('{"heading_deg": 1}', '"image"'),
-     ('{"image": ""}', '"image"'), ('{"image": "missing.png"}', "not in"),
-     ('{"image": "IMG", "heading_deg": "left"}', "heading_deg = 'left'"),
-     ('{"image": "IMG", "roll_deg": true}', "roll_deg = True"),
-     ('{"image": "IMG", "offset_m": NaN}', "finite"),
-     ('{"image": "IMG", "verdict": "tilted"}', "verdict = 'tilted'; use one of")],
-)  # fmt: skip
+    [
+        ("{not json", "not JSON"),
+        ("[1, 2]", "JSON object"),
+        ('{"heading_deg": 1}', '"image"'),
+        ('{"image": ""}', '"image"'),
+        ('{"image": "missing.png"}', "not in"),
+        ('{"image": "IMG", "heading_deg": "left"}', "heading_deg = 'left'"),
+        ('{"image": "IMG", "roll_deg": true}', "roll_deg = True"),
+        ('{"image": "IMG", "offset_m": NaN}', "finite"),
+        ('{"image": "IMG", "verdict": "tilted"}', "verdict = 'tilted'; use one of"),
+    ],
+)
 def test_malformed_labels(dataset, tmp_path, line, match):
     folder = tmp_path / "d"
     (name,) = copy_images(dataset, folder, 1)
@@ -273,8 +298,17 @@ def test_cli_rejects_bad_flags(tmp_path, capsys):
 
 
 def test_cli_reports_a_missing_camera_file(dataset, tmp_path, capsys):
-    code = main(["eval", "positioning", str(dataset), "--out", str(tmp_path),
-                 "--camera", str(tmp_path / "camera.json")])  # fmt: skip
+    code = main(
+        [
+            "eval",
+            "positioning",
+            str(dataset),
+            "--out",
+            str(tmp_path),
+            "--camera",
+            str(tmp_path / "camera.json"),
+        ]
+    )
     assert code == 1 and "cannot read the camera file" in capsys.readouterr().err
 
 
@@ -285,7 +319,22 @@ def test_cli_takes_a_camera_file_and_a_map(dataset, tmp_path, capsys):
 
     THESIS_CAMERA.save_json(tmp_path / "camera.json")
     world = resources.files("navigation").joinpath("data/corridor.toml")
-    code = main(["eval", "positioning", str(dataset), "--out", str(tmp_path / "o"), "--json",
-                 "--workers", "1", "--camera", str(tmp_path / "camera.json"), "--map",
-                 str(world), "--camera-height-m", "1.2"])  # fmt: skip
+    code = main(
+        [
+            "eval",
+            "positioning",
+            str(dataset),
+            "--out",
+            str(tmp_path / "o"),
+            "--json",
+            "--workers",
+            "1",
+            "--camera",
+            str(tmp_path / "camera.json"),
+            "--map",
+            str(world),
+            "--camera-height-m",
+            "1.2",
+        ]
+    )
     assert code == 0 and json.loads(capsys.readouterr().out)["images"] == 5

@@ -27,9 +27,20 @@ LN2 = math.log(2)
 MAHOTAS_ROWS = [0, 3, 2, 1]  # mahotas's directions are 0, 135, 90, 45 degrees of ours
 MAHOTAS_DIRECTION = [0, 3, 2, 1]  # mahotas direction index for our 0, 45, 90, 135
 NAMES_13 = [
-    "asm", "con", "cor", "var", "idm", "savg", "svar",
-    "sent", "ent", "dvar", "dent", "imc1", "imc2",
-]  # fmt: skip
+    "asm",
+    "con",
+    "cor",
+    "var",
+    "idm",
+    "savg",
+    "svar",
+    "sent",
+    "ent",
+    "dvar",
+    "dent",
+    "imc1",
+    "imc2",
+]
 
 
 def mahotas_in_nats(feats: np.ndarray) -> np.ndarray:
@@ -91,12 +102,27 @@ def photo_640x480() -> np.ndarray:
 
 def test_thesis_set_is_table_5_4():
     assert FEATURE_SETS["thesis"] == (
-        "asm_0", "asm_45", "asm_90", "asm_135",
-        "con_0", "con_45", "con_90", "con_135",
-        "cor_0", "cor_45", "cor_90", "cor_135",
-        "ent_0", "ent_45", "ent_90", "ent_135",
-        "asm_mean", "con_mean", "cor_mean", "ent_mean",
-    )  # fmt: skip
+        "asm_0",
+        "asm_45",
+        "asm_90",
+        "asm_135",
+        "con_0",
+        "con_45",
+        "con_90",
+        "con_135",
+        "cor_0",
+        "cor_45",
+        "cor_90",
+        "cor_135",
+        "ent_0",
+        "ent_45",
+        "ent_90",
+        "ent_135",
+        "asm_mean",
+        "con_mean",
+        "cor_mean",
+        "ent_mean",
+    )
 
 
 def test_full_set_has_84_names():

@@ -212,9 +212,21 @@ def test_single_grey_level_gives_finite_documented_values():
     P[2, 2] = 5.0
     f = dict(zip(HARALICK_NAMES, haralick(P), strict=True))
     expected = {
-        "asm": 1.0, "con": 0.0, "cor": 1.0, "var": 0.0, "idm": 1.0, "savg": 4.0, "svar": 0.0,
-        "sent": 0.0, "ent": 0.0, "dvar": 0.0, "dent": 0.0, "imc1": 0.0, "imc2": 0.0, "mcc": 0.0,
-    }  # fmt: skip
+        "asm": 1.0,
+        "con": 0.0,
+        "cor": 1.0,
+        "var": 0.0,
+        "idm": 1.0,
+        "savg": 4.0,
+        "svar": 0.0,
+        "sent": 0.0,
+        "ent": 0.0,
+        "dvar": 0.0,
+        "dent": 0.0,
+        "imc1": 0.0,
+        "imc2": 0.0,
+        "mcc": 0.0,
+    }
     assert np.isfinite(list(f.values())).all()
     assert f == pytest.approx(expected, abs=1e-15)
 

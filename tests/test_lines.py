@@ -149,9 +149,15 @@ def test_given_thresholds_are_used_and_the_low_one_continues_edges():
 
 @pytest.mark.parametrize(
     ("high", "low", "match"),
-    [(10.0, None, "both"), (None, 5.0, "both"), (10.0, 10.0, "T1 > T2"), (5.0, 10.0, "T1 > T2"),
-     (10.0, -1.0, "T1 > T2"), (math.inf, 1.0, "T1 > T2")],
-)  # fmt: skip
+    [
+        (10.0, None, "both"),
+        (None, 5.0, "both"),
+        (10.0, 10.0, "T1 > T2"),
+        (5.0, 10.0, "T1 > T2"),
+        (10.0, -1.0, "T1 > T2"),
+        (math.inf, 1.0, "T1 > T2"),
+    ],
+)
 def test_bad_thresholds(high, low, match):
     with pytest.raises(ParameterError, match=match):
         canny(step_image(), high=high, low=low)
@@ -165,9 +171,12 @@ def test_bad_sigma(sigma):
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"high_quantile": 1.0}, "high_quantile"), ({"low_ratio": 1.5}, "low_ratio"),
-     ({"min_high": -1.0}, "min_high")],
-)  # fmt: skip
+    [
+        ({"high_quantile": 1.0}, "high_quantile"),
+        ({"low_ratio": 1.5}, "low_ratio"),
+        ({"min_high": -1.0}, "min_high"),
+    ],
+)
 def test_bad_automatic_rule(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         canny(step_image(), **kwargs)
@@ -186,9 +195,13 @@ def test_colour_images_are_converted_to_grey():
 
 @pytest.mark.parametrize(
     ("image", "match"),
-    [(np.zeros((10, 10), np.float32), "uint8"), (np.zeros((10, 10, 2), np.uint8), "shape"),
-     (np.zeros((2, 10), np.uint8), "3 x 3"), ([[0, 1], [1, 0]], "numpy array")],
-)  # fmt: skip
+    [
+        (np.zeros((10, 10), np.float32), "uint8"),
+        (np.zeros((10, 10, 2), np.uint8), "shape"),
+        (np.zeros((2, 10), np.uint8), "3 x 3"),
+        ([[0, 1], [1, 0]], "numpy array"),
+    ],
+)
 def test_bad_images(image, match):
     with pytest.raises(ImageError, match=match):
         canny(image)
@@ -226,8 +239,10 @@ def test_segment_angle_convention():
 def test_standard_hough_finds_rho_and_theta():
     # the line x cos(t) + y sin(t) = rho with t = 30 deg, rho = 120 px
     t, rho = math.radians(30.0), 120.0
-    pts = [(rho * math.cos(t) - s * math.sin(t), rho * math.sin(t) + s * math.cos(t))
-           for s in (-200, 200)]  # fmt: skip
+    pts = [
+        (rho * math.cos(t) - s * math.sin(t), rho * math.sin(t) + s * math.cos(t))
+        for s in (-200, 200)
+    ]
     img = line_image(*(tuple(np.rint(p).astype(int)) for p in pts))
     best = hough_lines(img, threshold=50)[0]
     assert isinstance(best, HoughLine)
@@ -254,8 +269,9 @@ def test_standard_hough_theta_range_keeps_near_vertical_lines():
 def test_edge_maps_are_accepted_as_arrays_or_results():
     e = canny(step_image())
     assert isinstance(e, EdgeMap)
-    assert np.array_equal(hough_segments_array(e, threshold=20), hough_segments_array(e.edges,
-                          threshold=20))  # fmt: skip
+    assert np.array_equal(
+        hough_segments_array(e, threshold=20), hough_segments_array(e.edges, threshold=20)
+    )
 
 
 def test_segments_array_round_trip():
@@ -267,10 +283,15 @@ def test_segments_array_round_trip():
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"rho_px": 0}, "rho"), ({"theta_deg": 0}, "theta"), ({"theta_deg": 91}, "theta"),
-     ({"threshold": 0}, "vote"), ({"min_length_px": -1}, "lengths"),
-     ({"max_gap_px": -2}, "lengths")],
-)  # fmt: skip
+    [
+        ({"rho_px": 0}, "rho"),
+        ({"theta_deg": 0}, "theta"),
+        ({"theta_deg": 91}, "theta"),
+        ({"threshold": 0}, "vote"),
+        ({"min_length_px": -1}, "lengths"),
+        ({"max_gap_px": -2}, "lengths"),
+    ],
+)
 def test_bad_segment_parameters(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         hough_segments_array(step_image(), **kwargs)

@@ -52,9 +52,13 @@ def test_a_delivery_to_the_first_door_ends_at_it(delivery):
     r = delivery
     assert r.success and r.door_id == "L2" == r.expected_door
     assert _path(r) == [
-        ("IDLE", "CENTRING"), ("CENTRING", "CRUISING"), ("CRUISING", "TURNING"),
-        ("TURNING", "READING"), ("READING", "DELIVERING"), ("DELIVERING", "DONE"),
-    ]  # fmt: skip
+        ("IDLE", "CENTRING"),
+        ("CENTRING", "CRUISING"),
+        ("CRUISING", "TURNING"),
+        ("TURNING", "READING"),
+        ("READING", "DELIVERING"),
+        ("DELIVERING", "DONE"),
+    ]
     _check_rows(r)
     assert r.readings[0].person == FIRST and r.readings[0].votes == 3
     # the door was known from the map and odometry, and its frame in view said the same
@@ -113,8 +117,10 @@ def test_a_plate_that_stays_unreadable_is_given_up_after_the_retries():
     # the highlight is seen from everywhere: every re-approach fails
     params = MissionParams(max_reapproaches=1)
     two = replace(WORLD, doors=tuple(d for d in WORLD.doors if d.id in ("L2", "R2", "EXIT")))
-    r = run_delivery(_scenario(world=two, glare_door="L2", glare_reach_m=9.0,
-                               recipient="María Núñez"), params=params)  # fmt: skip
+    r = run_delivery(
+        _scenario(world=two, glare_door="L2", glare_reach_m=9.0, recipient="María Núñez"),
+        params=params,
+    )
     assert r.success and r.door_id == "R2"
     assert [x.status for x in r.readings][:2] == ["glare", "glare"]
     assert ("REAPPROACHING", "TURNING_BACK") in _path(r)
@@ -132,8 +138,11 @@ def test_an_ambiguous_reading_is_not_taken_for_the_recipient():
             doors.append(d)
     world = replace(WORLD, doors=tuple(doors), people=people)
     with PlateReader(directory_from_world(world)) as reader:
-        r = run_delivery(_scenario(world=world, recipient="Ana Peña"),
-                         params=MissionParams(max_reapproaches=1), reader=reader)  # fmt: skip
+        r = run_delivery(
+            _scenario(world=world, recipient="Ana Peña"),
+            params=MissionParams(max_reapproaches=1),
+            reader=reader,
+        )
     assert not r.success
     assert {x.status for x in r.readings} == {"ambiguous"}
     assert any(t.event == "UNREADABLE" for t in r.transitions)
@@ -212,10 +221,18 @@ def test_randomised_scenarios_repeat_by_seed_and_differ_between_seeds():
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("tick_s", 0.0), ("cruising_frame_s", -1.0), ("reading_distance_m", math.nan),
-     ("look_frames", 0), ("reading_frames", 1.5), ("max_reapproaches", -1),
-     ("centring_lead_m", 0.0), ("fine_turn_rad_s", -0.1), ("gate_sigmas", math.inf)],
-)  # fmt: skip
+    [
+        ("tick_s", 0.0),
+        ("cruising_frame_s", -1.0),
+        ("reading_distance_m", math.nan),
+        ("look_frames", 0),
+        ("reading_frames", 1.5),
+        ("max_reapproaches", -1),
+        ("centring_lead_m", 0.0),
+        ("fine_turn_rad_s", -0.1),
+        ("gate_sigmas", math.inf),
+    ],
+)
 def test_bad_mission_parameters_name_themselves(field, value):
     with pytest.raises(ConfigError, match=field):
         MissionParams(**{field: value})

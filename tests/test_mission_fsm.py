@@ -30,13 +30,19 @@ def test_every_row(row):
 def test_the_delivery_loop_of_fig_3_11():
     s = State.IDLE
     for event, expected in [
-        (Event.START, State.CENTRING), (Event.CENTRED, State.CRUISING),
-        (Event.AT_DOOR, State.TURNING), (Event.FACING_DOOR, State.READING),
-        (Event.OTHER_NAME, State.TURNING_BACK), (Event.BACK_ON_LINE, State.CRUISING),
-        (Event.AT_DOOR, State.TURNING), (Event.FACING_DOOR, State.READING),
-        (Event.UNREADABLE, State.REAPPROACHING), (Event.IN_POSITION, State.READING),
-        (Event.RIGHT_NAME, State.DELIVERING), (Event.TAKEN, State.DONE),
-    ]:  # fmt: skip
+        (Event.START, State.CENTRING),
+        (Event.CENTRED, State.CRUISING),
+        (Event.AT_DOOR, State.TURNING),
+        (Event.FACING_DOOR, State.READING),
+        (Event.OTHER_NAME, State.TURNING_BACK),
+        (Event.BACK_ON_LINE, State.CRUISING),
+        (Event.AT_DOOR, State.TURNING),
+        (Event.FACING_DOOR, State.READING),
+        (Event.UNREADABLE, State.REAPPROACHING),
+        (Event.IN_POSITION, State.READING),
+        (Event.RIGHT_NAME, State.DELIVERING),
+        (Event.TAKEN, State.DONE),
+    ]:
         s, _ = step(s, event)
         assert s is expected
 
@@ -68,8 +74,11 @@ def test_ends_take_no_events(state):
 
 
 def test_an_invalid_event_names_the_event_and_the_state():
-    with pytest.raises(InvalidTransition, match=r"event TAKEN \('mail taken'\) is not valid in "
-                       r"state CRUISING \('cruising'\)"):  # fmt: skip
+    with pytest.raises(
+        InvalidTransition,
+        match=r"event TAKEN \('mail taken'\) is not valid in "
+        r"state CRUISING \('cruising'\)",
+    ):
         step(State.CRUISING, Event.TAKEN)
 
 

@@ -66,8 +66,13 @@ def test_transition_json_rounds_time_to_a_millisecond():
 
 
 def test_track_point_json_in_metres_and_degrees():
-    p = TrackPoint(2.00049, "cruising", (1.234567, -0.5, math.pi / 2), [1, 0, -math.pi / 4],
-                   (0.0, 0.0, math.radians(10.0004)))  # fmt: skip
+    p = TrackPoint(
+        2.00049,
+        "cruising",
+        (1.234567, -0.5, math.pi / 2),
+        [1, 0, -math.pi / 4],
+        (0.0, 0.0, math.radians(10.0004)),
+    )
     j = p.to_json()
     assert j["t_s"] == 2.0
     assert j["true"] == {"x_m": 1.2346, "y_m": -0.5, "yaw_deg": 90.0}

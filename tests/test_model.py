@@ -172,9 +172,13 @@ def write_npz_without_meta(path: Path) -> None:
 def write_npz_with_bad_json(path: Path) -> None:
     with path.open("wb") as fh:
         np.savez(
-            fh, X=np.zeros((2, 2)), y=np.zeros(2), mean=np.zeros(2), scale=np.ones(2),
+            fh,
+            X=np.zeros((2, 2)),
+            y=np.zeros(2),
+            mean=np.zeros(2),
+            scale=np.ones(2),
             meta=np.array("{not json"),
-        )  # fmt: skip
+        )
 
 
 @pytest.mark.parametrize(

@@ -76,8 +76,14 @@ def test_rotation_is_roll_pitch_yaw_of_rep_103():
     # R = R_z(yaw) R_y(pitch) R_x(roll) (eq. 2.1-2.3 composed in REP-103's order), written
     # out for roll 0.1, pitch 0.2, yaw 0.3 rad.
     a, b, g = 0.1, 0.2, 0.3
-    ca, sa, cb, sb, cg, sg = (math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g),
-                              math.sin(g))  # fmt: skip
+    ca, sa, cb, sb, cg, sg = (
+        math.cos(a),
+        math.sin(a),
+        math.cos(b),
+        math.sin(b),
+        math.cos(g),
+        math.sin(g),
+    )
     expected = np.array(
         [
             [cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa],

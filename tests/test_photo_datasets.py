@@ -95,16 +95,18 @@ def test_labelled_corners_are_where_the_plate_is(dataset):
         between = (border_s + t["margin_frac"]) / 2  # face between the border and the writing
         for s in (between, 1 - between):
             assert abs(at(image, h, s, 0.5) - face) < 0.1 * face + 12
-            assert abs(at(image, h, border_s / 2 if s < 0.5 else 1 - border_s / 2, 0.5)
-                       - border) < 25  # fmt: skip
+            assert (
+                abs(at(image, h, border_s / 2 if s < 0.5 else 1 - border_s / 2, 0.5) - border) < 25
+            )
         checked += 1
     assert checked >= 3
 
 
 def test_the_composite_puts_the_outline_on_the_labelled_corners():
     """A big, sharp, rectangular plate: the outline's anti-aliased edge at the label's."""
-    style = PlateStyle("DejaVuSerif.ttf", 2.5, (240, 240, 240), (20, 20, 20), (0, 0, 0),
-                       0.08, 0.1, 0.35)  # fmt: skip
+    style = PlateStyle(
+        "DejaVuSerif.ttf", 2.5, (240, 240, 240), (20, 20, 20), (0, 0, 0), 0.08, 0.1, 0.35
+    )
     photo = np.full((480, 640, 3), 128, np.uint8)
     h = plate_homography(250, 2.5, 0.0, 0.0, 0.0, 600.0, (320.25, 240.5))
     image = composite_plate(photo, plate_face("DR. ÁLVARO MUÑOZ", style, 1000), h)
@@ -170,8 +172,21 @@ def test_a_plate_out_of_view_or_a_bad_image():
 
 
 def test_sim_dataset_command(capsys, tmp_path):
-    code = main(["sim", "dataset", "--kind", "photoplates", "--frames", "2", "--seed", "1",
-                 "--out", str(tmp_path), "--json"])  # fmt: skip
+    code = main(
+        [
+            "sim",
+            "dataset",
+            "--kind",
+            "photoplates",
+            "--frames",
+            "2",
+            "--seed",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0, err
     assert json.loads(out)["images"] == {"photoplates": 2}
@@ -179,7 +194,8 @@ def test_sim_dataset_command(capsys, tmp_path):
 
 
 def test_sim_dataset_command_bad_frames(capsys, tmp_path):
-    code = main(["sim", "dataset", "--kind", "photoplates", "--frames", "0",
-                 "--out", str(tmp_path)])  # fmt: skip
+    code = main(
+        ["sim", "dataset", "--kind", "photoplates", "--frames", "0", "--out", str(tmp_path)]
+    )
     err = capsys.readouterr().err
     assert code == 1 and err.startswith("error: ") and "frames = 0" in err

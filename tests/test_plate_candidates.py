@@ -27,8 +27,9 @@ def step_edge(x_edge: int = 50, size=(100, 120), lo=50, hi=150) -> np.ndarray:
 
 def support_of(img, p0, p1, **kw) -> float:
     sx, sy = sobel_sums(img)
-    return float(segment_support(np.array([p0], float), np.array([p1], float), sx, sy,
-                                 PARAMS, **kw)[0])  # fmt: skip
+    return float(
+        segment_support(np.array([p0], float), np.array([p1], float), sx, sy, PARAMS, **kw)[0]
+    )
 
 
 # --- edge support --------------------------------------------------------------------------
@@ -209,8 +210,12 @@ def test_quads_ok_wants_a_clockwise_convex_plausible_shape():
     kite[2] = [200.0, 120.0]  # no longer convex
     skew = np.array([[100.0, 100.0], [340.0, 100.0], [340.0, 250.0], [100.0, 160.0]])
     assert quads_ok(np.stack([good, counter, square, kite, skew]), PARAMS).tolist() == [
-        True, False, False, False, False,
-    ]  # fmt: skip
+        True,
+        False,
+        False,
+        False,
+        False,
+    ]
 
 
 @settings(max_examples=25, deadline=None)

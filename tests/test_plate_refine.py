@@ -26,8 +26,10 @@ def sides_of(quad: np.ndarray, n: int = 12, rng=None, noise: float = 0.0):
 def test_bilinear_is_the_pixels_at_their_centres_and_between_them_the_mean():
     img = np.array([[0, 10, 20], [30, 40, 50]], np.uint8)
     assert bilinear(img, np.array([0.0, 2.0, 1.0]), np.array([0.0, 1.0, 0.0])).tolist() == [
-        0, pytest.approx(50, abs=0.1), 10,
-    ]  # fmt: skip
+        0,
+        pytest.approx(50, abs=0.1),
+        10,
+    ]
     assert bilinear(img, np.array([0.5]), np.array([0.5]))[0] == pytest.approx(20.0)
     assert bilinear(img, np.array([-5.0]), np.array([9.0]))[0] == pytest.approx(30, abs=0.1)
 
@@ -84,8 +86,12 @@ def test_line_fits_reject_outliers_as_the_side_by_side_median_does(seed, noise, 
         for s, (c, u) in enumerate(expected):
             r = np.abs((pts[keep & (side == s)] - c) @ [u[1], -u[0]])
             limit[s] = 3 * (1.4826 * median(r) + 0.2)
-        keep = np.array([abs((p - expected[s][0]) @ [expected[s][1][1], -expected[s][1][0]])
-                         <= limit[s] for p, s in zip(pts, side, strict=True)])  # fmt: skip
+        keep = np.array(
+            [
+                abs((p - expected[s][0]) @ [expected[s][1][1], -expected[s][1][0]]) <= limit[s]
+                for p, s in zip(pts, side, strict=True)
+            ]
+        )
     got = fit_lines(pts, side)
     if expected is None:
         assert got is None

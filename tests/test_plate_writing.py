@@ -81,10 +81,13 @@ def test_a_smooth_shadow_is_no_writing():
 
 @settings(max_examples=60, deadline=None)
 @given(
-    seed=st.integers(0, 10_000), text=st.sampled_from([(), ("DR. ANA LI",), ("LI", "2.01")]),
-    noise=st.floats(0.0, 8.0), ink=st.integers(20, 215), border=st.sampled_from([0.0, 0.1]),
+    seed=st.integers(0, 10_000),
+    text=st.sampled_from([(), ("DR. ANA LI",), ("LI", "2.01")]),
+    noise=st.floats(0.0, 8.0),
+    ink=st.integers(20, 215),
+    border=st.sampled_from([0.0, 0.1]),
     blob=st.booleans(),
-)  # fmt: skip
+)
 def test_the_shortcut_never_changes_the_writing(seed, text, noise, ink, border, blob):
     inner = crop(text, noise=noise, seed=seed, ink=ink, border=border)
     if blob:  # a dark smudge: deep below the local maximum, not always below the median

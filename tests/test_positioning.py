@@ -61,8 +61,14 @@ def exact_lines(mount, pose, rng) -> PlaneLines:
             m = pa + pb
             mids.append(m / np.linalg.norm(m))
     k = len(normals)
-    return PlaneLines(np.array(normals), np.array(mids), np.full(k, 100.0), np.zeros((k, 4)),
-                      np.zeros((k, 4)), np.full(k, 1e-6))  # fmt: skip
+    return PlaneLines(
+        np.array(normals),
+        np.array(mids),
+        np.full(k, 100.0),
+        np.zeros((k, 4)),
+        np.zeros((k, 4)),
+        np.full(k, 1e-6),
+    )
 
 
 @settings(max_examples=40, deadline=None)
@@ -117,8 +123,14 @@ def along_lines(offset_m, extra=()) -> tuple[PlaneLines, FrameFit]:
         m = a + b
         mids.append(m / np.linalg.norm(m))
     k = len(normals)
-    lines = PlaneLines(np.array(normals), np.array(mids), np.full(k, 200.0), np.zeros((k, 4)),
-                       np.zeros((k, 4)), np.full(k, 1e-8))  # fmt: skip
+    lines = PlaneLines(
+        np.array(normals),
+        np.array(mids),
+        np.full(k, 200.0),
+        np.zeros((k, 4)),
+        np.zeros((k, 4)),
+        np.full(k, 1e-8),
+    )
     M = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])  # map axes in camera
     return lines, FrameFit(M, np.zeros(k, int), np.eye(3) * 1e-8, 1.0)
 
@@ -129,8 +141,12 @@ def test_the_offset_from_the_four_corners(offset):
     lines, fit = along_lines(offset)
     off = estimate_offset(lines, fit, W, H, HEIGHT)
     assert off.offset_m == pytest.approx(offset, abs=1e-6)
-    assert {c.name for c in off.corners} == {"floor-left", "floor-right", "ceiling-left",
-                                             "ceiling-right"}  # fmt: skip
+    assert {c.name for c in off.corners} == {
+        "floor-left",
+        "floor-right",
+        "ceiling-left",
+        "ceiling-right",
+    }
     floor_left = next(c for c in off.corners if c.name == "floor-left")
     assert (floor_left.y_m, floor_left.z_m) == pytest.approx((W / 2 - offset, -HEIGHT))
 
@@ -139,8 +155,9 @@ def test_the_offset_is_the_floor_rule_by_hand():
     # floor lines only: the distance to each wall is h / tan(-alpha); o = (d_right - d_left) / 2
     lines, fit = along_lines(0.3)
     keep = np.array([0, 1])
-    lines = PlaneLines(*(getattr(lines, f)[keep] for f in ("normal", "mid", "length", "ideal",
-                                                            "image", "var")))  # fmt: skip
+    lines = PlaneLines(
+        *(getattr(lines, f)[keep] for f in ("normal", "mid", "length", "ideal", "image", "var"))
+    )
     fit = FrameFit(fit.M, fit.family[keep], fit.cov, 1.0)
     off = estimate_offset(lines, fit, W, H, HEIGHT)
     d_left, d_right = W / 2 - 0.3, W / 2 + 0.3  # 0.95 m and 1.55 m
@@ -159,8 +176,9 @@ def test_a_skirting_board_does_not_move_the_offset_when_both_floor_corners_are_s
 def test_one_corner_line_alone_is_reported_as_uncertain():
     lines, fit = along_lines(0.1, [(W / 2, 0.1)])
     keep = np.array([0, 4])  # the floor-left corner and a skirting line above it
-    lines = PlaneLines(*(getattr(lines, f)[keep] for f in ("normal", "mid", "length", "ideal",
-                                                            "image", "var")))  # fmt: skip
+    lines = PlaneLines(
+        *(getattr(lines, f)[keep] for f in ("normal", "mid", "length", "ideal", "image", "var"))
+    )
     fit = FrameFit(fit.M, fit.family[keep], fit.cov, 1.0)
     off = estimate_offset(lines, fit, W, H, HEIGHT)
     assert off.sd_m >= 0.04  # the skirting line would put the camera 10 cm off
@@ -244,8 +262,12 @@ def _face(img, T, corners_map, grey):
     pc = _clip(apply(T, ring), [(2, 0.05, np.greater_equal)])  # in front of the camera
     if len(pc) < 3:
         return
-    box = [(0, -1.2, np.greater_equal), (0, 1.2, np.less_equal),
-           (1, -1.0, np.greater_equal), (1, 1.0, np.less_equal)]  # fmt: skip
+    box = [
+        (0, -1.2, np.greater_equal),
+        (0, 1.2, np.less_equal),
+        (1, -1.0, np.greater_equal),
+        (1, 1.0, np.less_equal),
+    ]
     xy = _clip(pc[:, :2] / pc[:, 2:], box)  # near the image, where the lens model holds
     if len(xy) < 3:
         return
@@ -319,21 +341,34 @@ def test_drawn_corridors_give_back_their_pose(heading, roll, pitch, offset, x):
 
 @pytest.mark.parametrize(
     "pose",
-    [(11.703125, 0.0, -3.3125, 0.0, 1.0), (11.703125, 0.0, -3.0, 0.0, 1.0),  # found by hypothesis
-     # one ceiling corner and door tops in view; the far corner of the right wall stands on
-     # the floor, its foot tells which line is the corner
-     (-10.104403328861464, 0.0, -2.45717791732759, -0.06592354461122413, 0.8218936809674239),
-     # the same without a foot: no offset rather than one 0.5 m off
-     (13.898028622914454, -1.4157092299343468, -3.0513845711242187, 0.0719933544084882,
-      0.9936243653233665),
-     # a door edge on the end wall traced short, its Canny pixels going on a pixel aside: its
-     # end is no foot (taken for one, it put the camera 0.31 m off)
-     (14.93689664890457, -2.711928812340659, -3.782755394717468, 0.3314904748227614,
-      0.8532302937682159),
-     # a Hough piece between two door edges 4 px apart, refitted to a few pixels at its end,
-     # turned 28 degrees and took the first guess of the heading 6.5 degrees off
-     (9.859224730291249, 0.0, 0.8183147583646422, 0.29298245462222416, 0.47101153695149656)],
-)  # fmt: skip
+    [
+        (11.703125, 0.0, -3.3125, 0.0, 1.0),
+        (11.703125, 0.0, -3.0, 0.0, 1.0),  # found by hypothesis
+        # one ceiling corner and door tops in view; the far corner of the right wall stands on
+        # the floor, its foot tells which line is the corner
+        (-10.104403328861464, 0.0, -2.45717791732759, -0.06592354461122413, 0.8218936809674239),
+        # the same without a foot: no offset rather than one 0.5 m off
+        (
+            13.898028622914454,
+            -1.4157092299343468,
+            -3.0513845711242187,
+            0.0719933544084882,
+            0.9936243653233665,
+        ),
+        # a door edge on the end wall traced short, its Canny pixels going on a pixel aside: its
+        # end is no foot (taken for one, it put the camera 0.31 m off)
+        (
+            14.93689664890457,
+            -2.711928812340659,
+            -3.782755394717468,
+            0.3314904748227614,
+            0.8532302937682159,
+        ),
+        # a Hough piece between two door edges 4 px apart, refitted to a few pixels at its end,
+        # turned 28 degrees and took the first guess of the heading 6.5 degrees off
+        (9.859224730291249, 0.0, 0.8183147583646422, 0.29298245462222416, 0.47101153695149656),
+    ],
+)
 def test_drawn_corridors_that_went_wrong(pose):
     view = corridor_view(drawn_corridor(*pose))
     heading, roll, pitch, offset, _ = pose
@@ -386,11 +421,16 @@ def test_the_exit_door_is_a_door_candidate(renderer):
 
 @pytest.mark.parametrize(
     ("kwargs", "verdict"),
-    [({"heading": 8.0}, Verdict.LEFT_TILTED), ({"heading": -8.0}, Verdict.RIGHT_TILTED),
-     ({"pitch": 3.0}, Verdict.DOWN_TILTED), ({"pitch": -3.0}, Verdict.UP_TILTED),
-     ({"roll": 3.0}, Verdict.RIGHT_TILTED), ({"roll": -3.0}, Verdict.LEFT_TILTED),
-     ({"offset": 0.3}, Verdict.WELL_POSITIONED)],
-)  # fmt: skip
+    [
+        ({"heading": 8.0}, Verdict.LEFT_TILTED),
+        ({"heading": -8.0}, Verdict.RIGHT_TILTED),
+        ({"pitch": 3.0}, Verdict.DOWN_TILTED),
+        ({"pitch": -3.0}, Verdict.UP_TILTED),
+        ({"roll": 3.0}, Verdict.RIGHT_TILTED),
+        ({"roll": -3.0}, Verdict.LEFT_TILTED),
+        ({"offset": 0.3}, Verdict.WELL_POSITIONED),
+    ],
+)
 def test_rendered_poses_are_measured_and_judged(renderer, kwargs, verdict):
     view = corridor_view(render(renderer, **kwargs))
     assert view.verdict is verdict
@@ -448,14 +488,21 @@ def test_vertical_lines_alone_give_edges_but_no_orientation():
 
 @pytest.mark.parametrize(
     ("heading", "roll", "pitch", "verdict"),
-    [(0.0, 0.0, 0.0, "well positioned"), (1.9, -1.9, 1.9, "well positioned"),
-     (0.0, 0.0, 2.1, "down-tilted"), (0.0, 0.0, -2.1, "up-tilted"),
-     (5.0, 0.0, 2.5, "down-tilted"),  # pitch is judged first
-     (2.5, 0.0, 0.0, "left-tilted"), (-2.5, 0.0, 0.0, "right-tilted"),
-     (2.5, 3.0, 0.0, "left-tilted"),  # heading before roll
-     (0.0, 3.0, 0.0, "right-tilted"), (0.0, -3.0, 0.0, "left-tilted"),
-     (None, None, None, "unknown"), (None, 0.0, None, "well positioned")],
-)  # fmt: skip
+    [
+        (0.0, 0.0, 0.0, "well positioned"),
+        (1.9, -1.9, 1.9, "well positioned"),
+        (0.0, 0.0, 2.1, "down-tilted"),
+        (0.0, 0.0, -2.1, "up-tilted"),
+        (5.0, 0.0, 2.5, "down-tilted"),  # pitch is judged first
+        (2.5, 0.0, 0.0, "left-tilted"),
+        (-2.5, 0.0, 0.0, "right-tilted"),
+        (2.5, 3.0, 0.0, "left-tilted"),  # heading before roll
+        (0.0, 3.0, 0.0, "right-tilted"),
+        (0.0, -3.0, 0.0, "left-tilted"),
+        (None, None, None, "unknown"),
+        (None, 0.0, None, "well positioned"),
+    ],
+)
 def test_verdict_rules(heading, roll, pitch, verdict):
     assert verdict_for(heading, roll, pitch).value == verdict
 
@@ -482,17 +529,19 @@ def test_an_image_of_the_wrong_type():
 
 @pytest.mark.parametrize(
     ("make", "match"),
-    [(lambda: Tolerances(heading_deg=0.0), "positive"),
-     (lambda: Tolerances(roll_deg=-1), "positive"),
-     (lambda: Tolerances(pitch_deg="2"), "number"),
-     (lambda: CorridorGeometry(width_m=0.0), "width_m"),
-     (lambda: CorridorGeometry(door_width_m=(1.2, 0.8)), "door_width_m"),
-     (lambda: PositioningParams(inlier_deg=0.0), "inlier_deg"),
-     (lambda: PositioningParams(vertical_deg=60.0), "45 degrees"),
-     (lambda: PositioningParams(canny_high=10.0), "both"),
-     (lambda: PositioningParams(canny_high=10.0, canny_low=20.0), "T1 > T2"),
-     (lambda: PositioningParams(hough_threshold=0), "vote")],
-)  # fmt: skip
+    [
+        (lambda: Tolerances(heading_deg=0.0), "positive"),
+        (lambda: Tolerances(roll_deg=-1), "positive"),
+        (lambda: Tolerances(pitch_deg="2"), "number"),
+        (lambda: CorridorGeometry(width_m=0.0), "width_m"),
+        (lambda: CorridorGeometry(door_width_m=(1.2, 0.8)), "door_width_m"),
+        (lambda: PositioningParams(inlier_deg=0.0), "inlier_deg"),
+        (lambda: PositioningParams(vertical_deg=60.0), "45 degrees"),
+        (lambda: PositioningParams(canny_high=10.0), "both"),
+        (lambda: PositioningParams(canny_high=10.0, canny_low=20.0), "T1 > T2"),
+        (lambda: PositioningParams(hough_threshold=0), "vote"),
+    ],
+)
 def test_bad_parameters(make, match):
     with pytest.raises(ParameterError, match=match):
         params = make()  # most are refused when made

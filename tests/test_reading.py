@@ -51,8 +51,9 @@ def test_reads_every_plate_of_the_corridor(world, renderer, engine, door_id):
 
 def test_glare_is_flagged_not_read(world, renderer):
     door = world.door("R2")
-    frame = renderer.render(pose_facing(world, door, 1.5), np.random.default_rng(0),
-                            RenderOptions(glare=("R2",)))  # fmt: skip
+    frame = renderer.render(
+        pose_facing(world, door, 1.5), np.random.default_rng(0), RenderOptions(glare=("R2",))
+    )
     with PlateReader(directory_from_world(world), "template") as reader:
         reading = reader.read(frame.image)
     assert reading.kind == "glare" and reading.advice in ("move", "change exposure")

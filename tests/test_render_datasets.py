@@ -36,8 +36,9 @@ def test_doorplate_labels_are_the_plate_seen_from_the_pose(tmp_path):
         door = world.door(r["door"])
         assert r["text"] == door.plate.text
         pose = r["truth"]["pose"]
-        pc = CameraMount().map_to_camera(world.plate_corners(door), pose["x_m"], pose["y_m"],
-                                         math.radians(pose["yaw_deg"]))  # fmt: skip
+        pc = CameraMount().map_to_camera(
+            world.plate_corners(door), pose["x_m"], pose["y_m"], math.radians(pose["yaw_deg"])
+        )
         expected = THESIS_CAMERA.project(pc)
         if r["visible"]:
             assert np.allclose(r["corners"], expected)
@@ -68,8 +69,21 @@ def test_errors():
 
 @pytest.mark.parametrize("kind", ["corridor", "doorplates", "positioning", "chessboard"])
 def test_sim_dataset_command_every_kind(capsys, tmp_path, kind):
-    code = main(["sim", "dataset", "--kind", kind, "--frames", "2", "--seed", "1",
-                 "--out", str(tmp_path), "--json"])  # fmt: skip
+    code = main(
+        [
+            "sim",
+            "dataset",
+            "--kind",
+            kind,
+            "--frames",
+            "2",
+            "--seed",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0, err
     assert sum(json.loads(out)["images"].values()) == 2
@@ -79,8 +93,20 @@ def test_sim_dataset_command_every_kind(capsys, tmp_path, kind):
 def test_sim_dataset_with_a_bad_map(capsys, tmp_path):
     bad = tmp_path / "m.toml"
     bad.write_text("[corridor]\nlength_m = 6.0\n")
-    code = main(["sim", "dataset", "--kind", "corridor", "--frames", "1", "--map", str(bad),
-                 "--out", str(tmp_path / "o")])  # fmt: skip
+    code = main(
+        [
+            "sim",
+            "dataset",
+            "--kind",
+            "corridor",
+            "--frames",
+            "1",
+            "--map",
+            str(bad),
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 1 and err.startswith("error: ") and "m.toml" in err and "width_m" in err
 

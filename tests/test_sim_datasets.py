@@ -23,9 +23,11 @@ def test_labels_one_json_object_per_image(tmp_path):
     summary = write_texture_dataset(tmp_path, frames=2, seed=0)
     records = [json.loads(line) for line in summary.labels.read_text().splitlines()]
     assert [r["image"] for r in records] == [
-        "floor/floor_0000.png", "floor/floor_0001.png",
-        "ceiling/ceiling_0000.png", "ceiling/ceiling_0001.png",
-    ]  # fmt: skip
+        "floor/floor_0000.png",
+        "floor/floor_0001.png",
+        "ceiling/ceiling_0000.png",
+        "ceiling/ceiling_0001.png",
+    ]
     assert [r["class"] for r in records] == ["floor", "floor", "ceiling", "ceiling"]
     assert summary.counts == {"floor": 2, "ceiling": 2}
     for r in records:

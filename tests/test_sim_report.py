@@ -40,15 +40,17 @@ def grey_frame(kind: str, caption: str = "", **kw) -> KeyFrame:
 
 
 def mission() -> MissionRecord:
-    transitions = tuple(TransitionRecord(t, s, e, g, f"why {i}") for i, (t, s, e, g) in
-                        enumerate(STEPS))  # fmt: skip
+    transitions = tuple(
+        TransitionRecord(t, s, e, g, f"why {i}") for i, (t, s, e, g) in enumerate(STEPS)
+    )
     track = []
     for i in range(61):
         t = 0.25 * i
         state = [g for when, _, _, g in STEPS if when <= t][-1]
         x = 0.6 + 0.14 * min(t, 10.0)
-        track.append(TrackPoint(t, state, (x, 0.0, 0.0), (1.02 * x, 0.01 * t, 0.01),
-                                (x + 0.01, -0.01, 0.0)))  # fmt: skip
+        track.append(
+            TrackPoint(t, state, (x, 0.0, 0.0), (1.02 * x, 0.01 * t, 0.01), (x + 0.01, -0.01, 0.0))
+        )
     return MissionRecord(
         recipient="Álvaro Muñoz",
         expected_door="L2",
@@ -87,13 +89,23 @@ def empty(rec: MissionRecord, **changes) -> MissionRecord:
 
 def test_write_run_writes_every_file(run):
     _, out, paths = run
-    expected = {"summary.json", "trajectory.png", "timeline.png", "keyframes/00_centring.png",
-                "keyframes/01_plate.png"}  # fmt: skip
+    expected = {
+        "summary.json",
+        "trajectory.png",
+        "timeline.png",
+        "keyframes/00_centring.png",
+        "keyframes/01_plate.png",
+    }
     assert {p.relative_to(out).as_posix() for p in paths.values()} == expected
     on_disk = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
     assert on_disk == expected
-    assert set(paths) == {"summary", "trajectory", "timeline", "keyframes/00_centring.png",
-                          "keyframes/01_plate.png"}  # fmt: skip
+    assert set(paths) == {
+        "summary",
+        "trajectory",
+        "timeline",
+        "keyframes/00_centring.png",
+        "keyframes/01_plate.png",
+    }
 
 
 def test_summary_json_has_the_transitions_in_order_and_the_key_frame_files(run):
@@ -102,8 +114,10 @@ def test_summary_json_has_the_transitions_in_order_and_the_key_frame_files(run):
     assert j["recipient"] == "Álvaro Muñoz"
     assert [(t["t_s"], t["source"], t["event"], t["target"]) for t in j["transitions"]] == STEPS
     assert [t["why"] for t in j["transitions"]] == [f"why {i}" for i in range(len(STEPS))]
-    assert [k["file"] for k in j["keyframes"]] == ["keyframes/00_centring.png",
-                                                  "keyframes/01_plate.png"]  # fmt: skip
+    assert [k["file"] for k in j["keyframes"]] == [
+        "keyframes/00_centring.png",
+        "keyframes/01_plate.png",
+    ]
     assert all((out / k["file"]).is_file() for k in j["keyframes"])
     assert len(j["track"]) == 61 and j["track"][-1]["true"]["x_m"] == 2.0
     assert j["centring_error"]["heading_deg"] == 0.8
@@ -130,9 +144,18 @@ def test_key_frame_files_are_the_annotated_images(run):
 
 
 def test_a_record_with_no_key_frames_track_or_transitions_still_writes(tmp_path):
-    rec = empty(mission(), keyframes=(), track=(), transitions=(), readings=(), door_id=None,
-                success=False, reason="could not centre", centring_error=None,
-                final_pose_error=None)  # fmt: skip
+    rec = empty(
+        mission(),
+        keyframes=(),
+        track=(),
+        transitions=(),
+        readings=(),
+        door_id=None,
+        success=False,
+        reason="could not centre",
+        centring_error=None,
+        final_pose_error=None,
+    )
     paths = write_run(rec, default_world(), tmp_path / "bare")
     assert set(paths) == {"summary", "trajectory", "timeline"}
     assert not (tmp_path / "bare" / "keyframes").exists()
@@ -200,8 +223,13 @@ def test_accents_are_drawn_not_replaced_by_question_marks():
 
 
 def test_grey_and_small_images():
-    small = KeyFrame(0.0, "plate", "", np.full((60, 150), GREY, np.uint8),
-                     plate_corners=((10, 10), (140, 10), (140, 50), (10, 50)))  # fmt: skip
+    small = KeyFrame(
+        0.0,
+        "plate",
+        "",
+        np.full((60, 150), GREY, np.uint8),
+        plate_corners=((10, 10), (140, 10), (140, 50), (10, 50)),
+    )
     out = annotate_keyframe(small)
     assert out.shape == (180, 450, 3)  # enlarged 3 times to be at least 320 px wide
     assert out[30, 225, 2] > 200  # the top edge, scaled with the image
@@ -230,8 +258,11 @@ def test_write_trials_writes_json_markdown_and_figure(tmp_path):
     records = trials()
     paths = write_trials(records, tmp_path / "trials")
     assert set(paths) == {"json", "markdown", "figure"}
-    assert {p.name for p in (tmp_path / "trials").iterdir()} == {"trials.json", "trials.md",
-                                                                "trials.png"}  # fmt: skip
+    assert {p.name for p in (tmp_path / "trials").iterdir()} == {
+        "trials.json",
+        "trials.md",
+        "trials.png",
+    }
     j = json.loads(paths["json"].read_text(encoding="utf-8"))
     assert j["summary"] == json.loads(json.dumps(summarise(records).to_json()))
     assert j["summary"]["failures"] == {"could not centre": 2, "recipient absent": 1}

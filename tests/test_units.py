@@ -158,8 +158,9 @@ def test_eq_2_23_agrees_with_projection(size, depth, x0, y0, pitch_m):
 
 
 def cv_pixels(cam: CameraModel, points: np.ndarray) -> np.ndarray:
-    uv, _ = cv2.projectPoints(points.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), cam.K,
-                              cam.dist_coeffs)  # fmt: skip
+    uv, _ = cv2.projectPoints(
+        points.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), cam.K, cam.dist_coeffs
+    )
     return uv.reshape(-1, 2)
 
 

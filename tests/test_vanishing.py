@@ -179,8 +179,9 @@ def test_lines_of_one_direction_leave_the_rotation_about_it_unobserved():
     normals = np.cross(mids, up)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     mids /= np.linalg.norm(mids, axis=1, keepdims=True)
-    lines = PlaneLines(normals, mids, np.full(6, 100.0), np.zeros((6, 4)), np.zeros((6, 4)),
-                       np.full(6, 1e-6))  # fmt: skip
+    lines = PlaneLines(
+        normals, mids, np.full(6, 100.0), np.zeros((6, 4)), np.zeros((6, 4)), np.full(6, 1e-6)
+    )
     M0 = frame_of(np.array([0.0, 0.0, 1.0]), up)
     allow = np.tile([False, False, True], (6, 1))
     fit = fit_frame(lines, M0, math.radians(1.0), allow)
@@ -274,8 +275,9 @@ def test_collinear_pieces_make_one_line_numbered_by_its_first_piece():
     )
     lines = plane_lines(segs, np.zeros((480, 640), np.uint8), PINHOLE)
     assert len(lines) == 3
-    assert np.array_equal(lines.ideal, [[100, 100, 260, 100], [300, 250, 300, 400],
-                                        [50, 300, 90, 300]])  # fmt: skip
+    assert np.array_equal(
+        lines.ideal, [[100, 100, 260, 100], [300, 250, 300, 400], [50, 300, 90, 300]]
+    )
     assert np.array_equal(lines.length, [160.0, 150.0, 40.0])
 
 

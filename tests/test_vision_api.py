@@ -22,8 +22,10 @@ def test_a_frame_perceived_through_the_package_alone():
     plate = vision.detect_plate(frame.image)
     assert plate.found and plate.readable
     crop = vision.rectify_plate(frame.image, np.array(plate.corners_px))
-    occupants = [vision.Occupant(p.name, p.title, p.room, door.plate.text if p.room == door.room
-                                 else "") for p in world.people]  # fmt: skip
+    occupants = [
+        vision.Occupant(p.name, p.title, p.room, door.plate.text if p.room == door.room else "")
+        for p in world.people
+    ]
     with vision.make_engine("tesseract") as engine:
         match = vision.Directory(occupants).match(engine.read(crop).text)
     assert match.kind == vision.MatchKind.MATCH and match.person.name == "Álvaro Muñoz"

@@ -35,8 +35,11 @@ def test_default_world_is_the_thesis_corridor():
     assert w.home == (0.6, 0.0, 0.0)
     offices = [d for d in w.doors if d.kind == "office"]
     assert sorted((d.wall, d.center_m) for d in offices) == [
-        ("left", 2.0), ("left", 4.0), ("right", 2.0), ("right", 4.0),
-    ]  # fmt: skip
+        ("left", 2.0),
+        ("left", 4.0),
+        ("right", 2.0),
+        ("right", 4.0),
+    ]
     (exit_door,) = [d for d in w.doors if d.kind == "exit"]
     assert exit_door.wall == "end"
     for d in w.doors:

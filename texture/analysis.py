@@ -24,8 +24,13 @@ from texture.knn import (
 from texture.selection import Ranked, forward_select, rank_pairs, rank_singles
 
 __all__ = [
-    "AnalysisSettings", "LooResult", "SfsStep", "TextureAnalysis", "analyse", "standardised",
-]  # fmt: skip
+    "AnalysisSettings",
+    "LooResult",
+    "SfsStep",
+    "TextureAnalysis",
+    "analyse",
+    "standardised",
+]
 
 
 @dataclass(frozen=True)
@@ -175,14 +180,25 @@ def analyse(
     try:
         cv = {
             "all features": cross_validate(
-                data.X, y, data.groups, settings.k, settings.folds, settings.seed,
+                data.X,
+                y,
+                data.groups,
+                settings.k,
+                settings.folds,
+                settings.seed,
                 confidence=settings.confidence,
             ),
             f"forward selection of {size} by BD inside each training fold": cross_validate(
-                data.X, y, data.groups, settings.k, settings.folds, settings.seed,
-                select=_sfs_selector(size), confidence=settings.confidence,
+                data.X,
+                y,
+                data.groups,
+                settings.k,
+                settings.folds,
+                settings.seed,
+                select=_sfs_selector(size),
+                confidence=settings.confidence,
             ),
-        }  # fmt: skip
+        }
     except ValueError as err:
         raise DatasetError(f"cross-validation: {err}") from err
 
@@ -199,6 +215,12 @@ def analyse(
             ),
         }
     return TextureAnalysis(
-        tuple(singles), tuple(pairs), tuple(ranked_loo), tuple(sfs_steps), cv, tests,
-        selected, settings,
-    )  # fmt: skip
+        tuple(singles),
+        tuple(pairs),
+        tuple(ranked_loo),
+        tuple(sfs_steps),
+        cv,
+        tests,
+        selected,
+        settings,
+    )

@@ -49,9 +49,21 @@ from texture.errors import FeatureNameError, ImageInputError
 __all__ = ["HARALICK_LONG_NAMES", "HARALICK_NAMES", "haralick"]
 
 HARALICK_NAMES: tuple[str, ...] = (
-    "asm", "con", "cor", "var", "idm", "savg", "svar",
-    "sent", "ent", "dvar", "dent", "imc1", "imc2", "mcc",
-)  # fmt: skip
+    "asm",
+    "con",
+    "cor",
+    "var",
+    "idm",
+    "savg",
+    "svar",
+    "sent",
+    "ent",
+    "dvar",
+    "dent",
+    "imc1",
+    "imc2",
+    "mcc",
+)
 
 HARALICK_LONG_NAMES: dict[str, str] = {
     "asm": "angular second moment",

@@ -256,9 +256,13 @@ def cross_validate(
             )
         splits = list(StratifiedKFold(used, shuffle=True, random_state=seed).split(X, y))
     if used < folds:
-        log.info("cross-validation with %d folds instead of %d (the smallest class has %d %s)",
-                 used, folds, per_class if grouped else smallest,
-                 "images" if grouped else "samples")  # fmt: skip
+        log.info(
+            "cross-validation with %d folds instead of %d (the smallest class has %d %s)",
+            used,
+            folds,
+            per_class if grouped else smallest,
+            "images" if grouped else "samples",
+        )
     predicted = np.empty_like(y)
     fold_errors, chosen = [], []
     for train, test in splits:

@@ -119,10 +119,13 @@ class TextureModel:
             raise ModelError(f"{path}: damaged model ({err!r}); retrain it") from err
         n = len(columns)
         shapes_ok = (
-            model.X.ndim == 2 and model.X.shape[1] == n and len(model.y) == len(model.X)
-            and model.standardiser.mean.shape == (n,) and model.standardiser.scale.shape == (n,)
+            model.X.ndim == 2
+            and model.X.shape[1] == n
+            and len(model.y) == len(model.X)
+            and model.standardiser.mean.shape == (n,)
+            and model.standardiser.scale.shape == (n,)
             and all(0 <= c < len(params.features) for c in columns)
-        )  # fmt: skip
+        )
         if not shapes_ok:
             raise ModelError(f"{path}: damaged model (array shapes do not agree); retrain it")
         return model

@@ -257,45 +257,96 @@ def write_report(
     Xs = standardised(data)
     written: list[Path] = []
 
-    written.append(_write_csv(out / "bd_1d.csv", ["feature", "bd", "regularised"], [
-        [r["features"][0], r["bd"], r["regularised"]] for r in rep["bd_1d"]
-    ]))  # fmt: skip
-    written.append(_write_csv(out / "bd_2d.csv", ["feature_a", "feature_b", "bd", "regularised"], [
-        [*r["features"], r["bd"], r["regularised"]] for r in rep["bd_2d"]
-    ]))  # fmt: skip
-    written.append(_write_csv(out / "loo.csv", ["features", "source", "error", "errors", "n"], [
-        [" ".join(r["features"]), r["source"], r["error"], r["errors"], r["n"]] for r in rep["loo"]
-    ]))  # fmt: skip
-    written.append(_write_csv(out / "sfs.csv", ["size", "features", "bd", "loo_error"], [
-        [len(s["features"]), " ".join(s["features"]), s["bd"], s["loo_error"]] for s in rep["sfs"]
-    ]))  # fmt: skip
-    written.append(_write_csv(out / "cv_folds.csv", ["method", "fold", "error"], [
-        [name, i, e] for name, cv in rep["cv"].items() for i, e in enumerate(cv["fold_errors"], 1)
-    ]))  # fmt: skip
-    written.append(_write_csv(out / "samples.csv", ["class", "image", "x", "y", *names], [
-        [data.classes[c], data.images[g].name, int(o[0]), int(o[1]), *row]
-        for c, g, o, row in zip(data.y, data.groups, data.origins_xy, data.X, strict=True)
-    ]))  # fmt: skip
+    written.append(
+        _write_csv(
+            out / "bd_1d.csv",
+            ["feature", "bd", "regularised"],
+            [[r["features"][0], r["bd"], r["regularised"]] for r in rep["bd_1d"]],
+        )
+    )
+    written.append(
+        _write_csv(
+            out / "bd_2d.csv",
+            ["feature_a", "feature_b", "bd", "regularised"],
+            [[*r["features"], r["bd"], r["regularised"]] for r in rep["bd_2d"]],
+        )
+    )
+    written.append(
+        _write_csv(
+            out / "loo.csv",
+            ["features", "source", "error", "errors", "n"],
+            [
+                [" ".join(r["features"]), r["source"], r["error"], r["errors"], r["n"]]
+                for r in rep["loo"]
+            ],
+        )
+    )
+    written.append(
+        _write_csv(
+            out / "sfs.csv",
+            ["size", "features", "bd", "loo_error"],
+            [
+                [len(s["features"]), " ".join(s["features"]), s["bd"], s["loo_error"]]
+                for s in rep["sfs"]
+            ],
+        )
+    )
+    written.append(
+        _write_csv(
+            out / "cv_folds.csv",
+            ["method", "fold", "error"],
+            [
+                [name, i, e]
+                for name, cv in rep["cv"].items()
+                for i, e in enumerate(cv["fold_errors"], 1)
+            ],
+        )
+    )
+    written.append(
+        _write_csv(
+            out / "samples.csv",
+            ["class", "image", "x", "y", *names],
+            [
+                [data.classes[c], data.images[g].name, int(o[0]), int(o[1]), *row]
+                for c, g, o, row in zip(data.y, data.groups, data.origins_xy, data.X, strict=True)
+            ],
+        )
+    )
 
     figures = [
         plots.plot_bd_1d(analysis.bd_1d, names, out / "bd_1d.png", analysis.settings.top_1d),
     ]
     top_single = [r.features[0] for r in analysis.bd_1d[: max(1, analysis.settings.top_1d)]]
-    figures.append(plots.plot_densities(Xs, data.y, data.classes, top_single, names,
-                                        out / "density_best_1d.png"))  # fmt: skip
+    figures.append(
+        plots.plot_densities(
+            Xs, data.y, data.classes, top_single, names, out / "density_best_1d.png"
+        )
+    )
     if analysis.bd_2d:
         figures.append(plots.plot_bd_2d(analysis.bd_2d, names, out / "bd_2d.png"))
         top_pairs = [r.features for r in analysis.bd_2d[: max(1, analysis.settings.top_2d)]]
-        figures.append(plots.plot_scatters(Xs, data.y, data.classes, top_pairs, names,
-                                           out / "scatter_best_2d.png"))  # fmt: skip
+        figures.append(
+            plots.plot_scatters(
+                Xs, data.y, data.classes, top_pairs, names, out / "scatter_best_2d.png"
+            )
+        )
     for c, name in enumerate(data.classes):
         first = data.images[int(data.groups[np.flatnonzero(data.y == c)[0]])]
         grey = read_grey(first)
-        figures.append(plots.plot_preprocessing(grey, data.params.levels, f"{name} ({first.name})",
-                                                data.params.equalise,
-                                                out / f"preprocessing_{name}.png"))  # fmt: skip
-        figures.append(plots.plot_block_grid(grey, data.params.block_px, f"{name}: {first.name}",
-                                             out / f"blocks_{name}.png"))  # fmt: skip
+        figures.append(
+            plots.plot_preprocessing(
+                grey,
+                data.params.levels,
+                f"{name} ({first.name})",
+                data.params.equalise,
+                out / f"preprocessing_{name}.png",
+            )
+        )
+        figures.append(
+            plots.plot_block_grid(
+                grey, data.params.block_px, f"{name}: {first.name}", out / f"blocks_{name}.png"
+            )
+        )
     rep["figures"] = [f.name for f in figures]
     written += figures
 

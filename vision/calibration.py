@@ -266,51 +266,73 @@ def detect_corners(
         found, width = _probe(grey, pattern)
         if found is not None and width is not None and width > max_edge_width_px:
             return CornerDetection(
-                None, ViewFailure.BLURRY,
+                None,
+                ViewFailure.BLURRY,
                 f"too blurry to find the corners: edges {width:.1f} px wide (at most "
                 f"{max_edge_width_px:g}); refocus, hold still or add light",
-                size, width, found,
-            )  # fmt: skip
+                size,
+                width,
+                found,
+            )
         if found is not None and found != pattern.size:
             cols, rows = found
             return CornerDetection(
-                None, ViewFailure.WRONG_SIZE,
+                None,
+                ViewFailure.WRONG_SIZE,
                 f"wrong pattern size: the board in view has {cols}x{rows} inner corners, not "
                 f"{pattern}; use pattern {cols}x{rows} (inner corners, not squares), or show "
                 "the whole board",
-                size, width, found,
-            )  # fmt: skip
+                size,
+                width,
+                found,
+            )
         return CornerDetection(
-            None, ViewFailure.NOT_FOUND,
+            None,
+            ViewFailure.NOT_FOUND,
             f"no {pattern} chessboard found; show the whole board with a white margin around it",
-            size, width, found,
-        )  # fmt: skip
+            size,
+            width,
+            found,
+        )
     corners = _canonical(corners)
     grid = corners.reshape(pattern.rows, pattern.cols, 2)
     # cornerSubPix's window must hold one corner only: half of the smallest spacing.
     half = int(np.clip(0.5 * _spacings(grid), 2, 11))
-    refined = cv2.cornerSubPix(
-        grey, corners.reshape(-1, 1, 2).astype(np.float32), (half, half), (-1, -1),
-        _SUBPIX_CRITERIA,
-    ).reshape(-1, 2).astype(np.float64)  # fmt: skip
+    refined = (
+        cv2.cornerSubPix(
+            grey,
+            corners.reshape(-1, 1, 2).astype(np.float32),
+            (half, half),
+            (-1, -1),
+            _SUBPIX_CRITERIA,
+        )
+        .reshape(-1, 2)
+        .astype(np.float64)
+    )
     width = float(
         cv2.estimateChessboardSharpness(grey, pattern.size, refined.reshape(-1, 1, 2))[0][0]
     )
     bend = _worst_bend(refined.reshape(pattern.rows, pattern.cols, 2))
     if bend > _MAX_BEND:
         return CornerDetection(
-            None, ViewFailure.IRREGULAR,
+            None,
+            ViewFailure.IRREGULAR,
             f"the corners found do not form a regular grid (one is {bend:.2f} spacings off the "
             "line of its neighbours); retake the view with the board flatter and sharper",
-            size, width, pattern.size,
-        )  # fmt: skip
+            size,
+            width,
+            pattern.size,
+        )
     if width > max_edge_width_px:
         return CornerDetection(
-            None, ViewFailure.BLURRY,
+            None,
+            ViewFailure.BLURRY,
             f"too blurry: edges {width:.1f} px wide (at most {max_edge_width_px:g}); refocus, "
             "hold still or add light",
-            size, width, pattern.size,
-        )  # fmt: skip
+            size,
+            width,
+            pattern.size,
+        )
     return CornerDetection(refined, None, "", size, width, pattern.size)
 
 
@@ -331,9 +353,13 @@ class IntrinsicsStd:
 
     def to_dict(self) -> dict[str, float]:
         return {
-            "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "skew": self.skew,
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+            "skew": self.skew,
             "dist": dict(zip(_DIST_NAMES, self.dist, strict=True)),
-        }  # fmt: skip
+        }
 
     @property
     def dist(self) -> tuple[float, float, float, float, float]:
@@ -487,17 +513,28 @@ def calibrate(
             "the board by 10-45 deg in different directions between views"
         )
     camera = CameraModel(
-        float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), 0.0,
-        tuple(float(v) for v in D), int(size[0]), int(size[1]),
-    )  # fmt: skip
+        float(K[0, 0]),
+        float(K[1, 1]),
+        float(K[0, 2]),
+        float(K[1, 2]),
+        0.0,
+        tuple(float(v) for v in D),
+        int(size[0]),
+        int(size[1]),
+    )
     s = [float(v) if np.isfinite(v) else math.nan for v in std_in[:9]]
     std = IntrinsicsStd(s[0], s[1], s[2], s[3], 0.0, s[4], s[5], s[6], s[7], s[8])
     for k, i in enumerate(used):
         views[i] = CalibratedView(
-            i, names[i], True, "", float(np.ravel(per_view)[k]),
-            np.ravel(rvecs[k]).astype(np.float64), np.ravel(tvecs[k]).astype(np.float64),
+            i,
+            names[i],
+            True,
+            "",
+            float(np.ravel(per_view)[k]),
+            np.ravel(rvecs[k]).astype(np.float64),
+            np.ravel(tvecs[k]).astype(np.float64),
             detections[i].corners_px,
-        )  # fmt: skip
+        )
     if len(used) < len(detections):
         log.info("views not used: %s", _why_not(views))
     log.info("calibrated from %d of %d views, RMS %.4f px", len(used), len(detections), rms)
@@ -598,8 +635,11 @@ def verify(cal: Calibration) -> Verification:
         plane.append(off)
     adj_all, diag_all, plane_all = (np.concatenate(a) for a in (adjacent, diagonals, plane))
     return Verification(
-        float(np.sqrt(np.mean(adj_all**2))), float(np.abs(adj_all).max()),
-        float(np.sqrt(np.mean(diag_all**2))), float(np.abs(diag_all).max()),
-        float(np.sqrt(np.mean(plane_all**2))), float(np.abs(plane_all).max()),
+        float(np.sqrt(np.mean(adj_all**2))),
+        float(np.abs(adj_all).max()),
+        float(np.sqrt(np.mean(diag_all**2))),
+        float(np.abs(diag_all).max()),
+        float(np.sqrt(np.mean(plane_all**2))),
+        float(np.abs(plane_all).max()),
         tuple(per_view),
-    )  # fmt: skip
+    )

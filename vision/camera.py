@@ -95,8 +95,9 @@ class CameraModel:
         return self.width_px, self.height_px
 
     def without_distortion(self) -> "CameraModel":
-        return CameraModel(self.fx, self.fy, self.cx, self.cy, self.skew, (0.0,) * 5,
-                           self.width_px, self.height_px)  # fmt: skip
+        return CameraModel(
+            self.fx, self.fy, self.cx, self.cy, self.skew, (0.0,) * 5, self.width_px, self.height_px
+        )
 
     # --- points --------------------------------------------------------------------------
 
@@ -281,8 +282,16 @@ class CameraModel:
             )
         d = (d + [0.0] * 5)[:5]
         try:
-            return cls(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]),
-                       float(K[0, 1] / K[0, 0]), tuple(d), int(w), int(h))  # fmt: skip
+            return cls(
+                float(K[0, 0]),
+                float(K[1, 1]),
+                float(K[0, 2]),
+                float(K[1, 2]),
+                float(K[0, 1] / K[0, 0]),
+                tuple(d),
+                int(w),
+                int(h),
+            )
         except CameraModelError as err:
             raise CameraModelError(f"{path}: {err}") from err
 
@@ -311,6 +320,12 @@ def _distort_maps(cam: CameraModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 THESIS_CAMERA = CameraModel(
-    fx=677.852, fy=680.841, cx=309.828, cy=245.802, skew=0.0,
-    dist=(-0.16807, 0.11262, 0.00008, -0.00223, 0.0), width_px=640, height_px=480,
-)  # fmt: skip
+    fx=677.852,
+    fy=680.841,
+    cx=309.828,
+    cy=245.802,
+    skew=0.0,
+    dist=(-0.16807, 0.11262, 0.00008, -0.00223, 0.0),
+    width_px=640,
+    height_px=480,
+)

@@ -52,9 +52,25 @@ __all__ = [
 ]
 
 TITLES = (
-    "DR", "DRA", "ING", "INGA", "PROF", "PROFA", "LIC", "LICDA", "SR", "SRA", "SRTA",
-    "DNA", "DON", "DONA", "ARQ", "MTRO", "MTRA", "PHD",
-)  # fmt: skip
+    "DR",
+    "DRA",
+    "ING",
+    "INGA",
+    "PROF",
+    "PROFA",
+    "LIC",
+    "LICDA",
+    "SR",
+    "SRA",
+    "SRTA",
+    "DNA",
+    "DON",
+    "DONA",
+    "ARQ",
+    "MTRO",
+    "MTRA",
+    "PHD",
+)
 # (pair, cost): shapes OCR confuses
 CONFUSIONS: tuple[tuple[str, float], ...] = (
     *((p, 0.25) for p in ("I1", "O0", "S5", "B8", "Z2", "G6", "T7", "A4")),

@@ -227,11 +227,16 @@ def _corners(grey: np.ndarray, sums, params: PlateParams, scale: float = 1.0):
     """Harris corners of ``grey`` from its Sobel sums: at harris_stride on the full image, at
     every pixel on one shrunk by ``scale`` (the suppression radius shrunk with it)."""
     return harris_corners(
-        grey, params.harris_k, params.harris_sigma, threshold_rel=params.harris_threshold_rel,
+        grey,
+        params.harris_k,
+        params.harris_sigma,
+        threshold_rel=params.harris_threshold_rel,
         threshold_abs=params.harris_threshold_abs,
-        nms_px=max(1, round(params.harris_nms_px * scale)), max_corners=params.max_corners,
-        gradients=sums, stride=params.harris_stride if scale == 1.0 else 1,
-    )  # fmt: skip
+        nms_px=max(1, round(params.harris_nms_px * scale)),
+        max_corners=params.max_corners,
+        gradients=sums,
+        stride=params.harris_stride if scale == 1.0 else 1,
+    )
 
 
 def _coarse_candidates(grey: np.ndarray, params: PlateParams) -> tuple[int, np.ndarray]:
@@ -244,9 +249,10 @@ def _coarse_candidates(grey: np.ndarray, params: PlateParams) -> tuple[int, np.n
     if len(corners) < 3:
         return len(corners), np.zeros((0, 4, 2))
     scaled = replace(
-        params, width_range_px=tuple(v * f for v in params.width_range_px),
+        params,
+        width_range_px=tuple(v * f for v in params.width_range_px),
         min_height_px=params.min_height_px * f,
-    )  # fmt: skip
+    )
     _, quads = candidates(corners.points_px, *sums, scaled)
     # a small pixel's centre is at (i + 0.5) / f - 0.5 in the full image
     return len(corners), (quads + 0.5) / f - 0.5
@@ -304,11 +310,17 @@ def _search(image, camera, params: PlateParams) -> tuple[list[PlateDetection], N
     kept.sort(key=lambda k: -k[0])
     plates = [
         PlateDetection(
-            tuple((float(x), float(y)) for x, y in r), s, tuple(m.support.tolist()),
-            m.contrast, m.ink, m.glare.glare, m.glare.advice, m.glare.saturated_frac,
+            tuple((float(x), float(y)) for x, y in r),
+            s,
+            tuple(m.support.tolist()),
+            m.contrast,
+            m.ink,
+            m.glare.glare,
+            m.glare.advice,
+            m.glare.saturated_frac,
         )
         for s, r, m in kept
-    ]  # fmt: skip
+    ]
     return plates, None
 
 

@@ -165,9 +165,10 @@ def _find_line(stats: np.ndarray, shape: tuple[int, int]) -> tuple[list[int], fl
     band_lo, band_hi = baseline - 1.5 * cap, baseline + 0.25 * cap
     min_area = max(2.0, 0.012 * cap * cap)
     keep = [
-        b for b in boxes
+        b
+        for b in boxes
         if band_lo <= b[2] + b[4] / 2 <= band_hi and b[4] <= 1.9 * cap and b[5] >= min_area
-    ]  # fmt: skip
+    ]
     keep.sort(key=lambda b: b[1])
     return [b[0] for b in keep], cap, baseline
 

@@ -46,9 +46,14 @@ def _all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def segment_support(
-    p0: np.ndarray, p1: np.ndarray, sx: np.ndarray, sy: np.ndarray, params: PlateParams,
-    reach_px: int = 2, samples: int = 16,
-) -> np.ndarray:  # fmt: skip
+    p0: np.ndarray,
+    p1: np.ndarray,
+    sx: np.ndarray,
+    sy: np.ndarray,
+    params: PlateParams,
+    reach_px: int = 2,
+    samples: int = 16,
+) -> np.ndarray:
     """Edge support of many segments at once.
 
     Args:
@@ -69,8 +74,12 @@ def segment_support(
         return _support(p0, p1, sx, sy, params, u, offsets)
     # in blocks that stay in the cache: over twice as fast for thousands of segments
     step = max(1, _BLOCK // per)
-    return np.concatenate([_support(p0[k : k + step], p1[k : k + step], sx, sy, params, u,
-                                    offsets) for k in range(0, len(p0), step)])  # fmt: skip
+    return np.concatenate(
+        [
+            _support(p0[k : k + step], p1[k : k + step], sx, sy, params, u, offsets)
+            for k in range(0, len(p0), step)
+        ]
+    )
 
 
 def _support(p0, p1, sx, sy, params: PlateParams, u: np.ndarray, offsets: np.ndarray):
@@ -262,19 +271,23 @@ def candidates(pts: np.ndarray, sx, sy, params: PlateParams) -> tuple[np.ndarray
     if len(m) == 0:
         return none
     corners = (
-        np.concatenate([a0, a1, a2, a3, b4]), np.concatenate([b0, b1, b2, a3, b4]),
-        np.concatenate([c0, b1, c2, c3, c4]), np.concatenate([d0, d1, c2, d3, d4]),
-    )  # fmt: skip
+        np.concatenate([a0, a1, a2, a3, b4]),
+        np.concatenate([b0, b1, b2, a3, b4]),
+        np.concatenate([c0, b1, c2, c3, c4]),
+        np.concatenate([d0, d1, c2, d3, d4]),
+    )
     q = np.empty((len(m), 4, 2))
     for k, at in enumerate(corners):
         q[:, k] = pts[at]
-    known = np.concatenate([
-        sup_h[a0, b0] + sup_v[b0, c0] + sup_h[d0, c0] + sup_v[a0, d0],
-        sup_h[a1, b1] + sup_v[a1, d1],
-        sup_h[a2, b2] + sup_v[b2, c2],
-        sup_h[d3, c3] + sup_v[a3, d3],
-        sup_h[d4, c4] + sup_v[b4, c4],
-    ])  # fmt: skip
+    known = np.concatenate(
+        [
+            sup_h[a0, b0] + sup_v[b0, c0] + sup_h[d0, c0] + sup_v[a0, d0],
+            sup_h[a1, b1] + sup_v[a1, d1],
+            sup_h[a2, b2] + sup_v[b2, c2],
+            sup_h[d3, c3] + sup_v[a3, d3],
+            sup_h[d4, c4] + sup_v[b4, c4],
+        ]
+    )
     part = (m >= 0).nonzero()[0]
     mm = m[part]
     q[part, mm] = q[part, (mm - 1) % 4] + q[part, (mm + 1) % 4] - q[part, (mm + 2) % 4]
@@ -312,11 +325,14 @@ def quads_ok(q: np.ndarray, params: PlateParams) -> np.ndarray:
     aspect = width / np.maximum(height, 1e-9)
     return (
         convex
-        & (height >= params.min_height_px) & (width >= lo) & (width <= hi)
-        & (aspect >= params.aspect_range[0]) & (aspect <= params.aspect_range[1])
+        & (height >= params.min_height_px)
+        & (width >= lo)
+        & (width <= hi)
+        & (aspect >= params.aspect_range[0])
+        & (aspect <= params.aspect_range[1])
         & (np.maximum(top, bottom) <= 1.6 * np.minimum(top, bottom))
         & (np.maximum(left, right) <= 1.6 * np.minimum(left, right))
-    )  # fmt: skip
+    )
 
 
 def quad_ok(q: np.ndarray, params: PlateParams) -> bool:

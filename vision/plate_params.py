@@ -97,15 +97,18 @@ class PlateParams:
                 "harris_threshold_rel": (0 <= self.harris_threshold_rel < 1, "a fraction, 0-1"),
                 "harris_threshold_abs": (self.harris_threshold_abs >= 0, ">= 0"),
                 "harris_nms_px": (self.harris_nms_px >= 1, "a whole number of px >= 1"),
-                "harris_stride": (self.harris_stride in (1, 2) and self.harris_sigma >= 1,
-                                  "1, or 2 with harris_sigma >= 1"),
+                "harris_stride": (
+                    self.harris_stride in (1, 2) and self.harris_sigma >= 1,
+                    "1, or 2 with harris_sigma >= 1",
+                ),
                 "max_corners": (self.max_corners >= 4, ">= 4"),
                 "corner_scale": (0.2 <= self.corner_scale <= 1, "0.2-1"),
                 "max_refine": (self.max_refine >= 1, ">= 1"),
                 "min_height_px": (self.min_height_px > 0, "more than 0 px"),
-                "max_tilt_deg": (len(self.max_tilt_deg) == 2
-                                 and all(0 < t < 90 for t in self.max_tilt_deg),
-                                 "(top and bottom, left and right), each 0-90 deg"),
+                "max_tilt_deg": (
+                    len(self.max_tilt_deg) == 2 and all(0 < t < 90 for t in self.max_tilt_deg),
+                    "(top and bottom, left and right), each 0-90 deg",
+                ),
                 "edge_min": (self.edge_min > 0, "more than 0 grey levels per px"),
                 "edge_angle_deg": (0 < self.edge_angle_deg < 90, "0-90 deg"),
                 "min_support": (0 < self.min_support <= 1, "a fraction, more than 0, up to 1"),
@@ -115,7 +118,7 @@ class PlateParams:
                 "min_score": (0 <= self.min_score < 1, "0-1"),
                 "saturation_level": (1 <= self.saturation_level <= 255, "a grey level 1-255"),
                 "glare_run_frac": (self.glare_run_frac > 0, "more than 0 line heights"),
-            }  # fmt: skip
+            }
         except TypeError as err:
             raise ParameterError(f"PlateParams: {err}; give numbers, and pairs as tuples") from err
         if not pairs_ok:

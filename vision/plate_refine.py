@@ -135,8 +135,9 @@ def _profiles(grey: np.ndarray, q: np.ndarray, lengths: np.ndarray, t: np.ndarra
     tang = e / lengths[:, None]
     out = np.stack([tang[:, 1], -tang[:, 0]], axis=1)[side]  # outward: the quad is clockwise
     base = q[side] + u[:, None] * e[side]
-    prof = bilinear(grey, base[:, 0, None] + t * out[:, 0, None],
-                    base[:, 1, None] + t * out[:, 1, None])  # fmt: skip
+    prof = bilinear(
+        grey, base[:, 0, None] + t * out[:, 0, None], base[:, 1, None] + t * out[:, 1, None]
+    )
     return prof, side, base, out
 
 

@@ -57,14 +57,20 @@ def warp(
     flags = cv2.INTER_LINEAR
     if camera is None:
         H = cv2.getPerspectiveTransform(dst, corners.astype(np.float32))
-        return cv2.warpPerspective(grey, H, (w, h), flags=flags | cv2.WARP_INVERSE_MAP,
-                                   borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+        return cv2.warpPerspective(
+            grey, H, (w, h), flags=flags | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE
+        )
     H = cv2.getPerspectiveTransform(dst, undistort(camera, corners).astype(np.float32))
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     p = H @ np.stack([u.ravel(), v.ravel(), np.ones(u.size)])
     src = camera.distort_points((p[:2] / p[2]).T).astype(np.float32)
-    return cv2.remap(grey, src[:, 0].reshape(h, w), src[:, 1].reshape(h, w), flags,
-                     borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    return cv2.remap(
+        grey,
+        src[:, 0].reshape(h, w),
+        src[:, 1].reshape(h, w),
+        flags,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
 
 
 def percentile(a: np.ndarray, q: float) -> float:
@@ -99,8 +105,9 @@ def inspect(grey: np.ndarray, q: np.ndarray, sx, sy, params: PlateParams) -> Mea
     # the outline's dark side: a dark border, or what lies just outside the plate
     c = q.mean(axis=0)
     outside = warp(grey, c + (q - c) * 1.12, CROP, None)
-    rim = np.concatenate([outside[:2].ravel(), outside[-2:].ravel(),
-                          outside[:, :2].ravel(), outside[:, -2:].ravel()])  # fmt: skip
+    rim = np.concatenate(
+        [outside[:2].ravel(), outside[-2:].ravel(), outside[:, :2].ravel(), outside[:, -2:].ravel()]
+    )
     border = np.concatenate([crop[:3].ravel(), crop[-3:].ravel()])
     dark = min(percentile(rim, 20), percentile(border, 50))
     # the noise of the image itself: the crop resamples, and so smooths, it
