@@ -21,7 +21,8 @@ import sys
 import cv2
 import numpy as np
 
-from navigation.simulate import make_scenario, run_delivery
+from navigation.sim.delivery import run_delivery
+from navigation.sim.scenario import make_scenario
 from navigation.world import default_world
 
 

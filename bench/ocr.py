@@ -46,10 +46,10 @@ from plate_crops import (  # the labelled plates the tests use too
     flat_plate,
 )
 
-from navigation.eval_doorplates import levenshtein
+from navigation.eval.doorplates import levenshtein
 from vision.directory import Directory, MatchKind
 from vision.errors import OcrUnavailable
-from vision.ocr import OcrEngine, find_tessdata, make_engine
+from vision.ocr.engines import OcrEngine, find_tessdata, make_engine
 
 PYTESSERACT = "pytesseract spa+eng"
 TESSEROCR = "tesserocr spa+eng"

@@ -25,11 +25,11 @@ import time
 import cv2
 import numpy as np
 
-from navigation.render import Renderer, pose_facing
+from navigation.sim.render import Renderer, pose_facing
 from navigation.world import default_world
-from vision.doorplate import detect_plate, rectify_plate
-from vision.ocr import PytesseractEngine, TesserocrEngine
-from vision.positioning import corridor_view
+from vision.ocr.engines import PytesseractEngine, TesserocrEngine
+from vision.plate.detect import detect_plate, rectify_plate
+from vision.positioning.corridor import corridor_view
 
 
 def timed(fn, *args) -> float:

@@ -22,7 +22,7 @@ import time
 import cv2
 import numpy as np
 
-from navigation.render import Renderer, RenderOptions, pose_facing
+from navigation.sim.render import Renderer, RenderOptions, pose_facing
 from navigation.world import default_world
 
 

@@ -14,9 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from mbase_driver.config import BaseConfig, SimBoardConfig
-from navigation.controllers import ControlParams, FusionParams
 from navigation.errors import ConfigError
-from navigation.mission import MissionParams
+from navigation.mission.control import ControlParams
+from navigation.mission.fusion import FusionParams
+from navigation.mission.runner import MissionParams
 
 __all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
 

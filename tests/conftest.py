@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from navigation.sim_datasets import write_texture_dataset
+from navigation.sim.datasets.texture import write_texture_dataset
 
 settings.register_profile("repeatable", derandomize=True, print_blob=True)
 settings.register_profile("explore", print_blob=True)

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.chessboard import (
+from navigation.sim.chessboard import (
     BoardPose,
     Imaging,
     board_points,

@@ -11,7 +11,8 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.chessboard import (
+from navigation.errors import DatasetWriteError, UsageError
+from navigation.sim.chessboard import (
     BoardPose,
     Imaging,
     board_points,
@@ -20,7 +21,6 @@ from navigation.chessboard import (
     render_chessboard,
     write_chessboard_dataset,
 )
-from navigation.errors import DatasetWriteError, UsageError
 from vision.camera import THESIS_CAMERA, CameraModel
 
 FRONTAL = BoardPose(np.array([0.0, 0.0, 0.0]), np.array([-0.1, -0.0625, 0.6]))

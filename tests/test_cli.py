@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.cli import build_parser, main
+from navigation.cli.main import build_parser, main
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:

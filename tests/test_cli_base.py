@@ -9,7 +9,7 @@ import threading
 import time
 from pathlib import Path
 
-from navigation.cli import main
+from navigation.cli.main import main
 
 
 def run(capsys, *argv):

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from navigation.cli import main
-from navigation.cli_simulate import find_person
+from navigation.cli.main import main
+from navigation.cli.simulate import find_person
 from navigation.errors import UsageError
 from navigation.world import default_world
 
@@ -72,8 +72,8 @@ def test_help_names_every_option(capsys):
 def test_the_docs_picture_of_the_mission_is_the_table(capsys):
     from pathlib import Path
 
-    from navigation.cli_simulate import mission_doc
-    from navigation.mission_fsm import mermaid
+    from navigation.cli.simulate import mission_doc
+    from navigation.mission.fsm import mermaid
 
     docs = Path(__file__).resolve().parents[1] / "docs" / "mission.md"
     assert docs.read_text() == mission_doc()  # regenerate: mailbot mission diagram --out ...

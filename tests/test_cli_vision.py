@@ -13,8 +13,8 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.chessboard import write_chessboard_dataset
-from navigation.cli import main
+from navigation.cli.main import main
+from navigation.sim.chessboard import write_chessboard_dataset
 from vision.camera import THESIS_CAMERA, CameraModel
 
 N_BOARDS = 12

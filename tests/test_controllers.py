@@ -17,31 +17,25 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mbase_driver import Odometry
-from navigation.controllers import (
+from navigation.errors import ConfigError, UsageError
+from navigation.geometry import Pose, compose, invert, wrap_angle
+from navigation.mission.control import (
     STOP,
     Command,
     ControlParams,
-    FusionParams,
-    Pose,
-    PoseFuser,
     at_stop,
     at_target,
     centring_command,
-    compose,
-    doors_along,
     drive_to_command,
-    invert,
     is_centred,
     is_facing,
     line_follow_command,
-    reading_pose,
     turn_command,
-    vision_measurements,
-    wrap_angle,
 )
-from navigation.errors import ConfigError, UsageError
+from navigation.mission.fusion import FusionParams, PoseFuser, vision_measurements
+from navigation.mission.plan import doors_along, reading_pose
 from navigation.world import default_world
-from vision.positioning import Estimate
+from vision.positioning.corridor import Estimate
 
 DT = 0.1
 P = ControlParams()

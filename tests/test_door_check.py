@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from navigation.door_check import door_in_view
-from navigation.render import Renderer
+from navigation.perception.doors import door_in_view
+from navigation.sim.render import Renderer
 from navigation.world import default_world
 from vision.camera import THESIS_CAMERA
-from vision.positioning import corridor_view
+from vision.positioning.corridor import corridor_view
 
 WORLD = default_world()
 
@@ -79,7 +79,7 @@ def test_no_doors_on_the_wall_or_no_distance_gives_none(renderer):
     [(0.6, 0.0, 5.0), (0.6, 0.3, -10.0), (0.6, -0.35, 12.0), (1.2, 0.1, 0.0), (1.6, -0.2, 3.0)],
 )
 def test_the_lateral_offset_from_door_edges_is_the_true_one(renderer, x, y, yaw_deg):
-    from navigation.door_check import offset_from_door_edges
+    from navigation.perception.doors import offset_from_door_edges
 
     pose = (x, y, math.radians(yaw_deg))
     view = corridor_view(renderer.render(pose, np.random.default_rng(6)).image)
@@ -90,7 +90,7 @@ def test_the_lateral_offset_from_door_edges_is_the_true_one(renderer, x, y, yaw_
 
 
 def test_no_offset_from_too_few_door_edges(renderer):
-    from navigation.door_check import offset_from_door_edges
+    from navigation.perception.doors import offset_from_door_edges
 
     # at the far end looking at the exit door, and just short of the second pair of doors
     # (their near edges beyond the field of view): no side-wall door edges ahead enough
@@ -101,7 +101,7 @@ def test_no_offset_from_too_few_door_edges(renderer):
 
 @pytest.mark.parametrize(("x", "y"), [(5.0, 0.0), (5.2, -0.25), (4.9, 0.3)])
 def test_looking_back_the_offset_is_still_the_maps_y(renderer, x, y):
-    from navigation.door_check import offset_from_door_edges
+    from navigation.perception.doors import offset_from_door_edges
 
     view = corridor_view(renderer.render((x, y, math.pi), np.random.default_rng(8)).image)
     found = offset_from_door_edges(view, WORLD, x, direction=-1)
@@ -109,8 +109,8 @@ def test_looking_back_the_offset_is_still_the_maps_y(renderer, x, y):
 
 
 def test_a_direction_other_than_either_way_is_refused(renderer):
-    from navigation.door_check import offset_from_door_edges
     from navigation.errors import UsageError
+    from navigation.perception.doors import offset_from_door_edges
 
     view = corridor_view(renderer.render((0.6, 0.0, 0.0), np.random.default_rng(8)).image)
     with pytest.raises(UsageError, match="direction = 0"):

@@ -14,22 +14,21 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navigation.render import Renderer, RenderOptions, pose_facing
+from navigation.sim.render import Renderer, RenderOptions, pose_facing
 from navigation.world import default_world
 from vision.camera import THESIS_CAMERA, CameraModel
-from vision.doorplate import (
-    Advice,
+from vision.errors import ImageError, ParameterError
+from vision.plate.detect import (
     NoPlate,
     NoPlateReason,
     PlateDetection,
-    PlateParams,
-    assess_glare,
     detect_plate,
     detect_plates,
     rectify_plate,
 )
-from vision.doorplate import _inside as inside_quads
-from vision.errors import ImageError, ParameterError
+from vision.plate.detect import _inside as inside_quads
+from vision.plate.params import Advice, PlateParams
+from vision.plate.writing import assess_glare
 
 # --- drawn plates ------------------------------------------------------------------------------
 

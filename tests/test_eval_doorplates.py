@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from navigation.eval_doorplates import cer, evaluate_doorplates
-from navigation.render_datasets import write_render_dataset
+from navigation.eval.doorplates import cer, evaluate_doorplates
+from navigation.sim.datasets.corridor import write_render_dataset
 from navigation.world import default_world
 
 

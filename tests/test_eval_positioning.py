@@ -12,13 +12,15 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.cli import main
+from navigation.cli.main import main
 from navigation.errors import DatasetError, DatasetWriteError
-from navigation.eval_common import Field, read_dataset, read_image, run_all
-from navigation.eval_positioning import annotate, evaluate_positioning, true_verdict
-from navigation.render_datasets import write_render_dataset
+from navigation.eval.dataset import Field, read_dataset
+from navigation.eval.positioning import annotate, evaluate_positioning, true_verdict
+from navigation.io import read_image
+from navigation.parallel import run_all
+from navigation.sim.datasets.corridor import write_render_dataset
 from vision.errors import ImageError
-from vision.positioning import Tolerances, Verdict, corridor_view
+from vision.positioning.corridor import Tolerances, Verdict, corridor_view
 
 
 @pytest.fixture(scope="module")

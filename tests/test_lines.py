@@ -14,7 +14,7 @@ import pytest
 from scipy import ndimage
 
 from vision.errors import ImageError, ParameterError
-from vision.lines import (
+from vision.positioning.lines import (
     HIGH_QUANTILE,
     LOW_RATIO,
     EdgeMap,

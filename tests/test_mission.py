@@ -7,11 +7,12 @@ from dataclasses import replace
 import pytest
 
 from navigation.errors import ConfigError
-from navigation.mission import MissionParams
-from navigation.mission_fsm import TABLE, State
-from navigation.reading import PlateReader, directory_from_world
-from navigation.render import RenderOptions
-from navigation.simulate import Obstacle, Scenario, make_scenario, run_delivery
+from navigation.mission.fsm import TABLE, State
+from navigation.mission.runner import MissionParams
+from navigation.perception.plates import PlateReader, directory_from_world
+from navigation.sim.delivery import run_delivery
+from navigation.sim.render import RenderOptions
+from navigation.sim.scenario import Obstacle, Scenario, make_scenario
 from navigation.world import Person, default_world
 
 WORLD = default_world()
@@ -33,7 +34,7 @@ def _check_rows(record) -> None:
 
 
 def _event(name: str):
-    from navigation.mission_fsm import Event
+    from navigation.mission.fsm import Event
 
     return Event[name]
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from navigation.mission_fsm import (
+from navigation.mission.fsm import (
     ACTIVE,
     TABLE,
     TIMEOUTS_S,

@@ -10,14 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from navigation.errors import UsageError
-from navigation.mission_log import (
-    KeyFrame,
-    MissionRecord,
-    ReadRecord,
-    TrackPoint,
-    TransitionRecord,
-    summarise,
-)
+from navigation.mission.records import ReadRecord, TransitionRecord
+from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint, summarise
 
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from plate_crops import DEFAULT_TEXTS, TEXTS, camera_crops, directory_records, flat_plate
 
-import vision.ocr as ocr
+import vision.ocr.engines as ocr
 from vision.directory import Directory, MatchKind
 from vision.errors import ImageError, OcrError, OcrUnavailable
-from vision.ocr import (
+from vision.ocr.engines import (
     INSTALL_HINT,
     OcrEngine,
     OcrResult,
@@ -25,8 +25,8 @@ from vision.ocr import (
     find_tessdata,
     make_engine,
 )
-from vision.ocr_prep import check_crop, prepare_line
-from vision.ocr_template import CHARSET, TemplateEngine, template_fonts
+from vision.ocr.prep import check_crop, prepare_line
+from vision.ocr.template import CHARSET, TemplateEngine, template_fonts
 
 # --- fixtures --------------------------------------------------------------------------------
 

@@ -9,9 +9,9 @@ import pytest
 from fontTools.ttLib import TTFont
 from PIL import ImageFont
 
-from navigation.cli import main
+from navigation.cli.main import main
 from navigation.errors import UsageError
-from navigation.photo_datasets import (
+from navigation.sim.datasets.photoplates import (
     FONTS,
     PHOTOS,
     PlateStyle,

@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vision.corners import image_gradients, sobel_sums
-from vision.plate_candidates import _all_pairs as all_pairs
-from vision.plate_candidates import candidates, fan, quads_ok, segment_support, side_pairs
-from vision.plate_params import PlateParams
+from vision.plate.candidates import _all_pairs as all_pairs
+from vision.plate.candidates import candidates, fan, quads_ok, segment_support, side_pairs
+from vision.plate.params import PlateParams
 
 PARAMS = PlateParams()
 

@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_doorplate import plate_image
 
-from vision.plate_params import Advice, PlateParams
-from vision.plate_writing import glare, inner_of, lines_of, noise_sigma, writing
+from vision.plate.params import Advice, PlateParams
+from vision.plate.writing import glare, inner_of, lines_of, noise_sigma, writing
 
 
 def crop(text=("DR. ANA LI",), noise=2.0, seed=0, **kw) -> np.ndarray:

@@ -14,13 +14,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from navigation.render import Renderer, RenderOptions
+from navigation.sim.render import Renderer, RenderOptions
 from navigation.world import default_world
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.errors import ImageError, ParameterError
 from vision.mount import CameraMount, apply, invert
-from vision.offset import estimate_offset
-from vision.positioning import (
+from vision.positioning.corridor import (
     CorridorGeometry,
     PositioningParams,
     Tolerances,
@@ -28,7 +27,8 @@ from vision.positioning import (
     corridor_view,
     verdict_for,
 )
-from vision.vanishing import FrameFit, PlaneLines, euler, fit_frame, residual
+from vision.positioning.offset import estimate_offset
+from vision.positioning.vanishing import FrameFit, PlaneLines, euler, fit_frame, residual
 
 CAM = THESIS_CAMERA
 W, H, HEIGHT = 2.5, 2.5, 1.2

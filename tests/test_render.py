@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.render import Renderer, RenderOptions, plate_texture, pose_facing
+from navigation.sim.render import Renderer, RenderOptions, plate_texture, pose_facing
 from navigation.world import default_world
 from vision.camera import THESIS_CAMERA
 from vision.mount import CameraMount

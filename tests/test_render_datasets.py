@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.cli import main
-from navigation.render_datasets import write_render_dataset
+from navigation.cli.main import main
+from navigation.sim.datasets.corridor import write_render_dataset
 from navigation.world import default_world
 from vision.camera import THESIS_CAMERA
 from vision.mount import CameraMount

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from navigation.errors import DatasetWriteError
-from navigation.sim_datasets import texture_image, write_texture_dataset
+from navigation.sim.datasets.texture import texture_image, write_texture_dataset
 
 
 def test_same_seed_same_bytes_other_seed_other_images(tmp_path):

@@ -10,15 +10,9 @@ import numpy as np
 import pytest
 
 from navigation.errors import DatasetWriteError, UsageError
-from navigation.mission_log import (
-    KeyFrame,
-    MissionRecord,
-    ReadRecord,
-    TrackPoint,
-    TransitionRecord,
-    summarise,
-)
-from navigation.sim_report import annotate_keyframe, write_run, write_trials
+from navigation.mission.records import ReadRecord, TransitionRecord
+from navigation.report.mission import annotate_keyframe, write_run, write_trials
+from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint, summarise
 from navigation.world import default_world
 
 GREY = 128

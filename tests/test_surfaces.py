@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navigation.surfaces import SURFACES, carpet, ceiling_tiles, photograph
+from navigation.sim.surfaces import SURFACES, carpet, ceiling_tiles, photograph
 
 GENERATORS = [carpet, ceiling_tiles]
 SEEDS = range(8)

@@ -15,8 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vision.camera import THESIS_CAMERA, CameraModel
-from vision.lines import canny, hough_segments_array
-from vision.vanishing import (
+from vision.positioning.lines import canny, hough_segments_array
+from vision.positioning.vanishing import (
     VERTICAL,
     PlaneLines,
     _distort,

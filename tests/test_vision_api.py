@@ -4,15 +4,15 @@ perception of a rendered frame works through it alone."""
 import numpy as np
 
 import vision
-from navigation.render import Renderer, pose_facing
+from navigation.sim.render import Renderer, pose_facing
 from navigation.world import default_world
 
 
 def test_every_exported_name_is_there():
     for name in vision.__all__:
         assert getattr(vision, name) is not None, name
-    assert vision.corridor_view.__module__ == "vision.positioning"
-    assert vision.detect_plate.__module__ == "vision.doorplate"
+    assert vision.corridor_view.__module__ == "vision.positioning.corridor"
+    assert vision.detect_plate.__module__ == "vision.plate.detect"
 
 
 def test_a_frame_perceived_through_the_package_alone():

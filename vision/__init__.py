@@ -23,21 +23,13 @@ from vision.camera import THESIS_CAMERA, CameraModel
 from vision.corners import Corners, harris_corners
 from vision.directory import Directory, Match, MatchKind, Occupant, canonical
 from vision.dlt import decompose_projection, dlt, rq
-from vision.doorplate import (
-    Advice,
-    NoPlate,
-    PlateDetection,
-    PlateParams,
-    assess_glare,
-    detect_plate,
-    detect_plates,
-    rectify_plate,
-)
 from vision.errors import CalibrationError, CameraModelError, ImageError, VisionError
-from vision.lines import Segment, canny, hough_segments
 from vision.mount import CameraMount
-from vision.ocr import OcrResult, available_engines, make_engine
-from vision.positioning import (
+from vision.ocr.engines import OcrResult, available_engines, make_engine
+from vision.plate.detect import NoPlate, PlateDetection, detect_plate, detect_plates, rectify_plate
+from vision.plate.params import Advice, PlateParams
+from vision.plate.writing import assess_glare
+from vision.positioning.corridor import (
     CorridorGeometry,
     CorridorView,
     Estimate,
@@ -45,6 +37,7 @@ from vision.positioning import (
     Verdict,
     corridor_view,
 )
+from vision.positioning.lines import Segment, canny, hough_segments
 from vision.units import measure_between, object_distance_m, object_size_m
 
 __all__ = [

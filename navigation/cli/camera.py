@@ -1,0 +1,234 @@
+"""``mailbot calibrate`` and ``mailbot measure``: the camera's calibration and its use.
+
+``calibrate IMAGES... --pattern 9x6 --square-mm 25 --out DIR`` finds the chessboard in every
+image, calibrates (Zhang), verifies on the board and writes DIR/camera.json, camera.yml,
+report.md and the figures (:mod:`navigation.calibration_report`). A view without a usable board is
+left out with the reason; an image that does not open is an error.
+
+``measure IMAGE --camera FILE --distance-m Z --points X1,Y1 X2,Y2`` prints the real distance
+between two image points of an object at depth Z (eq. 2.22-2.24, with the lens distortion undone
+first): each point is undistorted, put on its ray at z = Z in the camera frame, and the distance
+between the two taken.
+"""
+
+import argparse
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from navigation.cli._common import print_json, progress_bar
+from navigation.report.calibration import write_calibration_report
+from vision.calibration import ChessboardPattern, calibrate, detect_corners, verify
+from vision.camera import CameraModel
+from vision.errors import CameraModelError, ImageError
+from vision.units import measure_between
+
+__all__ = ["add_parsers", "load_camera", "read_image"]
+
+
+def read_image(path: Path) -> np.ndarray:
+    """An 8-bit image file as grey.
+
+    Raises:
+        ImageError: for a file that is missing, not an image, or not 8-bit, naming the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ImageError(f"{path}: no such image file")
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ImageError(
+            f"{path}: not a readable image (OpenCV cannot decode it); replace it with a PNG or "
+            "JPEG, or leave it out"
+        )
+    if image.dtype != np.uint8:
+        raise ImageError(f"{path}: {image.dtype} image; convert it to 8-bit first")
+    if image.ndim == 3:
+        code = cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY
+        image = cv2.cvtColor(image, code)
+    return image
+
+
+def load_camera(path: Path) -> CameraModel:
+    """A camera file: JSON (``mailbot calibrate``'s camera.json) or OpenCV YAML/XML.
+
+    Raises:
+        CameraModelError: for a missing or unusable file.
+    """
+    path = Path(path)
+    if path.suffix.lower() in (".yml", ".yaml", ".xml"):
+        return CameraModel.load_opencv_yaml(path)
+    return CameraModel.load_json(path)
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    pattern = ChessboardPattern.parse(args.pattern, args.square_mm / 1000.0)
+    detections = []
+    for path in progress_bar("corners")(args.images, len(args.images)):
+        image = read_image(path)
+        try:
+            detections.append(detect_corners(image, pattern))
+        except ImageError as err:
+            raise ImageError(f"{path}: {err}") from err
+    cal = calibrate(detections, pattern, [str(p) for p in args.images], fix_k3=args.fix_k3)
+    check = verify(cal)
+    written = write_calibration_report(args.out, cal, check)
+    cam, std = cal.camera, cal.std
+    if args.json:
+        print_json(
+            {
+                "out": str(args.out),
+                "camera": str(Path(args.out) / "camera.json"),
+                "views_used": len(cal.used_views),
+                "views_total": len(cal.views),
+                **{k: getattr(cam, k) for k in ("fx", "fy", "cx", "cy", "skew")},
+                "dist": dict(zip(("k1", "k2", "p1", "p2", "k3"), cam.dist, strict=True)),
+                "std": std.to_dict(),
+                "rms_px": cal.rms_px,
+                "rejected": {v.name: v.reason for v in cal.views if not v.used},
+                "verification": {
+                    k: v for k, v in check.to_dict().items() if k not in ("views", "method")
+                },
+                "files": [p.name for p in written],
+            }
+        )
+    else:
+        k1, k2, p1, p2, k3 = cam.dist
+        print(
+            f"calibrated from {len(cal.used_views)} of {len(cal.views)} views: "
+            f"fx {cam.fx:.2f} ± {std.fx:.2f}, fy {cam.fy:.2f} ± {std.fy:.2f}, "
+            f"cx {cam.cx:.2f} ± {std.cx:.2f}, cy {cam.cy:.2f} ± {std.cy:.2f} px; "
+            f"k1 {k1:.5f}, k2 {k2:.5f}, p1 {p1:.5f}, p2 {p2:.5f}, k3 {k3:.5f}; "
+            f"RMS {cal.rms_px:.3f} px"
+        )
+        print(
+            f"board check: adjacent corners {check.adjacent_rms_mm:.3f} mm RMS "
+            f"(max {check.adjacent_max_mm:.3f}), diagonals max {check.diagonal_max_mm:.3f} mm, "
+            f"plane residual {check.plane_rms_mm:.3f} mm RMS"
+        )
+        for v in cal.views:
+            if not v.used:
+                print(f"not used: {v.name}: {v.reason}")
+        print(f"report: {Path(args.out) / 'report.md'}")
+    return 0
+
+
+def _measure(args: argparse.Namespace) -> int:
+    camera = load_camera(args.camera)
+    image = read_image(args.image)
+    height, width = image.shape[:2]
+    if (width, height) != camera.size:
+        raise CameraModelError(
+            f"{args.image} is {width} x {height} px but {args.camera} describes a "
+            f"{camera.width_px} x {camera.height_px} camera; use the camera file of this camera "
+            "and resolution"
+        )
+    p1, p2 = args.points
+    try:
+        size_m = measure_between(camera, p1, p2, args.distance_m)
+    except CameraModelError as err:
+        raise CameraModelError(f"{args.image}: {err}") from err
+    uv = np.array(args.points, dtype=np.float64)
+    points_m = args.distance_m * camera.unproject(uv)
+    delta = points_m[1] - points_m[0]
+    result = {
+        "image": str(args.image),
+        "camera": str(args.camera),
+        "distance_m": args.distance_m,
+        "points_px": uv.tolist(),
+        "points_undistorted_px": camera.undistort_points(uv).tolist(),
+        "points_m": points_m.tolist(),
+        "dx_m": float(abs(delta[0])),
+        "dy_m": float(abs(delta[1])),
+        "size_m": size_m,
+        "size_mm": size_m * 1000.0,
+    }
+    if args.json:
+        print_json(result)
+    else:
+        (x1, y1), (x2, y2) = uv
+        print(
+            f"{size_m:.4f} m ({size_m * 1000:.1f} mm) between ({x1:g}, {y1:g}) and "
+            f"({x2:g}, {y2:g}) at Z = {args.distance_m:g} m "
+            f"(dx {abs(delta[0]) * 1000:.1f} mm, dy {abs(delta[1]) * 1000:.1f} mm)"
+        )
+    return 0
+
+
+def _point(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"point {text!r}: write it as X,Y in pixels, e.g. 120.5,300"
+        ) from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"point {text!r}: coordinates must be finite")
+    return x, y
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text}: must be a positive number")
+    return value
+
+
+def add_parsers(groups: argparse._SubParsersAction) -> None:
+    cal = groups.add_parser(
+        "calibrate",
+        help="calibrate the camera from chessboard images",
+        description="Find a chessboard in every image, calibrate the camera (Zhang; "
+        "intrinsics and k1, k2, p1, p2, k3 with their standard errors), check the result by "
+        "reconstructing the board, and write OUT/camera.json, camera.yml, report.md and "
+        "figures. Views without a usable board are left out, with the reason.",
+    )
+    cal.add_argument("images", type=Path, nargs="+", metavar="IMAGE", help="chessboard images")
+    cal.add_argument(
+        "--pattern",
+        default="9x6",
+        help="inner corners COLSxROWS (a board of 10 x 7 squares is 9x6; default 9x6)",
+    )
+    cal.add_argument(
+        "--square-mm", type=_positive, default=25.0, help="side of a square in mm (default 25)"
+    )
+    cal.add_argument("--out", type=Path, required=True, help="output folder")
+    cal.add_argument(
+        "--fix-k3", action="store_true", help="keep k3 at 0 (Bouguet's default, the thesis's)"
+    )
+    cal.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    cal.set_defaults(handler=_calibrate)
+
+    mea = groups.add_parser(
+        "measure",
+        help="real size between two image points at a known distance",
+        description="Print the real distance (m and mm) between two points of an image of an "
+        "object at distance Z: the points are undistorted and back-projected onto the plane "
+        "z = Z of the camera frame (the thesis's eq. 2.22-2.24).",
+    )
+    mea.add_argument("image", type=Path, help="the image the points are in")
+    mea.add_argument(
+        "--camera",
+        type=Path,
+        required=True,
+        help="camera file: camera.json of `mailbot calibrate`, or OpenCV YAML",
+    )
+    mea.add_argument(
+        "--distance-m", type=_positive, required=True, help="depth Z of the object, metres"
+    )
+    mea.add_argument(
+        "--points",
+        type=_point,
+        nargs=2,
+        required=True,
+        metavar="X,Y",
+        help="the two image points, pixels",
+    )
+    mea.add_argument("--json", action="store_true", help="print JSON on stdout")
+    mea.set_defaults(handler=_measure)

@@ -1,0 +1,221 @@
+"""``mailbot simulate``: a delivery in simulation, or randomised trials of many.
+
+The simulated board runs on a real pty, the production driver talks to it, the camera is
+rendered from the simulator's true pose and the mission does the rest (see
+:mod:`navigation.simulate`). Virtual time by default (faster than real time, the same result
+for the same seed); ``--realtime`` to watch it live.
+
+Exit codes: 0 delivered (or trials run), 1 bad input, 3 the mission did not deliver.
+"""
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+from navigation.cli._common import print_json, progress_bar
+from navigation.errors import UsageError
+from navigation.mission.fsm import mermaid
+from navigation.parallel import run_all
+from navigation.report.mission import write_run, write_trials
+from navigation.sim.delivery import run_delivery
+from navigation.sim.records import MissionRecord, summarise
+from navigation.sim.scenario import make_scenario
+from navigation.world import World, default_world, load_world
+from vision.directory import canonical
+
+__all__ = ["add_parsers", "find_person", "mission_doc"]
+
+NOT_DELIVERED = 3
+DEFAULT_RECIPIENT = "María Núñez"
+
+
+def find_person(world: World, name: str) -> str:
+    """The map's person called ``name`` (case, accents, titles and dots do not matter).
+
+    Raises:
+        UsageError: nobody of that name in the map, naming who is.
+    """
+    want = canonical(name)
+    for p in world.people:
+        if want in (canonical(p.name), canonical(f"{p.title} {p.name}")):
+            return p.name
+    known = ", ".join(p.name for p in world.people)
+    raise UsageError(
+        f"--to {name!r}: nobody of that name in the map {world.source} "
+        f"(its people: {known}); give one of them or another --map"
+    )
+
+
+def _whole(least: int, words: str):
+    """An argparse type: a whole number of at least ``least``, else ``words`` in the error."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"{value}: {words}")
+        return value
+
+    return parse
+
+
+_positive_int = _whole(1, "give at least 1")
+_seed = _whole(0, "give a non-negative seed")
+
+
+def _trial(job: tuple) -> MissionRecord:
+    """One randomised trial, without its images and track (a worker process's job)."""
+    world, seed, engine, cfg = job
+    record = run_delivery(make_scenario(world, seed), engine=engine, **_settings(cfg))
+    return dataclasses.replace(record, keyframes=(), track=())
+
+
+def _settings(cfg) -> dict:
+    """run_delivery's keyword arguments from the configuration file."""
+    return {"params": cfg.mission_params(), "base_config": cfg.base, "board_config": cfg.sim_board}
+
+
+def _say(line: str) -> None:
+    print(line, flush=True)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    world = load_world(args.map) if args.map else default_world()
+    out = args.out
+    if args.trials is not None:
+        if args.to is not None:
+            raise UsageError(
+                "--to and --trials: trials draw their recipients; give one or the other"
+            )
+        cfg = args.config_data
+        jobs = [(world, args.seed + i, args.engine, cfg) for i in range(args.trials)]
+        records = run_all(_trial, jobs, args.workers, progress_bar("trials", "trial"))
+        paths = write_trials(records, out)
+        summary = summarise(records).to_json()
+        if args.json:
+            print_json({"summary": summary, "files": {k: str(v) for k, v in paths.items()}})
+        else:
+            _print_trials(summary, paths)
+        return 0
+    recipient = find_person(world, args.to or DEFAULT_RECIPIENT)
+    scenario = make_scenario(world, args.seed, recipient)
+    if not args.json:
+        x, y, yaw = scenario.start_pose
+        print(
+            f"delivering to {recipient} (door {scenario.expected_door or 'none'}); start "
+            f"x {x:.2f} m, y {y:+.2f} m, yaw {yaw * 57.29578:+.1f} deg; "
+            f"{'real' if args.realtime else 'virtual'} time"
+        )
+    record = run_delivery(
+        scenario,
+        realtime=args.realtime,
+        engine=args.engine,
+        progress=None if args.json else _say,
+        **_settings(args.config_data),
+    )
+    paths = write_run(record, world, out)
+    if args.json:
+        print_json(json.loads(paths["summary"].read_text()))
+    else:
+        verdict = f"delivered at door {record.door_id}" if record.success else "not delivered"
+        print(
+            f"{verdict}: {record.reason}; {record.time_s:.1f} s of mission time in "
+            f"{record.wall_time_s:.1f} s ({record.speedup:.1f}x), {record.distance_m:.1f} m; "
+            f"run folder {out}"
+        )
+    return 0 if record.success else NOT_DELIVERED
+
+
+def _print_trials(summary: dict, paths: dict) -> None:
+    s = summary
+    print(
+        f"{s['successes']}/{s['trials']} delivered ({100 * s['success_rate']:.1f} %), "
+        f"right door {s['right_doors']}/{s['trials']}"
+    )
+    for key, value in s.items():
+        if key not in ("successes", "trials", "success_rate", "right_doors"):
+            print(f"  {key}: {value}")
+    print(f"report: {paths['markdown']}")
+
+
+def _diagram(args: argparse.Namespace) -> int:
+    text = mission_doc()
+    if args.out:
+        args.out.write_text(text)
+    else:
+        print(text, end="")
+    return 0
+
+
+def mission_doc() -> str:
+    """docs/mission.md: the state machine as a mermaid picture, from the table itself."""
+    return (
+        "# The delivery mission\n\nGenerated from `navigation/mission_fsm.py` by "
+        "`mailbot mission diagram --out docs/mission.md`; a test keeps it equal to the "
+        "table.\n\n```mermaid\n" + mermaid() + "```\n"
+    )
+
+
+def add_parsers(groups: argparse._SubParsersAction) -> None:
+    mission = groups.add_parser(
+        "mission",
+        help="the mission's state machine",
+        description="The delivery mission's state machine, from its table.",
+    )
+    sub = mission.add_subparsers(dest="action", metavar="ACTION", required=True)
+    dia = sub.add_parser(
+        "diagram",
+        help="print the state machine as a mermaid picture",
+        description="Print the mission's state machine as a mermaid "
+        "stateDiagram (markdown), generated from its table.",
+    )
+    dia.add_argument("--out", type=Path, help="write it to this file instead")
+    dia.set_defaults(handler=_diagram)
+    sim = groups.add_parser(
+        "simulate",
+        help="deliver mail in simulation (board on a pty, driver, camera, mission)",
+        description="Run a delivery mission against the simulated base (on a real pty, through "
+        "the production driver) and the simulated camera: centre in the corridor, drive along "
+        "it, stop at each door, read the plate, deliver at the recipient's office. Prints the "
+        "progress and writes a run folder (summary.json, trajectory.png, timeline.png, "
+        "keyframes/). With --trials, runs randomised trials and reports the success rate. "
+        f"Exit code {NOT_DELIVERED} when a single mission does not deliver.",
+    )
+    sim.add_argument(
+        "--to", metavar="NAME", help=f"the recipient, in the map (default {DEFAULT_RECIPIENT!r})"
+    )
+    sim.add_argument("--map", type=Path, help="map TOML (default: the thesis corridor)")
+    sim.add_argument(
+        "--seed", type=_seed, default=0, help="seed of the start pose, light, noise (default 0)"
+    )
+    sim.add_argument(
+        "--trials",
+        type=_positive_int,
+        metavar="N",
+        help="run N randomised trials (seeds S, S+1, ...)",
+    )
+    sim.add_argument(
+        "--realtime",
+        action="store_true",
+        help="real time, to watch it (default: virtual time, faster)",
+    )
+    sim.add_argument(
+        "--engine",
+        choices=("tesseract", "template"),
+        default="tesseract",
+        help="OCR engine (default tesseract)",
+    )
+    sim.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="processes for --trials (default: every core)",
+    )
+    sim.add_argument(
+        "--out", type=Path, default=Path("out/simulate"), help="run folder (default out/simulate)"
+    )
+    sim.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    sim.set_defaults(handler=_simulate)

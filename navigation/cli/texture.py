@@ -1,0 +1,244 @@
+"""``mailbot texture ...``: reports, training and classification of surface textures."""
+
+import argparse
+import re
+import time
+from pathlib import Path
+
+from navigation.cli._common import print_json, progress_bar
+from navigation.config import TextureConfig, override
+from texture import plots
+from texture.analysis import AnalysisSettings, analyse
+from texture.dataset import TextureParams, build_dataset, read_grey
+from texture.errors import DatasetError, ImageInputError
+from texture.features import resolve_features
+from texture.model import TextureModel, classify_blocks, train
+from texture.report import write_report
+
+__all__ = ["add_parsers"]
+
+
+_CLASS_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
+def _class_pairs(values: list[str] | None, flag: str) -> dict[str, Path]:
+    pairs: dict[str, Path] = {}
+    for value in values or []:
+        name, sep, folder = value.partition("=")
+        if not sep or not name or not folder:
+            raise DatasetError(
+                f"{flag} {value!r}: write it as {flag} NAME=DIR, e.g. floor=img/floor"
+            )
+        if not _CLASS_NAME.fullmatch(name):
+            raise DatasetError(
+                f"{flag} {value!r}: a class name is letters, digits, '_', '-' or '.' (it names "
+                "report files), e.g. floor"
+            )
+        if name in pairs:
+            raise DatasetError(f"{flag} {name} is given twice; give each class once")
+        pairs[name] = Path(folder)
+    return pairs
+
+
+def _settings(args: argparse.Namespace) -> TextureConfig:
+    return override(
+        args.config_data.texture,
+        block_px=args.block,
+        levels=args.levels,
+        distance_px=args.distance,
+        features=args.features,
+        k=args.k,
+    )
+
+
+def _params(cfg: TextureConfig) -> TextureParams:
+    return TextureParams(
+        cfg.block_px, cfg.levels, cfg.distance_px, resolve_features(cfg.features), cfg.equalise
+    )
+
+
+def _report(args: argparse.Namespace) -> int:
+    cfg = override(_settings(args), folds=args.folds, seed=args.seed)
+    params = _params(cfg)
+    started = time.perf_counter()
+    data = build_dataset(_class_pairs(args.cls, "--class"), params, progress_bar("features"))
+    test_dirs = _class_pairs(args.test, "--test")
+    test = build_dataset(test_dirs, params, progress_bar("test features"), 1) if test_dirs else None
+    settings = AnalysisSettings(
+        cfg.k,
+        cfg.top_1d,
+        cfg.top_2d,
+        cfg.sfs_max,
+        cfg.select_features,
+        cfg.folds,
+        cfg.seed,
+        cfg.confidence,
+    )
+    analysis = analyse(data, settings, test)
+    written = write_report(data, analysis, args.out, test)
+    names = params.features
+    best_loo = analysis.loo[0]
+    cv_all = analysis.cv["all features"].pooled
+    summary = {
+        "out": str(args.out),
+        "n_samples": data.n_samples,
+        "classes": list(data.classes),
+        "best_1d": {"features": [names[analysis.bd_1d[0].features[0]]], "bd": analysis.bd_1d[0].bd},
+        "best_loo": {"features": [names[f] for f in best_loo.features], "error": best_loo.error},
+        "cv_all_features": {"error": cv_all.error, "ci": [cv_all.ci_low, cv_all.ci_high]},
+        "files": [p.name for p in written],
+        "elapsed_s": round(time.perf_counter() - started, 2),
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        print(
+            f"{data.n_samples} blocks, classes {', '.join(data.classes)}; best single feature "
+            f"{summary['best_1d']['features'][0]} (BD {analysis.bd_1d[0].bd:.2f}); best LOO error "
+            f"{100 * best_loo.error:.1f} % with {', '.join(summary['best_loo']['features'][:6])}; "
+            f"{analysis.cv['all features'].folds}-fold CV error {100 * cv_all.error:.1f} % "
+            f"[{100 * cv_all.ci_low:.1f}, {100 * cv_all.ci_high:.1f}]"
+        )
+        print(f"report: {Path(args.out) / 'report.md'}")
+    return 0
+
+
+def _writable_parent(path: Path, flag: str) -> None:
+    if not path.parent.is_dir():
+        raise DatasetError(
+            f"{flag} {path}: the folder {path.parent} does not exist; create it first"
+        )
+
+
+def _train(args: argparse.Namespace) -> int:
+    _writable_parent(args.model, "--model")
+    cfg = _settings(args)
+    params = _params(cfg)
+    data = build_dataset(_class_pairs(args.cls, "--class"), params, progress_bar("features"))
+    model = train(data, cfg.k, select=args.select)
+    model.save(args.model)
+    result = {
+        "model": str(args.model),
+        "classes": list(model.classes),
+        "n_samples": data.n_samples,
+        "features": list(model.feature_names),
+        "k": model.k,
+    }
+    if args.json:
+        print_json(result)
+    else:
+        print(
+            f"trained on {data.n_samples} blocks of {', '.join(model.classes)} with "
+            f"{len(model.feature_names)} features ({', '.join(model.feature_names[:6])}"
+            f"{', ...' if len(model.feature_names) > 6 else ''}); saved {args.model}"
+        )
+    return 0
+
+
+def _classify(args: argparse.Namespace) -> int:
+    model = TextureModel.load(args.model)
+    grey = read_grey(args.image)
+    try:
+        result = classify_blocks(model, grey)
+    except ImageInputError as err:
+        raise DatasetError(f"{args.image}: {err}") from err
+    # beside the caller, not beside the image: a map in a class folder would be read as a
+    # photograph of that class by the next report
+    out_png = args.out or Path(args.image.stem + "_classes.png")
+    plots.plot_class_map(grey, result.labels, result.classes, result.block_px, out_png)
+    payload = {
+        "image": str(args.image),
+        "blocks": list(result.labels.shape),
+        "shares": result.shares,
+        "majority": max(result.shares, key=result.shares.get),
+        "map": str(out_png),
+    }
+    if args.json:
+        print_json(payload)
+    else:
+        shares = ", ".join(f"{c} {100 * s:.1f} %" for c, s in result.shares.items())
+        print(f"{args.image}: {shares} of {result.labels.size} blocks; map {out_png}")
+    return 0
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--features",
+        help='"thesis", "full", or names like cor_0,ent_90 (default: [texture] features, thesis)',
+    )
+    p.add_argument("--block", type=int, help="block side in px (default: [texture] block_px, 32)")
+    p.add_argument("--levels", type=int, help="grey levels Ng (default: [texture] levels, 8)")
+    p.add_argument(
+        "--distance",
+        type=int,
+        help="co-occurrence distance, px (default: [texture] distance_px, 1)",
+    )
+    p.add_argument("--k", type=int, help="neighbours that vote (default: [texture] k, 1)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+
+
+def add_parsers(groups: argparse._SubParsersAction) -> None:
+    tex = groups.add_parser(
+        "texture",
+        help="texture classifier (floor, ceiling, ...)",
+        description="GLCM Haralick features of image blocks, Bhattacharyya feature selection, "
+        "kNN with leave-one-out and cross-validated error rates.",
+    )
+    sub = tex.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    cls_help = "a class and its folder of images, NAME=DIR; give it once per class"
+
+    rep = sub.add_parser(
+        "report",
+        help="analyse a labelled data set and write a report",
+        description="Write OUT/report.md, report.json, CSV tables and PNG figures: "
+        "Bhattacharyya distances of all single features and pairs, forward selection, "
+        "leave-one-out kNN errors, stratified cross-validation and an optional test set.",
+    )
+    rep.add_argument(
+        "--class", dest="cls", action="append", required=True, metavar="NAME=DIR", help=cls_help
+    )
+    rep.add_argument(
+        "--test",
+        action="append",
+        metavar="NAME=DIR",
+        help="held-out test images, NAME=DIR per class",
+    )
+    rep.add_argument("--out", type=Path, required=True, help="output folder")
+    rep.add_argument(
+        "--folds",
+        type=int,
+        help="most cross-validation folds (default: [texture] "
+        "folds, 10; fewer when a class has fewer photographs)",
+    )
+    rep.add_argument(
+        "--seed", type=int, help="seed of the fold shuffling (default: [texture] seed, 0)"
+    )
+    _common(rep)
+    rep.set_defaults(handler=_report)
+
+    tr = sub.add_parser(
+        "train",
+        help="train a kNN model and save it",
+        description="Train the kNN texture classifier on folders of images and save it (.npz).",
+    )
+    tr.add_argument(
+        "--class", dest="cls", action="append", required=True, metavar="NAME=DIR", help=cls_help
+    )
+    tr.add_argument("--model", type=Path, required=True, help="model file to write (.npz)")
+    tr.add_argument("--select", type=int, help="keep N features chosen by forward selection")
+    _common(tr)
+    tr.set_defaults(handler=_train)
+
+    cl = sub.add_parser(
+        "classify",
+        help="classify the blocks of an image",
+        description="Classify every block of an image; print the share of each class and "
+        "write a PNG map of the blocks.",
+    )
+    cl.add_argument("image", type=Path, help="image file")
+    cl.add_argument("--model", type=Path, required=True, help="model from `mailbot texture train`")
+    cl.add_argument(
+        "--out", type=Path, help="PNG map to write (default: ./<image stem>_classes.png)"
+    )
+    cl.add_argument("--json", action="store_true", help="print JSON on stdout")
+    cl.set_defaults(handler=_classify)

@@ -1,0 +1,32 @@
+"""The delivery mission, as it runs on the robot: a state machine over a camera, the base and a
+plate reader.
+
+* :mod:`.fsm`: the states, events and the transition table (and its mermaid picture);
+* :mod:`.runner`: :class:`Mission`, which ticks the machine, ten times a second;
+* :mod:`.control`: the control laws (velocity commands from the pose);
+* :mod:`.fusion`: the pose, fused from odometry and vision;
+* :mod:`.plan`: which doors lie ahead and where to stand to read one;
+* :mod:`.records`: what the mission records (transitions, reads).
+
+::
+
+    mission = Mission(world, "María Núñez", base, camera, reader, clock)
+    outcome = mission.run()      # MissionOutcome: success, reason, door
+"""
+
+from navigation._lazy import attach
+
+_NAMES = {
+    **dict.fromkeys(
+        ["Mission", "MissionParams", "MissionOutcome", "MissionObserver"],
+        "navigation.mission.runner",
+    ),
+    **dict.fromkeys(
+        ["State", "Event", "Transition", "InvalidTransition"], "navigation.mission.fsm"
+    ),
+    **dict.fromkeys(["ControlParams"], "navigation.mission.control"),
+    **dict.fromkeys(["FusionParams", "PoseFuser"], "navigation.mission.fusion"),
+    **dict.fromkeys(["ReadRecord", "TransitionRecord"], "navigation.mission.records"),
+}
+__all__ = sorted(_NAMES)
+__getattr__, __dir__ = attach(__name__, _NAMES)

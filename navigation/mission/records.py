@@ -1,0 +1,115 @@
+"""What the mission records as it runs: its transitions and its plate reads, as frozen
+records that turn into plain JSON with ``to_json()``.
+"""
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from navigation.errors import UsageError
+
+__all__ = ["READ_STATUSES", "ReadRecord", "TransitionRecord"]
+
+READ_STATUSES = ("match", "ambiguous", "unknown", "no plate", "glare")
+
+Pose = tuple[float, float, float]
+
+
+def _r(value: float | None, digits: int) -> float | None:
+    """A float for JSON: rounded, None for None, NaN or infinity."""
+    if value is None:
+        return None
+    value = float(value)
+    return round(value, digits) if math.isfinite(value) else None
+
+
+def _pose_json(pose: Pose | None) -> dict | None:
+    if pose is None:
+        return None
+    return {"x_m": _r(pose[0], 4), "y_m": _r(pose[1], 4), "yaw_deg": _r(math.degrees(pose[2]), 3)}
+
+
+def _pose(value: Sequence[float] | None, name: str, optional: bool = False) -> Pose | None:
+    """A pose as a tuple of three floats, checked."""
+    if value is None and optional:
+        return None
+    try:
+        pose = tuple(float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError) as err:
+        raise UsageError(f"{name} = {value!r}: give a pose (x_m, y_m, yaw_rad)") from err
+    if len(pose) != 3:
+        raise UsageError(f"{name} = {value!r}: give a pose of 3 numbers (x_m, y_m, yaw_rad)")
+    return pose  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class TransitionRecord:
+    """One transition of the mission state machine, as it happened.
+
+    Attributes:
+        t_s: simulated time since the mission started, s.
+        source, event, target: the state left, the event, the state entered (names or values
+            of :class:`navigation.mission_fsm.State` and ``Event``).
+        why: the table row's reason.
+        detail: what the runner adds ("read 'DR. ÁLVARO MUÑOZ', score 0.93").
+    """
+
+    t_s: float
+    source: str
+    event: str
+    target: str
+    why: str
+    detail: str = ""
+
+    def to_json(self) -> dict:
+        return {
+            "t_s": _r(self.t_s, 3),
+            "source": self.source,
+            "event": self.event,
+            "target": self.target,
+            "why": self.why,
+            "detail": self.detail,
+        }
+
+
+@dataclass(frozen=True)
+class ReadRecord:
+    """What the robot read at a door (one decision, possibly voted over several frames).
+
+    Attributes:
+        t_s: simulated time of the decision, s.
+        door_id: the door it stood at.
+        status: one of :data:`READ_STATUSES`.
+        text: the OCR text ("" when nothing was read).
+        person: the directory's occupant matched, or None.
+        score: the match score, 0 to 1.
+        votes: frames that agreed with the decision.
+        frames: frames read.
+    """
+
+    t_s: float
+    door_id: str
+    status: str
+    text: str
+    person: str | None
+    score: float
+    votes: int
+    frames: int
+
+    def __post_init__(self) -> None:
+        if self.status not in READ_STATUSES:
+            raise UsageError(f"read status {self.status!r}: use one of {', '.join(READ_STATUSES)}")
+        if not 0 <= self.votes <= self.frames:
+            raise UsageError(f"votes = {self.votes} must lie between 0 and frames = {self.frames}")
+
+    def to_json(self) -> dict:
+        return {
+            "t_s": _r(self.t_s, 3),
+            "door_id": self.door_id,
+            "status": self.status,
+            "text": self.text,
+            "person": self.person,
+            "score": _r(self.score, 4),
+            "votes": int(self.votes),
+            "frames": int(self.frames),
+        }

@@ -1,0 +1,591 @@
+"""Write a simulated delivery, or many, to a folder: JSON, markdown and PNG figures.
+
+A run folder (:func:`write_run`)::
+
+    summary.json          MissionRecord.to_json(): outcome, every transition, readings, track,
+                          and the key frames' file names
+    trajectory.png        the corridor from above, with the true, odometry and estimated tracks
+    timeline.png          the mission state over time, the events labelled
+    keyframes/NN_kind.png each key frame with what perception found drawn on it
+
+A trials folder (:func:`write_trials`): ``trials.json`` (``{"summary": ..., "trials": [...]}``),
+``trials.md`` (the summary, failures by cause, one row per trial) and ``trials.png``.
+
+Figures are drawn with matplotlib's Agg backend (no window); text on key frames with PIL in
+DejaVu Sans, so names with accents (Ñ, Á) show as they are.
+"""
+
+import functools
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import cv2
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import font_manager
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
+from PIL import Image, ImageDraw, ImageFont
+
+from navigation.errors import DatasetWriteError, UsageError
+from navigation.mission.fsm import State
+from navigation.sim.records import KeyFrame, MissionRecord, TrialsSummary, summarise
+from navigation.world import Door, World
+
+__all__ = ["annotate_keyframe", "write_run", "write_trials"]
+
+_TRACKS = (  # attribute, label, colour, line style
+    ("true", "true", "black", "-"),
+    ("odom", "odometry", "tab:orange", "--"),
+    ("est", "estimate", "tab:blue", "-"),
+)
+_END_COLOURS = {State.DONE: "tab:green", State.FAILED: "tab:red", State.CANCELLED: "tab:gray"}
+_MIN_KEYFRAME_WIDTH_PX = 320
+
+
+# --- files ----------------------------------------------------------------------------------
+
+
+def _folder(out: Path) -> Path:
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise DatasetWriteError(f"{out}: is a file, not a folder; give a folder to write into")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DatasetWriteError(f"{out}: cannot create the folder ({err})") from err
+    return out
+
+
+def _write_text(path: Path, text: str) -> Path:
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as err:
+        raise DatasetWriteError(f"{path}: cannot write ({err})") from err
+    return path
+
+
+def _write_json(path: Path, data: dict) -> Path:
+    return _write_text(path, json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n")
+
+
+def _write_image(path: Path, image: np.ndarray) -> Path:
+    try:
+        ok = cv2.imwrite(str(path), image)
+    except cv2.error as err:
+        raise DatasetWriteError(f"{path}: OpenCV could not write the image ({err})") from err
+    if not ok:
+        raise DatasetWriteError(f"{path}: OpenCV could not write the image")
+    return path
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    try:
+        fig.tight_layout()
+        fig.savefig(path, dpi=110, bbox_inches="tight")
+    except OSError as err:
+        raise DatasetWriteError(f"{path}: cannot write the figure ({err})") from err
+    finally:
+        plt.close(fig)
+    return path
+
+
+# --- states ---------------------------------------------------------------------------------
+
+
+def _state(name: str) -> State | None:
+    """The State a record's string names (by value or by name, any case), or None."""
+    for s in State:
+        if name == s.value or name.upper() == s.name:
+            return s
+    return None
+
+
+def _state_rows(names: Sequence[str]) -> dict[str, int]:
+    """Row of each state name: in the order of :class:`State`, unknown names after."""
+    order = list(State)
+    known = sorted({n for n in names if _state(n)}, key=lambda n: order.index(_state(n)))
+    unknown = list(dict.fromkeys(n for n in names if not _state(n)))
+    return {n: i for i, n in enumerate(known + unknown)}
+
+
+def _state_colour(name: str) -> str:
+    s = _state(name)
+    if s in _END_COLOURS:
+        return _END_COLOURS[s]
+    index = list(State).index(s) if s else len(State) + sum(map(ord, name))
+    return matplotlib.colormaps["tab20"](index % 20)
+
+
+def _segments(record: MissionRecord) -> list[tuple[str, float, float]]:
+    """(state, start_s, end_s) in time order, from the transitions, else from the track."""
+    out: list[tuple[str, float, float]] = []
+    if record.transitions:
+        state, start = record.transitions[0].source, 0.0
+        for t in record.transitions:
+            out.append((state, start, max(start, t.t_s)))
+            state, start = t.target, max(start, t.t_s)
+        out.append((state, start, max(start, record.time_s)))
+    elif record.track:
+        state, start = record.track[0].state, record.track[0].t_s
+        for p in record.track[1:]:
+            if p.state != state:
+                out.append((state, start, p.t_s))
+                state, start = p.state, p.t_s
+        out.append((state, start, max(record.track[-1].t_s, record.time_s)))
+    return out
+
+
+def _events(record: MissionRecord) -> list[tuple[float, str, str]]:
+    """(time, state entered, event) of every state change: the transitions, else the changes
+    of state along the track (event "")."""
+    if record.transitions:
+        return [(t.t_s, t.target, t.event) for t in record.transitions]
+    pairs = zip(record.track, record.track[1:], strict=False)
+    return [(b.t_s, b.state, "") for a, b in pairs if a.state != b.state]
+
+
+def _changes(record: MissionRecord) -> list[tuple[float, str]]:
+    """(time, state entered) of every state change."""
+    return [(when, state) for when, state, _ in _events(record)]
+
+
+# --- trajectory -----------------------------------------------------------------------------
+
+
+def _door_segment(world: World, door: Door) -> tuple[tuple[float, float], tuple[float, float]]:
+    a, b = door.center_m - door.width_m / 2, door.center_m + door.width_m / 2
+    if door.wall == "end":
+        return (world.length_m, a), (world.length_m, b)
+    y = world.wall_y(door.wall)
+    return (a, y), (b, y)
+
+
+def _door_label(world: World, door: Door, ax: plt.Axes, bold: bool) -> None:
+    name = door.plate.text if door.plate else (door.room or "no plate")
+    text = f"{door.id}\n{name}"
+    weight = "bold" if bold else "normal"
+    if door.wall == "end":
+        ax.text(
+            world.length_m + 0.12,
+            door.center_m,
+            text,
+            ha="left",
+            va="center",
+            fontsize=7,
+            weight=weight,
+        )
+    elif door.wall == "left":
+        ax.text(
+            door.center_m,
+            world.width_m / 2 + 0.1,
+            text,
+            ha="center",
+            va="bottom",
+            fontsize=7,
+            weight=weight,
+        )
+    else:
+        ax.text(
+            door.center_m,
+            -world.width_m / 2 - 0.1,
+            text,
+            ha="center",
+            va="top",
+            fontsize=7,
+            weight=weight,
+        )
+
+
+def _arrow(ax: plt.Axes, pose: Sequence[float], colour: str, length: float = 0.3) -> None:
+    x, y, yaw = pose
+    ax.annotate(
+        "",
+        xy=(x + length * math.cos(yaw), y + length * math.sin(yaw)),
+        xytext=(x, y),
+        arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.5},
+    )
+
+
+def _plot_trajectory(record: MissionRecord, world: World, path: Path) -> Path:
+    L, W = world.length_m, world.width_m
+    fig, ax = plt.subplots(figsize=(10, 5.6))
+    wall = {"color": "dimgray", "lw": 2.5, "solid_capstyle": "butt"}
+    ax.plot([0, L], [W / 2, W / 2], **wall)
+    ax.plot([0, L], [-W / 2, -W / 2], **wall)
+    ax.plot([0, 0], [-W / 2, W / 2], **wall)
+    ax.plot([L, L], [-W / 2, W / 2], **wall)
+    handles: list = []
+    for door in world.doors:
+        (x0, y0), (x1, y1) = _door_segment(world, door)
+        stop = door.id == record.door_id
+        if stop:
+            colour = "tab:green" if record.right_door else "tab:red"
+            ax.plot([x0, x1], [y0, y1], color=colour, lw=9, solid_capstyle="butt", zorder=3)
+            handles.append(Line2D([], [], color=colour, lw=6, label=f"stopped at {door.id}"))
+        else:
+            ax.plot([x0, x1], [y0, y1], color="tab:brown", lw=6, solid_capstyle="butt", zorder=3)
+        if door.id == record.expected_door and not stop:
+            pad = 0.08
+            ax.add_patch(
+                Rectangle(
+                    (min(x0, x1) - pad, min(y0, y1) - pad),
+                    abs(x1 - x0) + 2 * pad,
+                    abs(y1 - y0) + 2 * pad,
+                    fill=False,
+                    ec="tab:green",
+                    ls="--",
+                    lw=1.5,
+                    zorder=4,
+                )
+            )
+            handles.append(Line2D([], [], color="tab:green", ls="--", label=f"expected {door.id}"))
+        _door_label(world, door, ax, bold=stop)
+    ax.plot(*world.home[:2], "s", color="tab:purple", ms=8, zorder=5)
+    _arrow(ax, world.home, "tab:purple")
+    handles.append(Line2D([], [], color="tab:purple", marker="s", ls="", label="home"))
+    if record.start_pose is not None and not np.allclose(record.start_pose, world.home):
+        ax.plot(*record.start_pose[:2], "^", color="tab:cyan", ms=8, zorder=5)
+        _arrow(ax, record.start_pose, "tab:cyan")
+        handles.append(Line2D([], [], color="tab:cyan", marker="^", ls="", label="start"))
+    xs, ys = [0.0, L], [-W / 2, W / 2]
+    if record.track:
+        t = np.array([p.t_s for p in record.track])
+        for attr, label, colour, style in _TRACKS:
+            poses = np.array([getattr(p, attr) for p in record.track])
+            ax.plot(poses[:, 0], poses[:, 1], color=colour, ls=style, lw=1.3, zorder=6)
+            ax.plot(poses[-1, 0], poses[-1, 1], "o", color=colour, ms=4, zorder=6)
+            handles.append(Line2D([], [], color=colour, ls=style, label=label))
+            xs += [poses[:, 0].min(), poses[:, 0].max()]
+            ys += [poses[:, 1].min(), poses[:, 1].max()]
+        true = np.array([p.true for p in record.track])
+        _arrow(ax, true[-1], "black", 0.2)
+        changes = _changes(record)
+        for number, (when, state) in enumerate(changes, 1):
+            x, y = np.interp(when, t, true[:, 0]), np.interp(when, t, true[:, 1])
+            ax.plot(x, y, "o", mfc=_state_colour(state), mec="black", ms=6, zorder=7)
+            # alternate above and below: changes often come at one place (turning in place)
+            ax.annotate(
+                str(number),
+                (x, y),
+                xytext=(0, 6 if number % 2 else -6),
+                textcoords="offset points",
+                ha="center",
+                va="bottom" if number % 2 else "top",
+                fontsize=6,
+                zorder=8,
+            )
+        if changes:
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    marker="o",
+                    mfc="white",
+                    mec="black",
+                    ls="",
+                    label="state change (numbered as in timeline.png)",
+                )
+            )
+    ax.set_xlim(min(xs) - 0.3, max(xs) + 1.2)
+    ax.set_ylim(min(ys) - 0.6, max(ys) + 0.6)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m), along the corridor")
+    ax.set_ylabel("y (m), left")
+    ax.grid(alpha=0.3)
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.14),
+        ncol=5,
+        fontsize=7,
+        frameon=False,
+    )
+    outcome = "delivered" if record.success else f"failed: {record.reason}"
+    lines = [
+        f"Mail for {record.recipient}: {outcome} "
+        f"(door {record.door_id or '-'}, expected {record.expected_door or '-'})",
+        f"{record.time_s:.1f} s simulated, {record.distance_m:.2f} m driven",
+    ]
+    if record.centring_error is not None:
+        h, o = record.centring_error
+        lines.append(
+            f"after centring |heading| {math.degrees(h):.2f} deg, |offset| {100 * o:.1f} cm"
+        )
+    if record.final_pose_error is not None:
+        dx, dy, dyaw = record.final_pose_error
+        lines[-1] += (
+            f"; final estimate error {math.hypot(dx, dy) * 100:.1f} cm, "
+            f"{math.degrees(dyaw):.1f} deg"
+        )
+    ax.set_title("\n".join(lines), fontsize=9)
+    return _save(fig, path)
+
+
+# --- timeline -------------------------------------------------------------------------------
+
+
+def _plot_timeline(record: MissionRecord, path: Path) -> Path:
+    segments = _segments(record)
+    rows = _state_rows([s for s, _, _ in segments])
+    fig, ax = plt.subplots(figsize=(10, max(3.2, 0.42 * len(rows) + 2.4)))
+    if not segments:
+        ax.text(
+            0.5,
+            0.5,
+            "no transitions or track recorded",
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+        )
+        ax.set_yticks([])
+    else:
+        span = max(segments[-1][2], 1e-6)
+        for state, start, end in segments:
+            width = max(end - start, 0.004 * span)  # a state left at once still shows
+            ax.broken_barh(
+                [(start, width)],
+                (rows[state] - 0.35, 0.7),
+                color=_state_colour(state),
+                ec="black",
+                lw=0.4,
+            )
+        steps_t = [s for _, s, _ in segments] + [segments[-1][2]]
+        steps_y = [rows[s] for s, _, _ in segments] + [rows[segments[-1][0]]]
+        ax.plot(steps_t, steps_y, drawstyle="steps-post", color="gray", lw=0.8)
+        # each event is written in the gap above the bar of the state it led to, numbered as
+        # the state changes on trajectory.png
+        for number, (when, state, event) in enumerate(_events(record), 1):
+            ax.axvline(when, color="gray", ls=":", lw=0.6, zorder=0)
+            ax.text(
+                when,
+                rows[state] + 0.36,
+                f"{number} {event}",
+                fontsize=6,
+                ha="left",
+                va="bottom",
+                zorder=5,
+                bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.5},
+            )
+        reading = next((rows[s] for s in rows if _state(s) is State.READING), None)
+        for r in record.readings:
+            y = (reading if reading is not None else 0) - 0.36
+            ax.plot(r.t_s, y, "^", color="black", ms=4, zorder=5)
+            ax.annotate(
+                f"{r.door_id}: {r.status}",
+                (r.t_s, y),
+                xytext=(3, -1),
+                textcoords="offset points",
+                fontsize=6,
+                va="top",
+                zorder=5,
+            )
+        ax.set_yticks(list(rows.values()), list(rows.keys()))
+        ax.set_ylim(-0.6, len(rows) - 0.4)
+        ax.set_xlim(0, span * 1.02)
+    ax.set_xlabel("simulated time (s)")
+    ax.grid(axis="x", alpha=0.3)
+    outcome = "delivered" if record.success else f"failed: {record.reason}"
+    ax.set_title(f"Mission states for {record.recipient} ({outcome})", fontsize=9)
+    return _save(fig, path)
+
+
+# --- key frames -----------------------------------------------------------------------------
+
+
+@functools.cache
+def _font(size: int) -> ImageFont.FreeTypeFont:
+    path = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))
+    return ImageFont.truetype(path, size)
+
+
+def annotate_keyframe(frame: KeyFrame) -> np.ndarray:
+    """A key frame's image (BGR uint8, (H, W, 3)) with the segments drawn in green, the plate
+    corners as a red polygon, and the caption and text written top-left in DejaVu Sans.
+
+    A grey image becomes BGR. An image narrower than 320 px is first enlarged by a whole
+    factor (nearest neighbour), the segments and corners with it, so the text fits.
+    """
+    image = frame.image
+    if image.ndim == 2:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    scale = max(1, math.ceil(_MIN_KEYFRAME_WIDTH_PX / image.shape[1]))
+    if scale > 1:
+        image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    image = np.ascontiguousarray(image).copy()
+    thick = max(1, round(image.shape[1] / 320))
+    for x1, y1, x2, y2 in frame.segments:
+        p1 = (round(x1 * scale), round(y1 * scale))
+        p2 = (round(x2 * scale), round(y2 * scale))
+        cv2.line(image, p1, p2, (0, 200, 0), thick, cv2.LINE_AA)
+    if frame.plate_corners is not None:
+        pts = np.round(np.array(frame.plate_corners) * scale).astype(np.int32)
+        cv2.polylines(image, [pts.reshape(-1, 1, 2)], True, (0, 0, 255), thick + 1, cv2.LINE_AA)
+    lines = [line for line in (frame.caption, frame.text) if line]
+    if not lines:
+        return image
+    size = max(11, image.shape[1] // 40)
+    font = _font(size)
+    pil = Image.fromarray(image[:, :, ::-1])
+    draw = ImageDraw.Draw(pil)
+    x, y = size // 2, size // 2
+    for line in lines:
+        left, top, right, bottom = draw.textbbox((x, y), line, font=font)
+        draw.rectangle([left - 3, top - 3, right + 3, bottom + 3], fill=(0, 0, 0))
+        draw.text((x, y), line, fill=(255, 255, 255), font=font)
+        y = bottom + size // 2
+    return np.ascontiguousarray(np.array(pil)[:, :, ::-1])
+
+
+# --- public ---------------------------------------------------------------------------------
+
+
+def write_run(record: MissionRecord, world: World, out: Path) -> dict[str, Path]:
+    """Write one delivery to the folder ``out`` (created; files in it are overwritten).
+
+    Args:
+        record: the delivery.
+        world: the map it ran in (walls, doors, plates, home).
+        out: the run folder.
+
+    Returns:
+        The paths written: "summary", "trajectory", "timeline", and one per key frame under
+        its relative file name ("keyframes/00_centring.png").
+
+    Raises:
+        DatasetWriteError: ``out`` is a file, or a folder or file cannot be written.
+    """
+    out = _folder(out)
+    paths = {"summary": _write_json(out / "summary.json", record.to_json())}
+    paths["trajectory"] = _plot_trajectory(record, world, out / "trajectory.png")
+    paths["timeline"] = _plot_timeline(record, out / "timeline.png")
+    if record.keyframes:
+        _folder(out / "keyframes")
+    for i, frame in enumerate(record.keyframes):
+        name = frame.file_name(i)
+        paths[name] = _write_image(out / name, annotate_keyframe(frame))
+    return paths
+
+
+def _cell(value: object) -> str:
+    return str(value).replace("|", "\\|").replace("\n", " ")
+
+
+def _rate(count: int, n: int, ci: tuple[float, float]) -> str:
+    return f"{count} / {n} ({100 * count / n:.1f} %; 95 % CI {100 * ci[0]:.1f}-{100 * ci[1]:.1f} %)"
+
+
+def _num(value: float | None, fmt: str, unit: str = "") -> str:
+    return "-" if value is None else f"{value:{fmt}}{unit}"
+
+
+def _markdown(summary: TrialsSummary, records: Sequence[MissionRecord]) -> str:
+    s, n = summary, summary.trials
+    rows = [
+        ("trials", str(n)),
+        ("delivered", _rate(s.successes, n, s.success_ci)),
+        ("right door", _rate(s.right_doors, n, s.right_door_ci)),
+        ("time per delivery, median", _num(s.time_median_s, ".1f", " s")),
+        ("time per delivery, p90", _num(s.time_p90_s, ".1f", " s")),
+        ("speed-up over real time, median", _num(s.speedup_median, ".1f", "x")),
+        (
+            "\\|heading\\| after centring, median / max",
+            f"{_num(s.heading_median_deg, '.2f')} / {_num(s.heading_max_deg, '.2f')} deg",
+        ),
+        (
+            "\\|offset\\| after centring, median / max",
+            f"{_num(s.offset_median_cm, '.1f')} / {_num(s.offset_max_cm, '.1f')} cm",
+        ),
+    ]
+    text = [f"# Simulated deliveries: {n} trials", "", "| measure | value |", "|---|---|"]
+    text += [f"| {a} | {b} |" for a, b in rows]
+    text += ["", "## Failures by cause", ""]
+    if s.failures_by_cause:
+        text += ["| cause | trials |", "|---|---:|"]
+        text += [f"| {_cell(cause)} | {count} |" for cause, count in s.failures_by_cause]
+    else:
+        text.append("No failures.")
+    head = "| # | seed | recipient | expected door | stopped at | outcome | time (s) | speed-up |"
+    text += ["", "## Trials", "", head, "|---:|---:|---|---|---|---|---:|---:|"]
+    for i, r in enumerate(records):
+        outcome = "delivered" if r.success else f"failed: {r.reason}"
+        speedup = f"{r.speedup:.1f}x" if math.isfinite(r.speedup) else "-"
+        text.append(
+            f"| {i} | {'-' if r.seed is None else r.seed} | {_cell(r.recipient)} | "
+            f"{r.expected_door or '-'} | {r.door_id or '-'} | {_cell(outcome)} | "
+            f"{r.time_s:.1f} | {speedup} |"
+        )
+    return "\n".join(text) + "\n"
+
+
+def _plot_trials(summary: TrialsSummary, records: Sequence[MissionRecord], path: Path) -> Path:
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(13, 4))
+    times = [r.time_s for r in records if r.success]
+    if times:
+        a.hist(times, bins=min(20, max(5, len(times) // 2)), color="tab:blue", ec="white")
+        for value, label, style in (
+            (summary.time_median_s, "median", "-"),
+            (summary.time_p90_s, "p90", "--"),
+        ):
+            a.axvline(value, color="black", ls=style, lw=1, label=f"{label} {value:.1f} s")
+        a.legend(fontsize=7)
+    else:
+        a.text(0.5, 0.5, "no deliveries", ha="center", va="center", transform=a.transAxes)
+    a.yaxis.get_major_locator().set_params(integer=True)
+    a.set_xlabel("simulated time per delivery (s)")
+    a.set_ylabel("deliveries")
+    a.set_title(f"Time per delivery ({len(times)} of {summary.trials} delivered)", fontsize=9)
+    for ok, colour, label in ((True, "tab:green", "delivered"), (False, "tab:red", "failed")):
+        pts = [r.centring_error for r in records if r.centring_error and r.success == ok]
+        if pts:
+            h, o = np.degrees([p[0] for p in pts]), 100 * np.array([p[1] for p in pts])
+            b.scatter(h, o, s=18, color=colour, alpha=0.8, label=label)
+    if summary.centring_n:
+        b.legend(fontsize=7)
+    else:
+        b.text(0.5, 0.5, "no centring errors", ha="center", va="center", transform=b.transAxes)
+    b.set_xlabel("|heading| after centring (deg)")
+    b.set_ylabel("|offset| after centring (cm)")
+    b.set_title("Centring errors (true)", fontsize=9)
+    b.grid(alpha=0.3)
+    if summary.failures_by_cause:
+        causes = [cause for cause, _ in summary.failures_by_cause][::-1]
+        counts = [count for _, count in summary.failures_by_cause][::-1]
+        c.barh(range(len(causes)), counts, color="tab:red")
+        c.set_yticks(range(len(causes)), causes, fontsize=7)
+        c.xaxis.get_major_locator().set_params(integer=True)
+    else:
+        c.text(0.5, 0.5, "no failures", ha="center", va="center", transform=c.transAxes)
+        c.set_yticks([])
+    c.set_xlabel("trials")
+    c.set_title("Failures by cause", fontsize=9)
+    return _save(fig, path)
+
+
+def write_trials(records: Sequence[MissionRecord], out: Path) -> dict[str, Path]:
+    """Write the summary of many deliveries to the folder ``out`` (created).
+
+    Returns:
+        The paths written: "json" (trials.json), "markdown" (trials.md), "figure" (trials.png).
+
+    Raises:
+        UsageError: no records.
+        DatasetWriteError: ``out`` is a file, or a folder or file cannot be written.
+    """
+    records = list(records)
+    if not all(isinstance(r, MissionRecord) for r in records):
+        raise UsageError("write_trials takes a list of MissionRecord")
+    summary = summarise(records)
+    out = _folder(out)
+    data = {"summary": summary.to_json(), "trials": [r.to_json(compact=True) for r in records]}
+    return {
+        "json": _write_json(out / "trials.json", data),
+        "markdown": _write_text(out / "trials.md", _markdown(summary, records)),
+        "figure": _plot_trials(summary, records, out / "trials.png"),
+    }

@@ -1,0 +1,399 @@
+"""Doorplates: find the plate in a frame, rectify it for OCR, and say when glare spoils it.
+
+The thesis (section 3.6.1, Example 3) found the rectangle of a doorplate among Harris corners.
+This module does that, precisely and safely::
+
+    found = detect_plate(frame, camera=THESIS_CAMERA)          # PlateDetection or NoPlate
+    if found.found and found.readable:
+        crop = rectify_plate(frame, found.corners_px, camera=THESIS_CAMERA)  # 300 x 120 grey
+    elif found.found:
+        ...  # glare: found.advice is Advice.MOVE or Advice.CHANGE_EXPOSURE
+    else:
+        ...  # found.reason says why there is none
+
+1. **Corners**: Harris corners (:mod:`vision.corners`) above an absolute and a relative
+   threshold, the strongest 200; by default the response is evaluated at every second pixel
+   from full-resolution derivatives (``harris_stride``), twice as fast and as good here,
+   since step 4 makes up the last pixel (``corner_scale`` shrinks the image itself too).
+2. **Sides**: pairs of corners whose segment could be a side of a plate (near-horizontal for
+   the top and bottom, near-vertical for the left and right, of a plausible length) and is
+   *supported by edges*: along most of its length the gradient is strong and perpendicular
+   to it, within a pixel or two. Each corner keeps a few partners each way, and of several
+   along one edge line the nearest and the farthest, so that tiles or an edge dotted with
+   corners do not swamp the search.
+3. **Rectangles**: four corners joined by four supported sides, convex, of a plausible
+   aspect ratio (mean width over mean height, 1.5-4 by default: a 0.30 x 0.12 m plate is
+   2.5 face on, about 2.2 at 30 deg yaw and more when seen from below) and size; also three
+   corners with two supported sides, the fourth corner completing the parallelogram when
+   its two sides are supported too (a corner that Harris missed, in glare or low contrast).
+   The best supported (then the largest) are refined first; a hypothesis overlapping a
+   plate already found, or repeating one turned down, is skipped; one with no writing on
+   it at all (a door handle) is turned down before refining.
+4. **Refinement**: grey-level profiles across each side; on each, the outline is the
+   outermost strong edge within a border's width beyond the strongest (so a plate with a
+   dark border is measured to the border's outside, one without to its face), unless that
+   makes the side's border much wider than the others' (a door frame or a poster next to
+   the plate); a line fitted to these points per side, with outliers rejected; adjacent
+   lines intersected, for sub-pixel corners. A fitted side less supported by edges than the
+   hypothesis's own keeps the latter. With a camera model, the points are undistorted first
+   and the lines fitted where the plate's sides are straight.
+5. **Verification and score**: every side of the outline supported by edges along most of
+   its length; the light face against the outline's dark side (a dark border, or what lies
+   beyond); writing on it (dark marks of letter height inside, clear of the outline: a door
+   handle or a blank panel has none). Score: mean support, times a contrast term, times the
+   fraction of the inside that is face or writing. The best is returned, or all of them
+   that do not overlap.
+6. **Glare** (the thesis's failure case): a stretch of a line of writing saturated over the
+   line's height and longer than a letter or two -- letters should be there and none are --
+   or, with no writing left, a plate (twice min_height_px or more) over half saturated.
+   Advice: *move* when writing is left beside it (a specular highlight moves with the
+   viewpoint), *change exposure* when all of it is washed out. A glared plate is returned
+   with ``glare=True`` and is never to be read; an over-exposed plate whose writing is
+   intact is readable and not glare.
+
+The steps live in modules of one job each; this one is the public face (the search, the
+results and the checks of what callers pass):
+
+* :mod:`vision.corners`: step 1, from the image's Sobel sums (int16, half the memory of
+  float slopes; the edge support of later steps reads them too);
+* :mod:`vision.plate_candidates`: steps 2 and 3, corners to rectangle hypotheses;
+* :mod:`vision.plate_refine`: step 4, a hypothesis to a sub-pixel outline;
+* :mod:`vision.plate_verify`: step 5, the upright crop, its measures and score, and the
+  quick look that turns blank hypotheses down;
+* :mod:`vision.plate_writing`: the writing on a crop and the glare of step 6;
+* :mod:`vision.plate_params`: :class:`PlateParams`, :class:`Advice` and
+  :class:`GlareCheck`, which all of them share (re-exported here).
+
+Only geometry and contrast are used -- no colours, no fonts, nothing of the renderer's look.
+The detector assumes a plate lighter than its border or surroundings, with dark writing, as
+in the design; it works on grey levels, so a plate of the same grey as its wall is not seen.
+
+Images: uint8 grey (H, W) or BGR (H, W, 3). Points are (x, y) pixels of the input image
+(distorted pixels for a camera frame). A plate that is not there is a :class:`NoPlate`
+result, not an exception; bad input raises :class:`vision.errors.ImageError`, bad parameters
+:class:`vision.errors.ParameterError`.
+"""
+
+from dataclasses import dataclass, field, replace
+from enum import Enum
+
+import cv2
+import numpy as np
+
+from vision.camera import CameraModel
+from vision.corners import as_grey, harris_corners, sobel_sums
+from vision.errors import ImageError, ParameterError
+from vision.plate.candidates import candidates, quad_ok
+from vision.plate.params import DEFAULT_PARAMS, Advice, GlareCheck, PlateParams
+from vision.plate.refine import refine
+from vision.plate.verify import Measures, blank, inspect, score, warp
+from vision.plate.writing import assess_glare
+
+__all__ = [
+    "Advice",
+    "GlareCheck",
+    "NoPlate",
+    "NoPlateReason",
+    "PlateDetection",
+    "PlateParams",
+    "assess_glare",
+    "detect_plate",
+    "detect_plates",
+    "rectify_plate",
+]
+
+_NEXT = [1, 2, 3, 0]  # each corner's successor around a quad
+_EDGE_PX = 1e-3  # see _inside
+
+
+class NoPlateReason(Enum):
+    """Why no plate was found."""
+
+    NO_CORNERS = "no corners: the image is flat, dark or blurred"
+    NO_RECTANGLE = "no four corners form a plausible plate outline supported by edges"
+    NOT_A_PLATE = "rectangles were found, but none is a light plate with writing on it"
+
+
+@dataclass(frozen=True)
+class PlateDetection:
+    """A doorplate found in an image.
+
+    Attributes:
+        corners_px: TL, TR, BR, BL as (x, y) pixels of the input image, sub-pixel.
+        score: 0-1, higher is surer (edge support, contrast, a clean inside).
+        support: fraction of each side (top, right, bottom, left) along which the gradient
+            is strong and perpendicular to it.
+        contrast: the face's grey level minus that of the outline's dark side.
+        ink_frac: fraction of the inside that is writing.
+        glare: glare spoils the plate: do not read it; see ``advice``.
+        advice: what to do about glare; None without.
+        saturated_frac: fraction of the inside at or above the saturation level.
+        found: always True (NoPlate's is False).
+    """
+
+    corners_px: tuple[tuple[float, float], ...]
+    score: float
+    support: tuple[float, float, float, float]
+    contrast: float
+    ink_frac: float
+    glare: bool = False
+    advice: Advice | None = None
+    saturated_frac: float = 0.0
+    found: bool = field(default=True, init=False)
+
+    @property
+    def readable(self) -> bool:
+        """Whether the plate may go to OCR (no glare)."""
+        return not self.glare
+
+    @property
+    def corners(self) -> np.ndarray:
+        """The corners as a (4, 2) float64 array."""
+        return np.array(self.corners_px, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class NoPlate:
+    """No plate in the image, and why.
+
+    Attributes:
+        reason: the stage at which the search ended.
+        detail: the numbers behind it (corners, rectangles, candidates refined).
+        found: always False.
+    """
+
+    reason: NoPlateReason
+    detail: str = ""
+    found: bool = field(default=False, init=False)
+
+
+def _frame(image: np.ndarray, camera: CameraModel | None) -> np.ndarray:
+    """The image as uint8 grey, checked against the camera."""
+    if isinstance(image, np.ndarray) and image.dtype != np.uint8:
+        raise ImageError(
+            f"image is {image.dtype}; give uint8 grey or BGR (cv2.imread gives it; or "
+            "np.clip(image, 0, 255).astype(np.uint8))"
+        )
+    grey = as_grey(image)
+    if min(grey.shape) < 16:
+        raise ImageError(f"image is {grey.shape[1]} x {grey.shape[0]} px; give at least 16 x 16")
+    if camera is not None:
+        if not isinstance(camera, CameraModel):
+            raise ParameterError(
+                f"camera is a {type(camera).__name__}; give a vision.camera.CameraModel or None"
+            )
+        if (camera.width_px, camera.height_px) != (grey.shape[1], grey.shape[0]):
+            raise ImageError(
+                f"image is {grey.shape[1]} x {grey.shape[0]} px, the camera model's "
+                f"{camera.width_px} x {camera.height_px}; use the model calibrated for this "
+                "size, or camera=None"
+            )
+    return grey
+
+
+def _same_as(quads: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Which hypotheses (M, 4, 2) are of the rectangle t: every corner within a fifth of its
+    height, or 3 px."""
+    height = float(np.hypot(*(t[3] - t[0])))
+    d = quads - t
+    return np.hypot(d[..., 0], d[..., 1]).max(axis=1) <= max(3.0, 0.2 * height)
+
+
+def _inside(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Whether each point (M, 2) lies inside or on its convex, clockwise quad (M, 4, 2), as
+    ``cv2.pointPolygonTest`` says, which is asked only about points within _EDGE_PX of a
+    side (it works in float32)."""
+    e = quads[:, _NEXT] - quads
+    v = points[:, None, :] - quads
+    cross = e[..., 0] * v[..., 1] - e[..., 1] * v[..., 0]  # |e| times the distance inside
+    margin = _EDGE_PX * np.hypot(e[..., 0], e[..., 1])
+    inside = (cross > margin).all(axis=1)
+    unsure = ~inside & ~(cross < -margin).any(axis=1)
+    for i in unsure.nonzero()[0]:
+        x, y = points[i]
+        at = (float(x), float(y))
+        inside[i] = cv2.pointPolygonTest(quads[i].astype(np.float32), at, False) >= 0
+    return inside
+
+
+def _overlapping(quads: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Which hypotheses (M, 4, 2) overlap the plate k: the centre of either inside the other."""
+    many = np.broadcast_to(k, quads.shape)
+    centre = np.broadcast_to(k.mean(axis=0), (len(quads), 2))
+    return _inside(quads.mean(axis=1), many) | _inside(centre, quads)
+
+
+def _corners(grey: np.ndarray, sums, params: PlateParams, scale: float = 1.0):
+    """Harris corners of ``grey`` from its Sobel sums: at harris_stride on the full image, at
+    every pixel on one shrunk by ``scale`` (the suppression radius shrunk with it)."""
+    return harris_corners(
+        grey,
+        params.harris_k,
+        params.harris_sigma,
+        threshold_rel=params.harris_threshold_rel,
+        threshold_abs=params.harris_threshold_abs,
+        nms_px=max(1, round(params.harris_nms_px * scale)),
+        max_corners=params.max_corners,
+        gradients=sums,
+        stride=params.harris_stride if scale == 1.0 else 1,
+    )
+
+
+def _coarse_candidates(grey: np.ndarray, params: PlateParams) -> tuple[int, np.ndarray]:
+    """Corners and rectangle hypotheses found on the image shrunk by corner_scale (lengths
+    and the corner threshold scaled with it), in the full image's pixels."""
+    f = params.corner_scale
+    small = cv2.resize(grey, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)
+    sums = sobel_sums(small)
+    corners = _corners(small, sums, params, f)
+    if len(corners) < 3:
+        return len(corners), np.zeros((0, 4, 2))
+    scaled = replace(
+        params,
+        width_range_px=tuple(v * f for v in params.width_range_px),
+        min_height_px=params.min_height_px * f,
+    )
+    _, quads = candidates(corners.points_px, *sums, scaled)
+    # a small pixel's centre is at (i + 0.5) / f - 0.5 in the full image
+    return len(corners), (quads + 0.5) / f - 0.5
+
+
+def _search(image, camera, params: PlateParams) -> tuple[list[PlateDetection], NoPlate | None]:
+    """Steps 1-6 of the module: the plates found, best first, or why there is none."""
+    if not isinstance(params, PlateParams):
+        raise ParameterError(f"params is a {type(params).__name__}; give PlateParams(...)")
+    grey = _frame(image, camera)
+    sx, sy = sobel_sums(grey)
+    if params.corner_scale == 1.0:
+        corners = _corners(grey, (sx, sy), params)
+        n_corners = len(corners)
+        quads = candidates(corners.points_px, sx, sy, params)[1] if n_corners >= 3 else ()
+    else:
+        n_corners, quads = _coarse_candidates(grey, params)
+    if n_corners < 3:
+        return [], NoPlate(NoPlateReason.NO_CORNERS, f"{n_corners} corners")
+    if len(quads) == 0:
+        return [], NoPlate(NoPlateReason.NO_RECTANGLE, f"{n_corners} corners, no rectangle")
+    kept: list[tuple[float, np.ndarray, Measures]] = []
+    # hypotheses of a plate found, or of a rectangle turned down, are not looked at again
+    skip = np.zeros(len(quads), bool)
+    tried = 0
+    for i, q in enumerate(quads):
+        if tried >= params.max_refine:
+            break
+        if skip[i]:
+            continue
+        tried += 1
+        skip |= _same_as(quads, q)
+        if blank(grey, q, params):
+            continue  # a door handle, a blank panel: not worth refining
+        r = refine(grey, q, sx, sy, params, camera)
+        if r is None or not quad_ok(r, params):
+            continue
+        m = inspect(grey, r, sx, sy, params)
+        if m.contrast < params.min_contrast or m.support.min() < params.min_outline_support:
+            continue
+        # Writing on it. Glare may have washed some of it out, and is reported; all of it,
+        # only on a plate large enough (twice min_height_px) to have shown writing.
+        written = params.ink_range[0] <= m.ink <= params.ink_range[1]
+        height = (np.hypot(*(r[3] - r[0])) + np.hypot(*(r[2] - r[1]))) / 2
+        washed = m.glare.glare and (m.ink > 0 or height >= 2 * params.min_height_px)
+        if not (written or washed):
+            continue
+        s = score(m, params)
+        if s >= params.min_score:
+            kept.append((s, r, m))
+            skip |= _overlapping(quads, r)
+    if not kept:
+        detail = f"{n_corners} corners, {len(quads)} rectangles, {tried} looked at"
+        return [], NoPlate(NoPlateReason.NOT_A_PLATE, detail)
+    kept.sort(key=lambda k: -k[0])
+    plates = [
+        PlateDetection(
+            tuple((float(x), float(y)) for x, y in r),
+            s,
+            tuple(m.support.tolist()),
+            m.contrast,
+            m.ink,
+            m.glare.glare,
+            m.glare.advice,
+            m.glare.saturated_frac,
+        )
+        for s, r, m in kept
+    ]
+    return plates, None
+
+
+def detect_plates(
+    image: np.ndarray, *, camera: CameraModel | None = None, params: PlateParams = DEFAULT_PARAMS
+) -> tuple[PlateDetection, ...]:
+    """Every plate in an image, best first, none overlapping another.
+
+    Args:
+        image: uint8 grey (H, W) or BGR (H, W, 3), at least 16 x 16 px.
+        camera: the camera that took it: the sides are then fitted in the undistorted image
+            (the corners are still the input image's pixels); None for no lens distortion.
+        params: see :class:`PlateParams`.
+
+    Returns:
+        The plates found, possibly none.
+
+    Raises:
+        ImageError: an image of the wrong type, dtype or shape, or not of the camera's size.
+        ParameterError: a camera that is not a CameraModel, params that are not PlateParams.
+    """
+    plates, _ = _search(image, camera, params)
+    return tuple(plates)
+
+
+def detect_plate(
+    image: np.ndarray, *, camera: CameraModel | None = None, params: PlateParams = DEFAULT_PARAMS
+) -> PlateDetection | NoPlate:
+    """The best plate in an image, or :class:`NoPlate` with the reason; never raises for a
+    plate that is not there.
+
+    Args, Raises: as :func:`detect_plates`.
+    """
+    plates, none = _search(image, camera, params)
+    return plates[0] if plates else none  # type: ignore[return-value]
+
+
+def rectify_plate(
+    image: np.ndarray,
+    corners_px,
+    size: tuple[int, int] = (300, 120),
+    *,
+    camera: CameraModel | None = None,
+) -> np.ndarray:
+    """The plate as an upright grey crop, for OCR: its outline on the crop's edges.
+
+    Args:
+        image: uint8 grey (H, W) or BGR (H, W, 3).
+        corners_px: TL, TR, BR, BL, (x, y) pixels of the image, shape (4, 2).
+        size: (width, height) of the crop, px (300 x 120: 1 px per mm of a 0.30 x 0.12 m
+            plate).
+        camera: with a camera model, the corners are undistorted and the crop sampled
+            through the lens model, so that the plate's sides come out straight; without,
+            a plain perspective warp (cv2.getPerspectiveTransform, cv2.warpPerspective).
+
+    Returns:
+        uint8 (height, width) grey.
+
+    Raises:
+        ImageError: a bad image, or one not of the camera's size.
+        ParameterError: corners that are not 4 finite (x, y) points, a bad size or camera.
+    """
+    grey = _frame(image, camera)
+    try:
+        q = np.asarray(corners_px, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ParameterError(f"corners_px: {err}; give 4 (x, y) points TL, TR, BR, BL") from err
+    if q.shape != (4, 2) or not np.isfinite(q).all():
+        raise ParameterError(
+            f"corners_px has shape {q.shape}; give 4 finite (x, y) points TL, TR, BR, BL"
+        )
+    ok = isinstance(size, tuple | list) and len(size) == 2
+    ok = ok and all(isinstance(s, int | np.integer) and not isinstance(s, bool) for s in size)
+    if not ok or not 8 <= min(size) <= max(size) <= 4000:
+        raise ParameterError(f"size = {size!r}; give (width, height) in whole px, 8-4000")
+    return warp(grey, q, (int(size[0]), int(size[1])), camera)

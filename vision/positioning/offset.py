@@ -1,0 +1,291 @@
+"""The camera's lateral offset from the corridor's centre line, from its four long corners.
+
+In the corridor frame C (x along the corridor, y left, z up, origin at the camera), a line along
+the corridor at (y, z) is seen at the angle alpha = atan2(z, y) about the corridor axis,
+whatever its distance: the plane through it and the camera contains the x axis. The corridor's
+four long corners, where the floor and the ceiling meet the left and right walls, lie at::
+
+    floor-left (W/2 - o, -h)      floor-right (-W/2 - o, -h)
+    ceiling-left (W/2 - o, H - h) ceiling-right (-W/2 - o, H - h)
+
+for a camera at offset o (left positive) and height h, in a corridor W wide and H high. With the
+two floor corners alone this is the rule "each floor-wall line's slope gives the distance to its
+wall": d = h / tan(-alpha), and o = (d_right - d_left) / 2.
+
+:func:`estimate_offset`:
+
+1. Search: for offsets o on a 2 cm grid, the four predicted corner angles collect evidence from
+   the lines along the corridor within a 0.5-degree kernel. Each corner counts its best line
+   only (the two edges of a seam are one piece of evidence), a line counts its length up to
+   60 px (a line is evidence of a corner or it is not), and the floor's corners count twice as
+   much as the ceiling's: the camera height above the floor is known exactly, and ceilings carry
+   long lines parallel to the corridor (tile seams, light strips).
+
+   Lines along the corridor alone cannot tell a corner from a line parallel to it on the wall:
+   a skirting board's top is the floor corner of a corridor 8 cm less deep, a door's top the
+   ceiling corner of a lower one. Two more kinds of evidence help:
+
+   - The feet of the vertical edges, as half a line each (the best one per floor corner),
+     within the kernel widened by how far the foot's angle moves when the foot is traced a
+     few pixels short or long: door edges stand on the floor, so the foot of one on a side
+     wall lies on that wall's floor corner, below its skirting board.
+   - A line on the floor beside a wall (less than 15 cm from it) takes a third of its evidence
+     off that wall's floor corner: a line there is more likely the floor corner itself, with
+     the skirting board's top the line above it. A preference, not a proof: the line above
+     stays a rival (step 4).
+2. Each corner's line is the longest within 0.8 degrees of where that corner should be.
+3. Least squares of alpha_k = corner_k(o) + delta, with delta a rotation about the corridor axis
+   that the frame fit left, its prior N(0, sd^2) from that fit; Gauss-Newton from the search's
+   offset. Corners that disagree beyond 3 standard deviations are dropped, the least trusted
+   first (ceiling before floor), and the fit repeated.
+4. The standard deviation is the fit's, scaled by sqrt(chi^2 / dof) when that exceeds 1, and
+   at least half the distance to any other offset the search scored nearly as well (one corner
+   line alone cannot tell a corner from a seam or a skirting board parallel to it, so it needs
+   a clear lead over its rivals: twice their score, against 1.25 times for several corners;
+   two ceiling corners count as one floor corner, as in the search).
+   When another peak of the search, more than 8 cm away, scores at least 0.8 times the best,
+   the lines cannot tell which is the corridor's corner: no offset, and the problem says so.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vision.positioning.lines import Segment
+from vision.positioning.vanishing import ALONG, FrameFit, PlaneLines
+
+__all__ = ["CORNERS", "Corner", "OffsetFit", "estimate_offset"]
+
+CORNERS = ("floor-left", "floor-right", "ceiling-left", "ceiling-right")
+_WEIGHT = np.array([1.0, 1.0, 0.5, 0.5])  # floor counts twice the ceiling
+_GRID_M = 0.02
+_SEARCH_RAD = math.radians(0.5)
+_CORNER_RAD = math.radians(0.8)
+_FULL_PX = 60.0
+_FOOT_PX = 30.0  # a vertical edge's foot: half a corner line
+_BESIDE_M = 0.15  # a line on the floor this close to a wall counts against its floor corner,
+_BESIDE_SHARE = 1 / 3  # with this share of its evidence: a preference, not a proof
+_RIVAL_M = 0.04  # offsets closer than this to the best are the same answer
+_TIE = 0.8  # a separate peak scoring this share of the best: the lines cannot tell
+
+
+@dataclass(frozen=True)
+class Corner:
+    """A long corner of the corridor that was found.
+
+    Attributes:
+        name: "floor-left", "floor-right", "ceiling-left" or "ceiling-right".
+        y_m, z_m: where the fitted offset puts it in the corridor frame (relative to the
+            camera, left and up positive).
+        segment: the image line taken for it (distorted px).
+    """
+
+    name: str
+    y_m: float
+    z_m: float
+    segment: Segment
+
+
+@dataclass(frozen=True)
+class OffsetFit:
+    """The offset (m, left positive) and its standard deviation, or None and why."""
+
+    offset_m: float | None
+    sd_m: float | None
+    corners: tuple[Corner, ...]
+    problem: str | None
+
+
+def _wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _corner_angles(W: float, H: float, h: float, o) -> np.ndarray:
+    """(len(o), 4) angles about the corridor axis of the four corners for offsets o."""
+    o = np.atleast_1d(np.asarray(o, dtype=np.float64))[:, None]
+    y = np.array([W / 2, -W / 2, W / 2, -W / 2]) - o
+    z = np.array([-h, -h, H - h, H - h])
+    return np.arctan2(z, y)
+
+
+def along_angles(lines: PlaneLines, M: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Angle about the corridor axis, atan2(z, y) in C, of the lines idx along the corridor."""
+    nC = lines.normal[idx] @ M
+    mC = lines.mid[idx] @ M
+    yz = np.stack([nC[:, 2], -nC[:, 1]], axis=1)  # the line's (y, z) up to sign
+    yz *= np.sign((yz * mC[:, 1:]).sum(axis=1))[:, None]  # the side its midpoint is on
+    return np.arctan2(yz[:, 1], yz[:, 0])
+
+
+def _ties(score: np.ndarray, best: int) -> np.ndarray:
+    """Grid indices of the search's other peaks, more than 2 _RIVAL_M from the best, that score
+    at least _TIE times as much."""
+    high = np.nonzero(score >= _TIE * score[best])[0]
+    high = high[np.abs(high - best) * _GRID_M > 2 * _RIVAL_M]
+    if not len(high) or not score[best] > 0:
+        return high[:0]
+    padded = np.concatenate([[-np.inf], score, [-np.inf]])
+    return high[(score[high] >= padded[high]) & (score[high] > padded[high + 2])]
+
+
+def _fit(W, H, h, ks, a_meas, sg, o, sd_rot):
+    """Step 3 for the corners ks: (o, sd of o, chi^2, normalised residuals)."""
+    z = np.array([-h, -h, H - h, H - h])[ks]
+    side = np.array([W / 2, -W / 2, W / 2, -W / 2])[ks]
+    wt = 1.0 / (sg * sg)
+    prior = 1.0 / sd_rot**2
+    delta, det, a22 = 0.0, 0.0, 0.0
+    for _ in range(8):
+        y = side - o
+        res = _wrap(a_meas - np.arctan2(z, y) - delta)
+        g = z / (y * y + z * z)  # d alpha / d o
+        # the 2 x 2 normal equations in (o, delta), the prior on delta included
+        a11, a12 = float((wt * g * g).sum()), float((wt * g).sum())
+        a22 = float(wt.sum()) + prior
+        b1, b2 = float((wt * g * res).sum()), float((wt * res).sum()) - delta * prior
+        det = a11 * a22 - a12 * a12
+        if det <= 0:
+            break
+        step = (a22 * b1 - a12 * b2) / det
+        o, delta = o + step, delta + (a11 * b2 - a12 * b1) / det
+        if abs(step) < 1e-7:
+            break
+    res = _wrap(a_meas - np.arctan2(z, side - o) - delta)
+    chi2 = float((wt * res * res).sum()) + delta**2 * prior
+    sd = math.sqrt(a22 / det) if det > 0 else math.inf
+    dof = len(ks) - 1  # len(ks) + 1 residuals, 2 unknowns
+    if dof > 0 and chi2 > dof:
+        sd *= math.sqrt(chi2 / dof)
+    return o, sd, chi2, res / sg
+
+
+def _foot_evidence(feet, M: np.ndarray, floor: np.ndarray, sd_rad: float) -> np.ndarray:
+    """(G, 2): for each offset, the kernel of the best foot for the left and the right floor
+    corner, whose angles for the offsets are ``floor`` (G, 2). A foot below the horizon, its
+    ray r in C, is seen at the angle atan2(r_z, r_y) about the corridor axis; the kernel is
+    widened by how far that angle moves for a foot sd_rad off along its edge."""
+    at, sd = [], []
+    # a handful of feet: plain numbers beat array calls
+    for rx, ry, rz in (np.asarray(feet, dtype=np.float64).reshape(-1, 3) @ M).tolist():
+        if rz >= 0:
+            continue  # above the horizon: not on the floor
+        s2 = ry * ry + rz * rz
+        # the ray turned sd_rad up its edge turns the angle by sd_rad |ry| (s2 + rx^2) / (rho s2)
+        moved = sd_rad * abs(ry) * (s2 + rx * rx) / (math.hypot(rx, ry) * s2)
+        at.append(math.atan2(rz, ry))
+        sd.append(math.hypot(_SEARCH_RAD, moved))
+    if not at:
+        return np.zeros(floor.shape)
+    d = (np.array(at) - floor[:, :, None]) / np.array(sd)  # (G, 2, K), all in (-pi, 0)
+    return np.exp(-0.5 * d * d).max(axis=2)
+
+
+def _beside(alpha: np.ndarray, w: np.ndarray, W: float, h: float, grid, kernel) -> np.ndarray:
+    """(G, 2): for each offset, the longest line (up to 60 px) on the floor beside the left
+    and the right wall, less than _BESIDE_M from it, that is not at the floor corner.
+
+    alpha, w: the lines below the horizon; kernel: (G, 2, L) their kernel weights for the
+    floor corners."""
+    y = -h / np.tan(alpha)  # where each line lies, on the floor
+    walls = np.array([W / 2, -W / 2]) - grid[:, None]  # (G, 2)
+    gap = (walls[:, :, None] - y) * np.array([1.0, -1.0])[:, None]  # into the floor
+    near = (gap > 0) & (gap < _BESIDE_M)
+    return (near * (1.0 - kernel) * w).max(axis=2)
+
+
+def estimate_offset(
+    lines: PlaneLines,
+    fit: FrameFit,
+    width_m: float,
+    height_m: float,
+    camera_height_m: float,
+    feet: np.ndarray | None = None,
+    foot_sd_rad: float = 0.005,
+) -> OffsetFit:
+    """The camera's offset from the centre line (the method in the module docstring).
+
+    Args:
+        lines: the image's lines.
+        fit: their Manhattan frame (lines along the corridor are family ALONG).
+        width_m, height_m: the corridor's width W and height H.
+        camera_height_m: the camera's height h above the floor.
+        feet: (K, 3) rays (camera frame) through the lower ends of the vertical edges that end
+            inside the image, or None.
+        foot_sd_rad: how far a foot may be off along its edge, as an angle from the camera
+            (rad): a few pixels over the focal length.
+    """
+    W, H, h = width_m, height_m, camera_height_m
+    idx = np.nonzero(fit.family == ALONG)[0]
+    if len(idx) == 0:
+        return OffsetFit(None, None, (), "no lines along the corridor: no offset")
+    if not 0 < h < H:
+        return OffsetFit(None, None, (), f"camera height {h} m is not inside the corridor")
+    alpha = along_angles(lines, fit.M, idx)
+    w = lines.length[idx]
+    grid = np.arange(-W / 2 + 0.05, W / 2 - 0.05 + 1e-9, _GRID_M)
+    predicted = _corner_angles(W, H, h, grid)  # (G, 4)
+    score = np.zeros(len(grid))
+    # a line below the horizon can only be a floor corner, one above it a ceiling corner
+    for floor, ks in ((True, slice(0, 2)), (False, slice(2, 4))):
+        on = (alpha < 0) == floor
+        a, wk = alpha[on], np.minimum(w[on], _FULL_PX)
+        if not len(a):
+            continue
+        # (G, 2, L); lines and corners on one side of the horizon: no wrapping
+        d = (a - predicted[:, ks, None]) * (1.0 / _SEARCH_RAD)
+        kernel = np.exp(-0.5 * d * d)
+        score += (kernel * wk).max(axis=2) @ _WEIGHT[ks]
+        if floor:
+            score -= _BESIDE_SHARE * _beside(a, wk, W, h, grid, kernel) @ _WEIGHT[ks]
+    if feet is not None and len(feet):
+        foot = _foot_evidence(feet, fit.M, predicted[:, :2], foot_sd_rad)
+        score += _FOOT_PX * (foot @ _WEIGHT[:2])
+    best_g = int(np.argmax(score))
+    o = float(grid[best_g])
+    ties = _ties(score, best_g)
+    if len(ties):
+        others = ", ".join(f"{grid[t]:+.2f}" for t in ties)
+        return OffsetFit(
+            None,
+            None,
+            (),
+            f"lines parallel to the corridor's corners fit offsets {o:+.2f} m and {others} m "
+            "about as well: cannot tell which are its corners, no offset",
+        )
+    near_corner = np.abs(_wrap(alpha[None, :] - _corner_angles(W, H, h, o)[0][:, None]))
+    picked = []  # (corner, line index, alpha, sd)
+    for k in range(len(CORNERS)):
+        near = np.nonzero(near_corner[k] < _CORNER_RAD)[0]
+        if len(near):
+            best = near[np.argmax(w[near])]
+            # a line's angle about the corridor axis is about as good as its direction
+            sd = math.sqrt(float(lines.var[idx[best]])) * max(fit.scale, 1.0)
+            picked.append((k, int(idx[best]), float(alpha[best]), sd))
+    if not picked:
+        return OffsetFit(None, None, (), "no floor or ceiling corner of the corridor: no offset")
+    ks = np.array([p[0] for p in picked])
+    a_meas = np.array([p[2] for p in picked])
+    sg = np.array([p[3] for p in picked])
+    sd_rot = max(math.sqrt(fit.cov[0, 0]) if fit.cov is not None else 0.01, 3e-4)
+    keep = np.arange(len(picked))
+    while True:
+        o, sd_o, chi2, res = _fit(W, H, h, ks[keep], a_meas[keep], sg[keep], o, sd_rot)
+        if len(keep) < 2 or chi2 <= 9.0 * (len(keep) - 1):
+            break
+        trust = _WEIGHT[ks[keep]] - 1e-3 * np.abs(res)  # ceiling first, then the furthest off
+        keep = np.delete(keep, int(np.argmin(trust)))
+    if not abs(o) < W / 2:
+        return OffsetFit(None, None, (), f"the offset fit left the corridor ({o:.2f} m)")
+    lead = 0.5 if _WEIGHT[ks[keep]].sum() <= 1.0 else 0.8  # one floor corner's worth, or more
+    rivals = (np.abs(grid - grid[best_g]) > _RIVAL_M) & (score > lead * score[best_g])
+    if rivals.any():
+        sd_o = max(sd_o, float(np.abs(grid[rivals] - o).max()) / 2)
+    y = np.array([W / 2, -W / 2, W / 2, -W / 2]) - o
+    z = np.array([-h, -h, H - h, H - h])
+    corners = []
+    for i in keep:
+        k, line = picked[i][0], picked[i][1]
+        segment = Segment(*map(float, lines.image[line]))
+        corners.append(Corner(CORNERS[k], float(y[k]), float(z[k]), segment))
+    return OffsetFit(float(o), float(sd_o), tuple(corners), None)
