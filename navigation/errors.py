@@ -6,7 +6,10 @@ The tree::
      ├── ConfigError(NavigationError, ValueError)    a bad mailbot.toml key or value
      ├── UsageError(NavigationError, ValueError)     a command-line or call argument out of range
      ├── DatasetError(NavigationError, ValueError)   a data set to evaluate that cannot be used
-     └── DatasetWriteError(NavigationError, OSError) a simulated data set that cannot be written
+     ├── DatasetWriteError(NavigationError, OSError) a simulated data set that cannot be written
+     ├── WorldError(NavigationError, ValueError)     a map file that cannot be used
+     └── InvalidTransition(NavigationError, ValueError)  an event the mission's table does not
+                                                         allow in its state (a bug, not input)
 """
 
 
@@ -29,3 +32,11 @@ class DatasetWriteError(NavigationError, OSError):
 
 class UsageError(NavigationError, ValueError):
     """An argument out of range: a frame count, a seed, a duration."""
+
+
+class WorldError(NavigationError, ValueError):
+    """A map file that is missing, not TOML, or has a missing or contradictory field."""
+
+
+class InvalidTransition(NavigationError, ValueError):
+    """An event that the mission's table does not allow in the current state."""

@@ -1,27 +1,32 @@
-"""Poses in the plane of the map (REP-103: x forward along the corridor, y left, yaw
+"""Poses in the plane of the map (REP-103: x along the corridor from the home end, y left, yaw
 counter-clockwise positive; metres and radians): the one pose type of navigation, composition,
-inversion and the one angle wrap.
+inversion, the one angle wrap, and :func:`as_pose`, which turns a pose from elsewhere (the
+driver's ``Pose2D`` and ``Odometry``, a 3-sequence) into a :class:`Pose` at the boundary.
 """
 
 import math
 import numbers
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from navigation.errors import UsageError
 
-__all__ = ["Pose", "PoseSd", "compose", "invert", "wrap_angle"]
+__all__ = ["Pose", "PoseSd", "as_pose", "compose", "invert", "wrap_angle"]
 
 
 def wrap_angle(a: float) -> float:
-    """An angle in (-pi, pi] (radians)."""
+    """The angle ``a`` (radians) wrapped into (-pi, pi]: ``a`` minus the nearest multiple of
+    2 pi (IEEE remainder), with -pi mapped to +pi."""
     r = math.remainder(a, math.tau)
     return math.pi if r <= -math.pi else r
 
 
-@dataclass(frozen=True)
-class Pose:
-    """A planar pose: x, y in metres, yaw in radians (counter-clockwise, REP-103)."""
+class Pose(NamedTuple):
+    """A planar pose: x, y in metres, yaw in radians (counter-clockwise, REP-103).
+
+    Immutable, with named fields, and a tuple too (``x, y, yaw = pose``): the records and their
+    JSON keep poses as three numbers, and so does every pose that crosses into this package.
+    """
 
     x_m: float
     y_m: float
@@ -52,8 +57,13 @@ def invert(a: Pose) -> Pose:
     return Pose(-c * a.x_m - s * a.y_m, s * a.x_m - c * a.y_m, wrap_angle(-a.yaw_rad))
 
 
-def _as_pose(value: Any, what: str) -> Pose:
-    """A Pose from a Pose, anything with x_m, y_m, yaw_rad (an Odometry) or (x, y, yaw)."""
+def as_pose(value: Any, what: str) -> Pose:
+    """A Pose from a Pose, anything with ``x_m``, ``y_m``, ``yaw_rad`` (the driver's ``Pose2D``
+    and ``Odometry``) or ``(x, y, yaw)``; yaw wrapped into (-pi, pi].
+
+    Raises:
+        UsageError: not three finite numbers, naming ``what``.
+    """
     if all(hasattr(value, n) for n in ("x_m", "y_m", "yaw_rad")):
         x, y, yaw = value.x_m, value.y_m, value.yaw_rad
     else:

@@ -16,15 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from navigation.errors import NavigationError
+from navigation.errors import WorldError
+from navigation.geometry import Pose
 
 __all__ = ["Door", "Person", "Plate", "World", "WorldError", "default_world", "load_world"]
 
 WALLS = ("left", "right", "end")
-
-
-class WorldError(NavigationError, ValueError):
-    """A map file that is missing, not TOML, or has a missing or contradictory field."""
 
 
 @dataclass(frozen=True)
@@ -78,7 +75,7 @@ class World:
     length_m: float
     width_m: float
     height_m: float
-    home: tuple[float, float, float]  # x_m, y_m, yaw_rad
+    home: Pose
     lights_x_m: tuple[float, ...]
     doors: tuple[Door, ...]
     people: tuple[Person, ...]
@@ -225,7 +222,7 @@ def _parse(data: dict, source: str) -> World:
         length,
         width,
         height,
-        (hx, hy, hyaw),
+        Pose(hx, hy, hyaw),
         lights,
         tuple(doors),
         tuple(people),

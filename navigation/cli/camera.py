@@ -15,40 +15,17 @@ import argparse
 import math
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from navigation.cli._common import print_json, progress_bar
+from navigation.io import read_image
 from navigation.report.calibration import write_calibration_report
 from vision.calibration import ChessboardPattern, calibrate, detect_corners, verify
 from vision.camera import CameraModel
 from vision.errors import CameraModelError, ImageError
 from vision.units import measure_between
 
-__all__ = ["add_parsers", "load_camera", "read_image"]
-
-
-def read_image(path: Path) -> np.ndarray:
-    """An 8-bit image file as grey.
-
-    Raises:
-        ImageError: for a file that is missing, not an image, or not 8-bit, naming the file.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise ImageError(f"{path}: no such image file")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None:
-        raise ImageError(
-            f"{path}: not a readable image (OpenCV cannot decode it); replace it with a PNG or "
-            "JPEG, or leave it out"
-        )
-    if image.dtype != np.uint8:
-        raise ImageError(f"{path}: {image.dtype} image; convert it to 8-bit first")
-    if image.ndim == 3:
-        code = cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY
-        image = cv2.cvtColor(image, code)
-    return image
+__all__ = ["add_parsers", "load_camera"]
 
 
 def load_camera(path: Path) -> CameraModel:
@@ -67,7 +44,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     pattern = ChessboardPattern.parse(args.pattern, args.square_mm / 1000.0)
     detections = []
     for path in progress_bar("corners")(args.images, len(args.images)):
-        image = read_image(path)
+        image = read_image(path, colour="grey")
         try:
             detections.append(detect_corners(image, pattern))
         except ImageError as err:
@@ -117,7 +94,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 def _measure(args: argparse.Namespace) -> int:
     camera = load_camera(args.camera)
-    image = read_image(args.image)
+    image = read_image(args.image, colour="grey")
     height, width = image.shape[:2]
     if (width, height) != camera.size:
         raise CameraModelError(

@@ -5,7 +5,7 @@ with a predicate that says when it is done (see docs/mission.md for the laws and
 import math
 from dataclasses import dataclass
 
-from navigation._validate import _check_numbers
+from navigation._validate import check_numbers
 from navigation.errors import ConfigError, UsageError
 from navigation.geometry import Pose, PoseSd, wrap_angle
 
@@ -86,7 +86,7 @@ class ControlParams:
     position_tolerance_m: float = 0.01
 
     def __post_init__(self) -> None:
-        _check_numbers(self, "control")
+        check_numbers(self, "control")
         for name in ("cruise_speed_m_s", "centring_speed_m_s", "approach_speed_m_s"):
             if getattr(self, name) > self.max_speed_m_s:
                 raise ConfigError(

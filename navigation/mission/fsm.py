@@ -14,6 +14,8 @@ mission was, and ``RESUME`` goes back there.
 from dataclasses import dataclass
 from enum import Enum
 
+from navigation.errors import InvalidTransition
+
 __all__ = [
     "ACTIVE",
     "TABLE",
@@ -143,10 +145,6 @@ _ROWS += [
 
 TABLE: dict[tuple[State, Event], Transition] = {(t.source, t.event): t for t in _ROWS}
 assert len(TABLE) == len(_ROWS), "the table has two rows for one (state, event)"
-
-
-class InvalidTransition(ValueError):
-    """An event that the table does not allow in the current state."""
 
 
 def step(state: State, event: Event, resume_to: State | None = None) -> tuple[State, Transition]:

@@ -8,9 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from navigation._validate import _check_numbers
+from navigation._validate import check_numbers
 from navigation.errors import UsageError
-from navigation.geometry import Pose, PoseSd, _as_pose, compose, invert, wrap_angle
+from navigation.geometry import Pose, PoseSd, as_pose, compose, invert, wrap_angle
 
 __all__ = ["FusionParams", "PoseFuser", "vision_measurements"]
 # PoseFuser: vision is not used within this angle of facing a side wall (|heading| < 45 deg is
@@ -52,7 +52,7 @@ class FusionParams:
     gate_sigma: float = 5.0
 
     def __post_init__(self) -> None:
-        _check_numbers(self, "fusion", infinite_ok=("gate_sigma",))
+        check_numbers(self, "fusion", infinite_ok=("gate_sigma",))
 
 
 def vision_measurements(view: Any) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
@@ -122,8 +122,8 @@ class PoseFuser:
             UsageError: a pose that is not three finite numbers.
         """
         self.params = params if params is not None else FusionParams()
-        start = _as_pose(start_pose_map, "start_pose_map")
-        self._odom = _as_pose(start_odom, "start_odom")
+        start = as_pose(start_pose_map, "start_pose_map")
+        self._odom = as_pose(start_odom, "start_odom")
         self._T = compose(start, invert(self._odom))
         p = self.params
         self._P = np.diag([p.start_y_sd_m**2, p.start_yaw_sd_rad**2])
@@ -170,7 +170,7 @@ class PoseFuser:
         Returns:
             The map pose now.
         """
-        self._advance(_as_pose(odom_xy_yaw, "odometry"))
+        self._advance(as_pose(odom_xy_yaw, "odometry"))
         return self.pose
 
     def correct(
@@ -195,7 +195,7 @@ class PoseFuser:
         Raises:
             UsageError: a measurement that is not (finite value, positive finite sd).
         """
-        frame = _as_pose(odom_at_frame, "odom_at_frame")
+        frame = as_pose(odom_at_frame, "odom_at_frame")
         measured = [
             (row, _measurement(m, name))
             for row, m, name in ((0, offset, "offset"), (1, heading, "heading"))

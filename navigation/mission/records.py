@@ -7,15 +7,21 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from navigation.errors import UsageError
+from navigation.geometry import Pose
 
-__all__ = ["READ_STATUSES", "ReadRecord", "TransitionRecord"]
+__all__ = [
+    "READ_STATUSES",
+    "ReadRecord",
+    "TransitionRecord",
+    "checked_pose",
+    "pose_json",
+    "rounded",
+]
 
 READ_STATUSES = ("match", "ambiguous", "unknown", "no plate", "glare")
 
-Pose = tuple[float, float, float]
 
-
-def _r(value: float | None, digits: int) -> float | None:
+def rounded(value: float | None, digits: int) -> float | None:
     """A float for JSON: rounded, None for None, NaN or infinity."""
     if value is None:
         return None
@@ -23,14 +29,23 @@ def _r(value: float | None, digits: int) -> float | None:
     return round(value, digits) if math.isfinite(value) else None
 
 
-def _pose_json(pose: Pose | None) -> dict | None:
+def pose_json(pose: Pose | None) -> dict | None:
+    """A pose for JSON: ``{"x_m", "y_m", "yaw_deg"}``, rounded; None for None."""
     if pose is None:
         return None
-    return {"x_m": _r(pose[0], 4), "y_m": _r(pose[1], 4), "yaw_deg": _r(math.degrees(pose[2]), 3)}
+    return {
+        "x_m": rounded(pose[0], 4),
+        "y_m": rounded(pose[1], 4),
+        "yaw_deg": rounded(math.degrees(pose[2]), 3),
+    }
 
 
-def _pose(value: Sequence[float] | None, name: str, optional: bool = False) -> Pose | None:
-    """A pose as a tuple of three floats, checked."""
+def checked_pose(value: Sequence[float] | None, name: str, optional: bool = False) -> Pose | None:
+    """A :class:`Pose` of three floats from any 3-sequence, checked (None if ``optional``).
+
+    Raises:
+        UsageError: not three numbers, naming ``name``.
+    """
     if value is None and optional:
         return None
     try:
@@ -39,7 +54,7 @@ def _pose(value: Sequence[float] | None, name: str, optional: bool = False) -> P
         raise UsageError(f"{name} = {value!r}: give a pose (x_m, y_m, yaw_rad)") from err
     if len(pose) != 3:
         raise UsageError(f"{name} = {value!r}: give a pose of 3 numbers (x_m, y_m, yaw_rad)")
-    return pose  # type: ignore[return-value]
+    return Pose(*pose)
 
 
 @dataclass(frozen=True)
@@ -63,7 +78,7 @@ class TransitionRecord:
 
     def to_json(self) -> dict:
         return {
-            "t_s": _r(self.t_s, 3),
+            "t_s": rounded(self.t_s, 3),
             "source": self.source,
             "event": self.event,
             "target": self.target,
@@ -104,12 +119,12 @@ class ReadRecord:
 
     def to_json(self) -> dict:
         return {
-            "t_s": _r(self.t_s, 3),
+            "t_s": rounded(self.t_s, 3),
             "door_id": self.door_id,
             "status": self.status,
             "text": self.text,
             "person": self.person,
-            "score": _r(self.score, 4),
+            "score": rounded(self.score, 4),
             "votes": int(self.votes),
             "frames": int(self.frames),
         }

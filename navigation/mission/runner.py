@@ -223,7 +223,7 @@ class Mission:
         params: MissionParams = MissionParams(),
         mail_taken: Callable[[], bool] = lambda: False,
         observer: MissionObserver | None = None,
-        start_pose: tuple[float, float, float] | None = None,
+        start_pose: Pose | None = None,
         camera_model: CameraModel = THESIS_CAMERA,
     ) -> None:
         self.world = world
@@ -237,9 +237,9 @@ class Mission:
         self.observer = observer or MissionObserver()
         self.camera_model = camera_model
         self.state = State.IDLE
-        self._start = start_pose or world.home
+        self._start = world.home if start_pose is None else Pose(*start_pose)
         # the start's y and yaw are unknown to the robot: it assumes the centre line
-        self.fuser = PoseFuser((self._start[0], 0.0, 0.0), params.fusion)
+        self.fuser = PoseFuser(Pose(self._start.x_m, 0.0, 0.0), params.fusion)
         self._cancel = threading.Event()
         self._estop = threading.Event()
         self._transitions: list[TransitionRecord] = []
@@ -501,7 +501,7 @@ class Mission:
         if abs(pose.y_m) > c.centred_offset_m:
             lead = max(p.centring_lead_m, 2 * abs(pose.y_m))
             # stay near home, short of the first door: back onto the line when ahead of it
-            ahead = pose.x_m + lead <= self._start[0] + p.centring_room_m
+            ahead = pose.x_m + lead <= self._start.x_m + p.centring_room_m
             target = pose.x_m + lead if ahead else pose.x_m - lead
             return self._route(pose, (target, 0.0), 0.0)
         if abs(pose.yaw_rad) > math.radians(3):
@@ -520,7 +520,7 @@ class Mission:
         if self._unsure < 2:
             return []
         self._unsure = 0
-        room = self._start[0] + self.params.centring_room_m
+        room = self._start.x_m + self.params.centring_room_m
         step = 0.25 if pose.x_m + 0.25 <= room else -0.25
         return self._route(pose, (pose.x_m + step, pose.y_m), 0.0)
 

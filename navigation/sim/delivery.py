@@ -212,7 +212,7 @@ def run_delivery(
     clock: Clock = Clock() if realtime else VirtualClock()
     sim_cfg = replace(board_config, seed=scenario.seed)
     t0 = [0.0]
-    start = Pose(*scenario.start_pose)
+    start = scenario.start_pose
     wall0 = time.perf_counter()
     own_reader = reader is None
     reader = reader or PlateReader(directory_from_world(scenario.world), engine)

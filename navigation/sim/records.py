@@ -12,7 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from navigation.errors import UsageError
-from navigation.mission.records import Pose, ReadRecord, TransitionRecord, _pose, _pose_json, _r
+from navigation.geometry import Pose
+from navigation.mission.records import (
+    ReadRecord,
+    TransitionRecord,
+    checked_pose,
+    pose_json,
+    rounded,
+)
 from texture.knn import wilson_interval
 
 __all__ = ["KeyFrame", "MissionRecord", "TrackPoint", "TrialsSummary", "summarise"]
@@ -38,15 +45,15 @@ class TrackPoint:
 
     def __post_init__(self) -> None:
         for name in ("true", "odom", "est"):
-            object.__setattr__(self, name, _pose(getattr(self, name), name))
+            object.__setattr__(self, name, checked_pose(getattr(self, name), name))
 
     def to_json(self) -> dict:
         return {
-            "t_s": _r(self.t_s, 3),
+            "t_s": rounded(self.t_s, 3),
             "state": self.state,
-            "true": _pose_json(self.true),
-            "odom": _pose_json(self.odom),
-            "est": _pose_json(self.est),
+            "true": pose_json(self.true),
+            "odom": pose_json(self.odom),
+            "est": pose_json(self.est),
         }
 
 
@@ -110,7 +117,7 @@ class KeyFrame:
     def to_json(self, index: int) -> dict:
         """Time, kind, caption and file name (the image itself goes to the file)."""
         return {
-            "t_s": _r(self.t_s, 3),
+            "t_s": rounded(self.t_s, 3),
             "kind": self.kind,
             "caption": self.caption,
             "file": self.file_name(index),
@@ -163,9 +170,9 @@ class MissionRecord:
         for name in ("transitions", "track", "readings", "keyframes"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         object.__setattr__(
-            self, "final_pose_error", _pose(self.final_pose_error, "final_pose_error", True)
+            self, "final_pose_error", checked_pose(self.final_pose_error, "final_pose_error", True)
         )
-        object.__setattr__(self, "start_pose", _pose(self.start_pose, "start_pose", True))
+        object.__setattr__(self, "start_pose", checked_pose(self.start_pose, "start_pose", True))
         if self.centring_error is not None:
             ce = tuple(abs(float(v)) for v in self.centring_error)
             if len(ce) != 2:
@@ -201,21 +208,21 @@ class MissionRecord:
             "reason": self.reason,
             "failure_cause": self.failure_cause,
             "seed": self.seed,
-            "start_pose": _pose_json(self.start_pose),
-            "time_s": _r(self.time_s, 3),
-            "wall_time_s": _r(self.wall_time_s, 3),
-            "speedup": _r(self.speedup, 3),
-            "distance_m": _r(self.distance_m, 4),
+            "start_pose": pose_json(self.start_pose),
+            "time_s": rounded(self.time_s, 3),
+            "wall_time_s": rounded(self.wall_time_s, 3),
+            "speedup": rounded(self.speedup, 3),
+            "distance_m": rounded(self.distance_m, 4),
             "final_pose_error": None
             if self.final_pose_error is None
             else {
-                "dx_m": _r(self.final_pose_error[0], 4),
-                "dy_m": _r(self.final_pose_error[1], 4),
-                "dyaw_deg": _r(math.degrees(self.final_pose_error[2]), 3),
+                "dx_m": rounded(self.final_pose_error[0], 4),
+                "dy_m": rounded(self.final_pose_error[1], 4),
+                "dyaw_deg": rounded(math.degrees(self.final_pose_error[2]), 3),
             },
             "centring_error": None
             if ce is None
-            else {"heading_deg": _r(math.degrees(ce[0]), 3), "offset_m": _r(ce[1], 4)},
+            else {"heading_deg": rounded(math.degrees(ce[0]), 3), "offset_m": rounded(ce[1], 4)},
             "transitions": [t.to_json() for t in self.transitions],
             "readings": [r.to_json() for r in self.readings],
         }
@@ -270,19 +277,19 @@ class TrialsSummary:
         return {
             "trials": self.trials,
             "successes": self.successes,
-            "success_rate": _r(self.success_rate, 4),
-            "success_ci95": [_r(v, 4) for v in self.success_ci],
+            "success_rate": rounded(self.success_rate, 4),
+            "success_ci95": [rounded(v, 4) for v in self.success_ci],
             "right_doors": self.right_doors,
-            "right_door_rate": _r(self.right_door_rate, 4),
-            "right_door_ci95": [_r(v, 4) for v in self.right_door_ci],
-            "time_median_s": _r(self.time_median_s, 3),
-            "time_p90_s": _r(self.time_p90_s, 3),
-            "speedup_median": _r(self.speedup_median, 3),
+            "right_door_rate": rounded(self.right_door_rate, 4),
+            "right_door_ci95": [rounded(v, 4) for v in self.right_door_ci],
+            "time_median_s": rounded(self.time_median_s, 3),
+            "time_p90_s": rounded(self.time_p90_s, 3),
+            "speedup_median": rounded(self.speedup_median, 3),
             "centring_n": self.centring_n,
-            "heading_max_deg": _r(self.heading_max_deg, 3),
-            "heading_median_deg": _r(self.heading_median_deg, 3),
-            "offset_max_cm": _r(self.offset_max_cm, 2),
-            "offset_median_cm": _r(self.offset_median_cm, 2),
+            "heading_max_deg": rounded(self.heading_max_deg, 3),
+            "heading_median_deg": rounded(self.heading_median_deg, 3),
+            "offset_max_cm": rounded(self.offset_max_cm, 2),
+            "offset_median_cm": rounded(self.offset_median_cm, 2),
             "failures": self.failures,
         }
 

@@ -22,6 +22,7 @@ import numpy as np
 from matplotlib import font_manager
 from PIL import Image, ImageDraw, ImageFont
 
+from navigation.geometry import Pose
 from navigation.sim.surfaces import carpet, ceiling_tiles
 from navigation.world import Door, World
 from vision.camera import THESIS_CAMERA, CameraModel
@@ -108,7 +109,7 @@ class PlateTruth:
 
 @dataclass(frozen=True)
 class FrameTruth:
-    pose: tuple[float, float, float]  # robot x_m, y_m, yaw_rad
+    pose: Pose  # the robot's, in the map
     mount: CameraMount
     door_edges: tuple[DoorEdgeTruth, ...]
     plates: tuple[PlateTruth, ...]
@@ -302,7 +303,7 @@ class Renderer:
 
     def render(
         self,
-        pose: tuple[float, float, float],
+        pose: Pose,
         rng: np.random.Generator | None = None,
         options: RenderOptions = RenderOptions(),
         mount: CameraMount | None = None,
@@ -370,7 +371,7 @@ class Renderer:
             img += options.noise_sigma * self._noise[start : start + n].reshape(h, w, 3)
         image = np.clip(img, 0, 255).astype(np.uint8)
         truth = FrameTruth(
-            tuple(pose), mount, self._edge_truth(pose, mount), tuple(t_ for _, t_ in plates)
+            Pose(*pose), mount, self._edge_truth(pose, mount), tuple(t_ for _, t_ in plates)
         )
         return Frame(image, truth)
 
@@ -551,10 +552,10 @@ def _motion_blur(img: np.ndarray, length_px: float, angle_deg: float) -> np.ndar
     return cv2.filter2D(img, -1, k, borderType=cv2.BORDER_REPLICATE)
 
 
-def pose_facing(world: World, door: Door, distance_m: float) -> tuple[float, float, float]:
+def pose_facing(world: World, door: Door, distance_m: float) -> Pose:
     """A robot pose ``distance_m`` in front of a door, facing it."""
     if door.wall == "end":
-        return (world.length_m - distance_m, door.center_m, 0.0)
+        return Pose(world.length_m - distance_m, door.center_m, 0.0)
     y = world.wall_y(door.wall)
     yaw = math.pi / 2 if door.wall == "left" else -math.pi / 2
-    return (door.center_m, y - math.copysign(distance_m, y), yaw)
+    return Pose(door.center_m, y - math.copysign(distance_m, y), yaw)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from navigation.errors import UsageError
+from navigation.geometry import Pose
 from navigation.sim.render import RenderOptions
 from navigation.world import Person, World
 
@@ -107,7 +108,7 @@ class Scenario:
 
     world: World
     recipient: str
-    start_pose: tuple[float, float, float]
+    start_pose: Pose
     options: RenderOptions = RenderOptions()
     glare_door: str | None = None
     glare_reach_m: float = 0.12
@@ -118,6 +119,9 @@ class Scenario:
     cancel_at_s: float | None = None
     estop_at_s: float | None = None
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start_pose", Pose(*self.start_pose))
 
     @property
     def expected_door(self) -> str | None:
@@ -169,7 +173,7 @@ def make_scenario(
     if recipient is None:
         recipient = world.people[int(rng.integers(len(world.people)))].name
     hx, hy, hyaw = world.home
-    start = (hx, hy + float(rng.uniform(-0.4, 0.4)), hyaw + math.radians(rng.uniform(-15, 15)))
+    start = Pose(hx, hy + float(rng.uniform(-0.4, 0.4)), hyaw + math.radians(rng.uniform(-15, 15)))
     options = RenderOptions(
         noise_sigma=float(rng.uniform(1.5, 3.5)),
         gain=float(rng.uniform(0.75, 1.25)),
