@@ -49,7 +49,7 @@ from plate_crops import (  # the labelled plates the tests use too
 from navigation.eval.doorplates import levenshtein
 from vision.directory import Directory, MatchKind
 from vision.errors import OcrUnavailable
-from vision.ocr.engines import OcrEngine, find_tessdata, make_engine
+from vision.ocr import OcrEngine, find_tessdata, make_engine
 
 PYTESSERACT = "pytesseract spa+eng"
 TESSEROCR = "tesserocr spa+eng"

@@ -27,7 +27,7 @@ import numpy as np
 
 from navigation.sim.render import Renderer, pose_facing
 from navigation.world import default_world
-from vision.ocr.engines import PytesseractEngine, TesserocrEngine
+from vision.ocr import PytesseractEngine, TesserocrEngine
 from vision.plate.detect import detect_plate, rectify_plate
 from vision.positioning.corridor import corridor_view
 

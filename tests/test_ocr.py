@@ -7,26 +7,39 @@ little below what bench/ocr.py measures, so that a different FreeType or Tessera
 not fail them while a real regression does.
 """
 
+import ast
+import os
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 from plate_crops import DEFAULT_TEXTS, TEXTS, camera_crops, directory_records, flat_plate
 
-import vision.ocr.engines as ocr
+import vision.ocr
+import vision.ocr.tesseract as tess  # its look-up cache and places, which one test must patch
 from vision.directory import Directory, MatchKind
 from vision.errors import ImageError, OcrError, OcrUnavailable
-from vision.ocr.engines import (
+from vision.ocr import (
+    ENGINES,
     INSTALL_HINT,
+    TESSERACT_LANG,
     OcrEngine,
     OcrResult,
+    PytesseractEngine,
+    TesserocrEngine,
     available_engines,
     find_tessdata,
     make_engine,
 )
 from vision.ocr.prep import check_crop, prepare_line
 from vision.ocr.template import CHARSET, TemplateEngine, template_fonts
+
+ROOT = Path(__file__).resolve().parents[1]
+OCR_DIR = Path(vision.ocr.__file__).parent
 
 # --- fixtures --------------------------------------------------------------------------------
 
@@ -270,7 +283,7 @@ def test_spanish_first_keeps_the_accents():
     bad = exact([eng_spa.read(p).text for p in plates], TEXTS)
     assert good >= 17
     assert bad <= 4
-    assert ocr.TESSERACT_LANG == "spa+eng"
+    assert TESSERACT_LANG == "spa+eng"
 
 
 def test_pytesseract_reads_what_tesserocr_reads():
@@ -307,9 +320,12 @@ def test_one_tesserocr_engine_serves_many_threads():
 # --- availability and the clear error ---------------------------------------------------------
 
 
-def test_unknown_engine_is_an_error():
-    with pytest.raises(OcrError, match=r"unknown OCR engine 'tesseract5'.*template"):
+def test_unknown_engine_is_an_error_naming_the_known_ones():
+    with pytest.raises(OcrError) as err:
         make_engine("tesseract5")
+    assert str(err.value) == (
+        "unknown OCR engine 'tesseract5'; use one of tesseract, tesserocr, pytesseract, template"
+    )
 
 
 def test_available_engines_always_has_the_template_engine():
@@ -327,8 +343,8 @@ def test_without_tesseract_a_clear_error_and_the_template_engine(monkeypatch, tm
     monkeypatch.setattr(pytesseract.pytesseract, "tesseract_cmd", str(tmp_path / "tesseract"))
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.setenv("TESSDATA_PREFIX", str(tmp_path))
-    monkeypatch.setattr(ocr, "_TESSDATA_PLACES", ())
-    ocr._tesseract_reported_dir.cache_clear()
+    monkeypatch.setattr(tess, "_TESSDATA_PLACES", ())
+    tess._tesseract_reported_dir.cache_clear()
     try:
         with pytest.raises(OcrUnavailable) as err:
             make_engine("tesseract")
@@ -343,7 +359,7 @@ def test_without_tesseract_a_clear_error_and_the_template_engine(monkeypatch, tm
             "DR. ÁLVARO MUÑOZ"
         )
     finally:
-        ocr._tesseract_reported_dir.cache_clear()
+        tess._tesseract_reported_dir.cache_clear()
 
 
 def test_missing_language_data_names_the_place_and_the_package(tmp_path):
@@ -372,3 +388,113 @@ def test_unloadable_language_data_is_a_clear_error(tmp_path):
         (tmp_path / f"{code}.traineddata").write_bytes(b"not a model")
     with pytest.raises(OcrUnavailable, match="could not load"):
         make_engine("tesserocr", tessdata=tmp_path)
+
+
+def test_both_tesseract_engines_take_the_same_options_and_honour_a_whitelist():
+    """The construction the two share: lang, tessdata, cap height and whitelist."""
+    allowed = "ABCDEFGHIJKLMNOPQRSTUVWXYZ "
+    tessdata = find_tessdata("spa")
+    plate = flat_plate("DR. ÁLVARO MUÑOZ", 300)
+    for name in ("tesserocr", "pytesseract"):
+        opts = {"lang": "spa", "tessdata": tessdata, "cap_height_px": 24.0, "whitelist": allowed}
+        with _tesseract(name, **opts) as engine:
+            assert (engine.lang, engine.tessdata, engine.cap_height_px) == ("spa", tessdata, 24.0)
+            assert engine.version.startswith(("4.", "5."))
+            text = engine.read(plate).text
+            assert text and set(text) <= set(allowed), (engine.name, text)
+        if name == "tesserocr":  # the with block closed it
+            with pytest.raises(OcrUnavailable, match="closed"):
+                engine.read(plate)
+
+
+# --- the package: the table of engines, imports on first use, no cycle ------------------------
+
+
+def test_the_table_makes_the_engines_users_name():
+    assert list(ENGINES) == ["tesseract", "tesserocr", "pytesseract", "template"]
+    assert isinstance(make_engine("template"), TemplateEngine)
+    for name, cls in (("tesserocr", TesserocrEngine), ("pytesseract", PytesseractEngine)):
+        with _tesseract(name) as engine:
+            assert (type(engine), engine.name) == (cls, name)
+    with _tesseract("tesseract") as engine:  # tesserocr, which imports here
+        assert type(engine) is TesserocrEngine
+
+
+def test_the_template_module_is_imported_on_first_use():
+    """Importing vision.ocr loads neither the template engine nor matplotlib; make_engine does."""
+    code = (
+        "import sys, vision.ocr\n"
+        "before = 'vision.ocr.template' in sys.modules or 'matplotlib' in sys.modules\n"
+        "vision.ocr.make_engine('template')\n"
+        "print(before, 'vision.ocr.template' in sys.modules)\n"
+    )
+    path = os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])
+    env = {**os.environ, "PYTHONPATH": path}
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env
+    )
+    assert (run.returncode, run.stdout.split()) == (0, ["False", "True"]), run.stderr
+
+
+def _ocr_imports() -> tuple[dict[str, set[str]], set[tuple[str, str]]]:
+    """The graph (module -> the modules of vision/ocr/ it imports) from their source: import
+    statements at module level and inside functions, and the table's imports on first use; and
+    the (module, imported) pairs inside functions."""
+    modules = {
+        "vision.ocr" if p.name == "__init__.py" else f"vision.ocr.{p.stem}": p
+        for p in OCR_DIR.glob("*.py")
+    }
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    in_functions: set[tuple[str, str]] = set()
+
+    def inside(name: str) -> str | None:
+        """The innermost module of the package that an imported name lies in."""
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    for module, path in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        functions = [
+            n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
+        ]
+        nested = {id(n) for f in functions for n in ast.walk(f)}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:  # relative to vision.ocr
+                    up = ["vision", "ocr"][: 3 - node.level]
+                    base = ".".join([*up, *([base] if base else [])])
+                names = [base, *(f"{base}.{a.name}" for a in node.names)]
+            else:
+                continue
+            for target in filter(None, map(inside, names)):
+                if target != module:
+                    graph[module].add(target)
+                    if id(node) in nested:
+                        in_functions.add((module, target))
+    graph["vision.ocr"] |= {m for m, _ in ENGINES.values()}
+    return graph, in_functions
+
+
+def test_no_import_cycle_among_the_ocr_modules():
+    graph, in_functions = _ocr_imports()
+
+    def cycle_from(start: str, path: tuple[str, ...]) -> tuple[str, ...] | None:
+        for nxt in sorted(graph[path[-1]]):
+            if nxt == start:
+                return (*path, nxt)
+            if nxt not in path and (found := cycle_from(start, (*path, nxt))):
+                return found
+        return None
+
+    cycles = [c for m in sorted(graph) if (c := cycle_from(m, (m,)))]
+    assert cycles == [], " -> ".join(cycles[0])
+    assert in_functions == set(), "an import inside a function hides a cycle; import at the top"
+    assert "vision.ocr.template" in graph["vision.ocr"]  # the table's lazy import is counted
+    # the leaves, and the engines on nothing but them
+    assert graph["vision.ocr.base"] == graph["vision.ocr.prep"] == set()
+    assert graph["vision.ocr.template"] == {"vision.ocr.base", "vision.ocr.prep"}
+    assert graph["vision.ocr.tesseract"] == {"vision.ocr.base", "vision.ocr.prep"}

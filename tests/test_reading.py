@@ -11,7 +11,7 @@ from navigation.cli.main import main
 from navigation.perception.plates import PlateReader, directory_from_world
 from navigation.sim.render import Renderer, RenderOptions, pose_facing
 from navigation.world import default_world
-from vision.ocr.engines import available_engines
+from vision.ocr import available_engines
 
 TESSERACT = "tesseract" in available_engines()
 

@@ -25,7 +25,7 @@ from vision.directory import Directory, Match, MatchKind, Occupant, canonical
 from vision.dlt import decompose_projection, dlt, rq
 from vision.errors import CalibrationError, CameraModelError, ImageError, VisionError
 from vision.mount import CameraMount
-from vision.ocr.engines import OcrResult, available_engines, make_engine
+from vision.ocr import OcrResult, available_engines, make_engine
 from vision.plate.detect import NoPlate, PlateDetection, detect_plate, detect_plates, rectify_plate
 from vision.plate.params import Advice, PlateParams
 from vision.plate.writing import assess_glare

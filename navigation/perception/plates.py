@@ -14,7 +14,7 @@ import numpy as np
 from navigation.world import World
 from vision.camera import CameraModel
 from vision.directory import Directory, Match, MatchKind, Occupant
-from vision.ocr.engines import OcrEngine, OcrResult, make_engine
+from vision.ocr import OcrEngine, OcrResult, make_engine
 from vision.plate.detect import NoPlate, PlateDetection, detect_plate, rectify_plate
 
 __all__ = ["PlateReader", "Reading", "directory_from_world"]

@@ -37,7 +37,7 @@ from matplotlib import font_manager
 from PIL import Image, ImageDraw, ImageFont
 
 from vision.errors import OcrError
-from vision.ocr.engines import OcrResult
+from vision.ocr.base import OcrResult
 from vision.ocr.prep import Glyph, PreparedLine, prepare_line
 
 __all__ = ["CHARSET", "DEFAULT_FONTS", "TemplateEngine", "template_fonts"]
