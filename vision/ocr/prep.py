@@ -1,30 +1,10 @@
 """Preparing a rectified doorplate crop for OCR: find the line of text and present it well.
 
-Every engine reads what :func:`prepare_line` makes of the crop, so they see the same text:
-
-1. **Contrast normalisation.** The grey levels are stretched so that the 0.5th and 99.5th
-   percentiles become 0 and 255 (a dim or washed-out plate reads like a crisp one). If most of
-   the crop is darker than the Otsu threshold the polarity is flipped, so that text is always
-   dark on light.
-2. **Finding the text line.** The crop (upscaled to at least 96 px high for this analysis) is
-   binarised (Otsu) and its connected components are found. Components that touch the crop's
-   edge (the plate's border, the wall around it) or span more than half its width (a frame
-   inside the crop) are dropped. The characters are the components of similar height in one
-   row; the row with the most ink width wins when there are several. Its cap height ``h`` is the
-   median height of those characters. Small components within the row's band (from ``h / 2``
-   above the cap line, for accents and tildes, to ``h / 4`` below the baseline, for commas) are
-   kept: dots, hyphens, diacritics. Everything else (specks, screws, a logo above) is painted
-   over in the background colour.
-3. **Scaling.** The line is cut out of the crop with a margin and resized once (Lanczos) so
-   that its cap height becomes ``cap_height_px``. A plate 1.3-2 m away has capitals only 4-7 px
-   high; measured on simulated plates, Tesseract reads such text better scaled to 14-24 px than
-   to the 30-40 px it likes for crisp print (larger upscales only magnify the blur). Then,
-   optionally, an unsharp mask; a white border of half a cap height (Tesseract needs background
-   around the text); and a second binarisation (Otsu on the resized line alone, so that the
-   threshold comes from text and face only).
-
-The input is a grey uint8 (H, W) array, the rectified plate (or any crop with one line of dark
-text on a light face, or light on dark), with a few pixels of margin around the text.
+Every engine reads what :func:`prepare_line` makes of a grey uint8 (H, W) crop, so they see the
+same text: contrast stretched (and flipped to dark on light), the text line found among the
+connected components and everything else painted out, the line resized once to a standard cap
+height, optionally sharpened, bordered in white and binarised again. The steps and their
+reasons: ``docs/ocr.md``. Imports nothing of :mod:`vision.ocr`.
 """
 
 from dataclasses import dataclass
@@ -90,6 +70,12 @@ class PreparedLine:
 
 def check_crop(crop: object) -> np.ndarray:
     """Validate a crop given to OCR and return it as a grey uint8 (H, W) array.
+
+    Args:
+        crop: the crop, a numpy uint8 array (H, W) or (H, W, 1).
+
+    Returns:
+        The crop as (H, W) (a view of it when it had one channel).
 
     Raises:
         ImageError: not a numpy array, not uint8, not grey, or smaller than 8 x 8 px.

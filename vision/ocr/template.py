@@ -1,30 +1,11 @@
 """The thesis's OCR: template matching over connected components (Example 3, section 3.6.2).
 
-The line comes from :func:`vision.ocr_prep.prepare_line` (contrast normalised, binarised at a
-cap height of 32 px). Then:
-
-1. **Glyphs.** Each connected component is a glyph, except that a component lying wholly above
-   the cap line (an accent, the tilde of Ñ, the diaeresis of Ü) is merged with the letter under
-   it, and components that overlap horizontally by more than half the narrower one are merged
-   (a letter broken in two). A dot or a hyphen stays a glyph of its own.
-2. **Normalisation.** A glyph is drawn onto a 28 x 28 canvas in line coordinates: rows from
-   1.55 cap heights above the baseline (room for accents) to 0.25 below it, columns centred on the
-   glyph, the same scale both ways. So a glyph keeps its size, aspect and place in the line: I and
-   1, the dot and the hyphen, A and Á differ on the canvas as they do on the plate.
-3. **Matching.** The canvas, blurred a little, is compared by normalised cross-correlation with
-   templates of every character in :data:`CHARSET` rendered the same way from real fonts
-   (DejaVu Sans Bold, DejaVu Sans, DejaVu Serif Bold, DejaVu Sans Mono Bold: those that are
-   installed). The best template names the glyph; its correlation is the glyph's score.
-4. **Touching letters.** A glyph wider than 0.9 cap heights may be two or more letters joined by
-   blur. It is cut at the thin columns of its ink profile, and the cutting (or not) with the best
-   width-weighted mean score wins, if it beats the uncut glyph by ``split_gain``.
-5. **Spaces** go where the gap between two glyphs is wider than ``space_gap`` cap heights.
-6. **Context.** In a word of mostly letters a glyph read as a digit becomes the best letter if
-   that scored nearly as well (within ``context_slack``), and the other way round in a number:
-   the I/1 and O/0 the thesis's reader confused.
-
-Upper-case letters, the Spanish accented capitals, digits, the dot and the hyphen only, like the
-thesis's program (but with Ñ, accents, dots and spaces).
+:class:`TemplateEngine` reads the line :func:`vision.ocr.prep.prepare_line` makes (at a cap
+height of 32 px): connected components as glyphs (accents joined to their letters), each drawn
+onto a 28 x 28 canvas in line coordinates and matched by normalised cross-correlation against
+templates of :data:`CHARSET` rendered from installed fonts; wide glyphs cut where that reads
+better, spaces at wide gaps, digits in words read as letters (and back). The steps in full:
+``docs/ocr.md``. Needs only OpenCV and a font, so it always works.
 """
 
 import time
@@ -59,8 +40,14 @@ _TEMPLATE_PX = 120  # font size templates are rendered at
 
 
 def template_fonts(fonts: tuple[tuple[str, str], ...] = DEFAULT_FONTS) -> tuple[str, ...]:
-    """Paths of the installed fonts among ``fonts`` ((family, weight) pairs); missing ones are
-    left out.
+    """The installed fonts among ``fonts``, looked up through matplotlib's font manager.
+
+    Args:
+        fonts: (family, weight) pairs, e.g. ("DejaVu Sans", "bold").
+
+    Returns:
+        The paths of the font files of those that are installed, in the order given, without
+        repeats; missing ones are left out.
 
     Raises:
         OcrError: none of them is installed.
