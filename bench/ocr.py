@@ -2,23 +2,10 @@
 the directory, false matches of people not in it, and the time per read, per engine, with
 pytesseract as the reference in the same run.
 
-Data, all with exact labels (tests/plate_crops.py): the 4 plates of the default corridor and 20
-more Spanish names with titles, Ñ, Ü and accents, as
-
-* ``flat``: plates drawn straight, 200 px wide, in DejaVu Sans Bold (the renderer's font) and
-  in DejaVu Serif Bold, DejaVu Sans Mono Bold and STIX General Bold;
-* ``camera``: plates photographed by the simulated camera from 1.3, 1.6 and 2.0 m in front of
-  the door (robot centre to wall), facing it and turned 20 degrees away, rectified from the
-  ground-truth corners at the size seen (about 160, 130 and 105 px wide).
-
-Engines: Tesseract in-process (tesserocr) with ``spa+eng`` and, to show why the order matters,
-``eng+spa``; pytesseract (a ``tesseract`` process per read) with ``spa+eng``; the template
-engine. A section at the end reads the flat DejaVu plates with both Tesseract builds (the
-tesserocr wheel's own library and the Debian program) in each language order, with and without
-the preparation of vision.ocr_prep.
-
-Bars (issue 5): a plate read <= 30 ms in-process (median, preparation included), pytesseract's
-figure beside it; name-match accuracy >= 98 % with Tesseract (the bar of the whole pipeline).
+The 24 labelled plates of tests/plate_crops.py, drawn flat (200 px wide, four fonts) and
+photographed by the simulated camera (1.3-2.0 m, facing the door and turned 20 degrees). The
+data, the engines, the language-order section at the end and the bars (issue 5: a read <= 30 ms
+in-process, names >= 98 % right with Tesseract): docs/ocr.md.
 
     .venv/bin/python bench/ocr.py [--show N]
 """
@@ -151,16 +138,13 @@ def language_order(flat: list[tuple[str, object]]) -> None:
         print(f"  {build:34s} {lang:8s} raw {raw:2d}/{n}   prepared {prepared:2d}/{n}")
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--show", type=int, default=2, help="misreads to show per row")
-    args = parser.parse_args()
-    cv2.setNumThreads(1)
-    records = directory_records()
-    directory = Directory(records)
-    without = {r[3]: Directory([s for s in records if s is not r]) for r in records}
-    t0 = time.perf_counter()
-    sets: dict[str, list[tuple[str, object]]] = {}
+Sets = dict[str, list[tuple[str, object]]]
+Tallies = dict[tuple[str, str], Tally]
+
+
+def data_sets() -> Sets:
+    """The labelled crops by set name: flat plates in each font, camera crops per distance."""
+    sets: Sets = {}
     for font in FONTS:
         sets[f"flat 200 px, {font}"] = [(t, flat_plate(t, 200, font)) for t in TEXTS]
     crops = camera_crops(TEXTS, (1.3, 1.6, 2.0), (0.0, 20.0), seed=5)
@@ -168,9 +152,11 @@ def main() -> int:
         here = [c for c in crops if c.distance_m == dist]
         width = statistics.mean(c.width_px for c in here)
         sets[f"camera {dist} m, ~{width:.0f} px"] = [(c.text, c.crop) for c in here]
-    n_crops = sum(map(len, sets.values()))
-    print(f"data: {n_crops} crops in {time.perf_counter() - t0:.1f} s; {len(directory)} people")
+    return sets
 
+
+def make_engines() -> dict[str, OcrEngine]:
+    """The engines compared, by label; those that cannot be made here are said and left out."""
     engines: dict[str, OcrEngine] = {}
     for label, name, opts in (
         (TESSEROCR, "tesserocr", {}),
@@ -182,8 +168,15 @@ def main() -> int:
             engines[label] = make_engine(name, **opts)
         except OcrUnavailable as err:
             print(f"{label}: unavailable ({err})")
+    return engines
 
-    tallies: dict[tuple[str, str], Tally] = {}
+
+def evaluate_all(
+    sets: Sets, engines: dict[str, OcrEngine], directory: Directory, without: dict, show: int
+) -> Tallies:
+    """Every engine on every set (pytesseract on the camera sets only), a row each, with up to
+    ``show`` misreads under it."""
+    tallies: Tallies = {}
     print(f"\n{'set':34s} {'engine':20s}   exact    CER   names wrong absent  ms/read")
     for set_name, items in sets.items():
         for label, engine in engines.items():
@@ -195,34 +188,45 @@ def main() -> int:
                 f"{set_name:34s} {label:20s} {t.exact:3d}/{t.n:<3d} {t.cer:6.3f} "
                 f"{t.right:3d}/{t.n:<3d} {t.wrong:5d} {t.absent_matched:6d} {t.ms:8.1f}"
             )
-            for miss in t.misses[: args.show]:
+            for miss in t.misses[:show]:
                 print(f"{'':57s}{miss}")
+    return tallies
 
-    def pooled(label: str, prefix: str) -> Tally:
-        total = Tally()
-        for (s, lab), t in tallies.items():
-            if lab == label and s.startswith(prefix):
-                total.add(t)
-        return total
 
+def pooled(tallies: Tallies, label: str, prefix: str) -> Tally:
+    """One engine's tallies summed over the sets whose names start with ``prefix``."""
+    total = Tally()
+    for (s, lab), t in tallies.items():
+        if lab == label and s.startswith(prefix):
+            total.add(t)
+    return total
+
+
+def summarise(tallies: Tallies, engines: dict[str, OcrEngine]) -> None:
+    """The legend, and each engine over all the camera crops."""
     print("\n'names': right person matched; 'wrong': another person matched; 'absent': a match")
     print("when the plate's person is taken out of the directory (a false delivery).")
     print("\nsummary, camera crops 1.3-2.0 m (facing, and turned 20 degrees):")
     for label in engines:
-        t = pooled(label, "camera")
+        t = pooled(tallies, label, "camera")
         print(
             f"  {label:20s} exact {t.exact / t.n:6.1%}  CER {t.cer:.3f}  names {t.right / t.n:6.1%}"
             f"  wrong {t.wrong}  absent {t.absent_matched}  {t.ms:6.1f} ms/read (median)"
         )
+
+
+def check_bars(tallies: Tallies, engines: dict[str, OcrEngine]) -> bool:
+    """The bars of issue 5 for tesserocr on the camera crops, printed; True when both pass (or
+    tesserocr is not here)."""
     ok = True
     if TESSEROCR in engines:
-        t = pooled(TESSEROCR, "camera")
+        t = pooled(tallies, TESSEROCR, "camera")
         passed = t.ms <= 30
         ok &= passed
         verdict = "PASS" if passed else "FAIL"
         print(f"\nin-process read: {t.ms:.1f} ms median (bar <= 30: {verdict}, {30 / t.ms:4.2f}x)")
         if PYTESSERACT in engines:
-            ref = pooled(PYTESSERACT, "camera")
+            ref = pooled(tallies, PYTESSERACT, "camera")
             ratio = ref.ms / t.ms
             print(f"pytesseract read: {ref.ms:.1f} ms median; in-process {ratio:.1f}x faster")
         accuracy = t.right / t.n
@@ -231,13 +235,37 @@ def main() -> int:
         verdict = "PASS" if passed else "FAIL"
         print(f"name-match accuracy, camera 1.3-2.0 m: {accuracy:.1%} (bar >= 98 %: {verdict})")
         for prefix in ("camera 1.3", "camera 1.6", "camera 2.0"):
-            near = pooled(TESSEROCR, prefix)
+            near = pooled(tallies, TESSEROCR, prefix)
             print(f"  {prefix} m: {near.right / near.n:.1%}")
+    return ok
+
+
+def time_directory(directory: Directory) -> None:
+    """The time of one directory match, printed."""
     t0 = time.perf_counter()
     for text in TEXTS * 10:
         directory.match(text)
     per_ms = 1000 * (time.perf_counter() - t0) / (len(TEXTS) * 10)
     print(f"directory match: {per_ms:.2f} ms per read ({len(directory)} people)")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--show", type=int, default=2, help="misreads to show per row")
+    args = parser.parse_args()
+    cv2.setNumThreads(1)
+    records = directory_records()
+    directory = Directory(records)
+    without = {r[3]: Directory([s for s in records if s is not r]) for r in records}
+    t0 = time.perf_counter()
+    sets = data_sets()
+    n_crops = sum(map(len, sets.values()))
+    print(f"data: {n_crops} crops in {time.perf_counter() - t0:.1f} s; {len(directory)} people")
+    engines = make_engines()
+    tallies = evaluate_all(sets, engines, directory, without, args.show)
+    summarise(tallies, engines)
+    ok = check_bars(tallies, engines)
+    time_directory(directory)
     for e in engines.values():
         e.close()
     language_order(sets["flat 200 px, dejavu-sans-bold"])
