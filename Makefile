@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.mailbot-installed
 SYSTEM_PACKAGES := python3-venv tesseract-ocr tesseract-ocr-eng tesseract-ocr-spa
 DEMO_OUT := out/demo
 
-.PHONY: all setup system-packages test lint format demo bench clean
+.PHONY: all setup system-packages test test-stress lint format demo bench clean
 
 all: test
 
@@ -41,6 +41,15 @@ format: $(STAMP)
 test: $(STAMP) lint
 	$(BIN)/python -m pytest -q
 
+# The whole suite three times in a row while two busy loops load both cores: tests that wait
+# for events with a bound pass; tests that race (a fixed sleep, timing taken on the wrong side)
+# fail here first.
+test-stress: $(STAMP)
+	@pids=""; for i in 1 2; do $(BIN)/python -c 'while True: pass' & pids="$$pids $$!"; done; \
+	trap 'kill $$pids 2>/dev/null' EXIT INT TERM; \
+	for run in 1 2 3; do echo "== run $$run of 3, both cores loaded"; \
+	  $(BIN)/python -m pytest -q -p no:cacheprovider || exit 1; done
+
 demo: $(STAMP)
 	$(BIN)/mailbot simulate --to "María Núñez" --out $(DEMO_OUT)/simulate
 	$(BIN)/mailbot sim dataset --kind texture --frames 12 --seed 1 --out $(DEMO_OUT)/train
@@ -51,8 +60,13 @@ demo: $(STAMP)
 	  --out $(DEMO_OUT)/report
 
 bench: $(STAMP)
+	$(BIN)/python bench/cli_startup.py
+	$(BIN)/python bench/driver.py
 	$(BIN)/python bench/haralick.py
 	$(BIN)/python bench/loo.py
+	$(BIN)/python bench/perception.py
+	$(BIN)/python bench/ocr.py
+	$(BIN)/python bench/render.py
 	$(BIN)/python bench/mission.py
 
 clean:
