@@ -1,4 +1,4 @@
-"""Tests of texture.knn: leave-one-out, Wilson intervals, cross-validation and hold-out errors.
+"""Tests of texture.knn: leave-one-out, cross-validation and hold-out errors.
 
 Expected values come from scikit-learn's own leave-one-out, from brute-force loops written here,
 or from formulas worked out by hand; never from texture.knn itself.
@@ -17,10 +17,9 @@ from sklearn.model_selection import LeaveOneOut, StratifiedKFold, cross_val_scor
 from sklearn.neighbors import KNeighborsClassifier
 
 from texture.errors import ParameterError
-from texture.knn import Standardiser, cross_validate, holdout_error, loo_error, wilson_interval
+from texture.knn import Standardiser, cross_validate, holdout_error, loo_error
 
 Z95 = 1.959963984540054  # two-sided 95 % quantile of the standard normal, 1.959964
-Z99 = 2.5758293035489
 
 
 def brute_force_loo(X: np.ndarray, y: np.ndarray, k: int) -> float:
@@ -150,72 +149,6 @@ def test_loo_error_rejects_non_finite_samples(bad):
     y = np.array([0, 0, 0, 1, 1, 1])
     with pytest.raises(ValueError, match="NaN or infinite"):
         loo_error(X, y, 1)
-
-
-# --- wilson_interval ---------------------------------------------------------------------------
-
-
-def test_wilson_interval_no_errors_in_ten():
-    # p = 0: centre = half = (z^2 / 2n) / (1 + z^2 / n), so low = 0 and high = z^2 / (n + z^2).
-    low, high = wilson_interval(0, 10)
-    assert low == pytest.approx(0.0, abs=1e-15)
-    assert high == pytest.approx(Z95**2 / (10 + Z95**2), rel=1e-6)
-    assert high == pytest.approx(0.277532, abs=1e-6)
-
-
-def test_wilson_interval_all_errors_in_ten():
-    low, high = wilson_interval(10, 10)
-    assert low == pytest.approx(10 / (10 + Z95**2), rel=1e-6)
-    assert high == pytest.approx(1.0, abs=1e-15)
-
-
-@pytest.mark.parametrize("n", [7, 10])
-def test_wilson_interval_ends_are_exact_for_no_and_all_errors(n):
-    # With no errors p_hat = 0 and the lower end is exactly 0 (likewise 1 for all errors):
-    # the interval must hold the observed rate.
-    assert wilson_interval(0, n)[0] == 0.0
-    assert wilson_interval(n, n)[1] == 1.0
-
-
-def test_wilson_interval_half_is_symmetric_around_one_half():
-    # p = 1/2: centre 1/2, half = z sqrt(1/40 + z^2/400) / (1 + z^2/10) = 0.263406 by hand.
-    low, high = wilson_interval(5, 10)
-    assert low + high == pytest.approx(1.0, abs=1e-12)
-    half = Z95 * math.sqrt(1 / 40 + Z95**2 / 400) / (1 + Z95**2 / 10)
-    assert high - 0.5 == pytest.approx(half, rel=1e-6)
-    assert (low, high) == pytest.approx((0.236594, 0.763406), abs=1e-6)
-
-
-def test_wilson_interval_99_percent_is_wider():
-    low95, high95 = wilson_interval(3, 20, 0.95)
-    low99, high99 = wilson_interval(3, 20, 0.99)
-    assert low99 < low95 < 3 / 20 < high95 < high99
-    # The upper end solves n (p_hat - p)^2 = z^2 p (1 - p) with z = 2.5758293.
-    assert 20 * (0.15 - high99) ** 2 == pytest.approx(Z99**2 * high99 * (1 - high99), rel=1e-6)
-
-
-@settings(max_examples=200, deadline=None)
-@given(st.integers(1, 2000).flatmap(lambda n: st.tuples(st.integers(0, n), st.just(n))))
-def test_wilson_interval_ends_solve_the_score_equation(errors_n):
-    errors, n = errors_n
-    p_hat = errors / n
-    low, high = wilson_interval(errors, n)
-    # (the ends at p_hat = 0 or 1 are exact only to rounding, see the test above)
-    assert 0.0 <= low <= p_hat + 1e-15
-    assert p_hat - 1e-15 <= high <= 1.0
-    # Wilson's interval is {p : n (p_hat - p)^2 <= z^2 p (1 - p)}; its ends are the roots.
-    for end in (low, high):
-        assert n * (p_hat - end) ** 2 == pytest.approx(Z95**2 * end * (1 - end), abs=1e-9)
-    # Counting successes instead of errors mirrors the interval.
-    low_m, high_m = wilson_interval(n - errors, n)
-    assert (low_m, high_m) == pytest.approx((1 - high, 1 - low), abs=1e-12)
-
-
-@pytest.mark.parametrize("n", [0, -3])
-def test_wilson_interval_rejects_no_trials(n):
-    with pytest.raises(ValueError) as info:
-        wilson_interval(0, n)
-    assert str(n) in str(info.value), "the message should name the bad number of trials"
 
 
 # --- Standardiser ------------------------------------------------------------------------------

@@ -13,14 +13,13 @@
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from math import sqrt
 
 import numpy as np
-from scipy.stats import norm
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 from sklearn.neighbors import KNeighborsClassifier, NearestNeighbors
 
 from texture.errors import ParameterError
+from texture.stats import grouped_bootstrap_interval, wilson_interval
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +31,6 @@ __all__ = [
     "holdout_error",
     "knn_predict",
     "loo_error",
-    "wilson_interval",
 ]
 
 
@@ -105,24 +103,6 @@ def knn_predict(X_train: np.ndarray, y_train: np.ndarray, X: np.ndarray, k: int 
     return classifier.predict(X)
 
 
-def wilson_interval(errors: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval for an error rate of ``errors`` out of ``n`` trials."""
-    if n <= 0:
-        raise ParameterError(f"n = {n} trials: an interval needs at least one trial")
-    if not 0 <= errors <= n:
-        raise ParameterError(f"errors = {errors} must lie between 0 and n = {n}")
-    if not 0 < confidence < 1:
-        raise ParameterError(f"confidence = {confidence} must lie strictly between 0 and 1")
-    z = float(norm.ppf(0.5 + confidence / 2))
-    p = errors / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    # at no errors or all errors the interval ends exactly at the observed rate
-    low = 0.0 if errors == 0 else max(0.0, centre - half)
-    high = 1.0 if errors == n else min(1.0, centre + half)
-    return low, high
-
-
 @dataclass(frozen=True)
 class Evaluation:
     """An error rate measured on held-out samples.
@@ -178,29 +158,6 @@ class CrossValidation:
 
 
 Selector = Callable[[np.ndarray, np.ndarray], Sequence[int]]
-
-
-def _image_bootstrap(
-    wrong: np.ndarray, y: np.ndarray, groups: np.ndarray, confidence: float, seed: int
-) -> tuple[float, float]:
-    """Percentile interval of the error with images resampled, within each class."""
-    rng = np.random.default_rng(seed)
-    images = np.unique(groups)
-    err = np.array([wrong[groups == g].sum() for g in images], dtype=float)
-    cnt = np.array([(groups == g).sum() for g in images], dtype=float)
-    cls = np.array([y[groups == g][0] for g in images])
-    draws = 2000
-    tot_err = np.zeros(draws)
-    tot_cnt = np.zeros(draws)
-    for c in np.unique(cls):
-        members = np.flatnonzero(cls == c)
-        pick = rng.choice(members, size=(draws, len(members)), replace=True)
-        tot_err += err[pick].sum(axis=1)
-        tot_cnt += cnt[pick].sum(axis=1)
-    rates = tot_err / tot_cnt
-    tail = (1 - confidence) / 2 * 100
-    low, high = np.percentile(rates, [tail, 100 - tail])
-    return float(low), float(high)
 
 
 def cross_validate(
@@ -275,7 +232,9 @@ def cross_validate(
         predicted[test] = knn_predict(Xtr[:, cols], y[train], Xte[:, cols], kk)
         fold_errors.append(float(np.mean(predicted[test] != y[test])))
     pooled = _evaluation(y, predicted, n_classes, confidence)
-    image_ci = _image_bootstrap(predicted != y, y, groups, confidence, seed) if grouped else None
+    image_ci = (
+        grouped_bootstrap_interval(predicted != y, y, groups, confidence, seed) if grouped else None
+    )
     return CrossValidation(pooled, tuple(fold_errors), used, grouped, image_ci, tuple(chosen))
 
 

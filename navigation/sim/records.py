@@ -13,7 +13,7 @@ import numpy as np
 
 from navigation.errors import UsageError
 from navigation.mission.records import Pose, ReadRecord, TransitionRecord, _pose, _pose_json, _r
-from texture.knn import wilson_interval
+from texture.stats import wilson_interval
 
 __all__ = ["KeyFrame", "MissionRecord", "TrackPoint", "TrialsSummary", "summarise"]
 
