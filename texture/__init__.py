@@ -13,7 +13,14 @@ Errors derive from :class:`texture.TextureError` (see :mod:`texture.errors`).
 from texture.analysis import AnalysisSettings, TextureAnalysis, analyse
 from texture.bhattacharyya import bhattacharyya
 from texture.dataset import TextureDataset, TextureParams, build_dataset, read_grey
-from texture.errors import DatasetError, FeatureNameError, ImageInputError, ModelError, TextureError
+from texture.errors import (
+    DatasetError,
+    FeatureNameError,
+    ImageInputError,
+    ModelError,
+    OutputError,
+    TextureError,
+)
 from texture.features import FEATURE_SETS, BlockFeatures, block_features, resolve_features
 from texture.glcm import DIRECTIONS_DEG, block_glcm, glcm
 from texture.haralick import HARALICK_LONG_NAMES, HARALICK_NAMES, haralick
@@ -34,6 +41,7 @@ __all__ = [
     "FeatureNameError",
     "ImageInputError",
     "ModelError",
+    "OutputError",
     "TextureAnalysis",
     "TextureDataset",
     "TextureError",

@@ -7,7 +7,8 @@ The tree::
      ├── DatasetError(TextureError, ValueError)      folders, files and classes of a data set
      ├── FeatureNameError(TextureError, ValueError)  an unknown feature name
      ├── ModelError(TextureError, ValueError)        a model file that cannot be used
-     └── ParameterError(TextureError, ValueError)    an argument the data cannot support (k, folds)
+     ├── ParameterError(TextureError, ValueError)    an argument the data cannot support (k, folds)
+     └── OutputError(TextureError, OSError)          a report file or figure that cannot be written
 
 Every message names the offending value and says what to do about it.
 """
@@ -35,3 +36,7 @@ class ModelError(TextureError, ValueError):
 
 class ParameterError(TextureError, ValueError):
     """An argument out of range or one the data cannot support: k, folds, shapes, levels."""
+
+
+class OutputError(TextureError, OSError):
+    """A report file or a figure cannot be written (a missing or read-only folder, a full disk)."""

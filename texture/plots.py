@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy.stats import gaussian_kde
 
+from texture.errors import OutputError
 from texture.preprocess import equalise, quantise
 from texture.selection import Ranked
 
@@ -31,9 +32,16 @@ _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+    except (OSError, ValueError) as err:  # ValueError: a suffix matplotlib cannot write
+        raise OutputError(
+            f"{path}: cannot write the figure ({getattr(err, 'strerror', None) or err}); "
+            "give a .png path in a writable folder"
+        ) from err
+    finally:
+        plt.close(fig)  # also on failure: pyplot keeps every open figure alive
     return path
 
 
