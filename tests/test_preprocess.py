@@ -10,7 +10,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from texture import ImageInputError, equalise, preprocess, quantise, to_grey
-from texture.preprocess import check_grey_u8
 
 # --- to_grey --------------------------------------------------------------------------------
 
@@ -60,9 +59,9 @@ def test_rejects_empty_image():
         to_grey(np.zeros((0, 4), dtype=np.uint8))
 
 
-def test_check_grey_rejects_colour_naming_shape_and_remedy():
+def test_quantise_rejects_colour_naming_shape_and_remedy():
     with pytest.raises(ImageInputError, match=r"\(6, 7, 3\)") as info:
-        check_grey_u8(np.zeros((6, 7, 3), dtype=np.uint8))
+        quantise(np.zeros((6, 7, 3), dtype=np.uint8))
     assert "to_grey" in str(info.value)
 
 

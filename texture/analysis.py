@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from texture._validate import check_folds, check_k
 from texture.dataset import TextureDataset
 from texture.errors import DatasetError
 from texture.knn import (
@@ -145,10 +146,8 @@ def analyse(
     """
     y = data.y
     n = len(y)
-    if not 1 <= settings.k < n:
-        raise DatasetError(f"k = {settings.k} must be at least 1 and below the {n} samples")
-    if settings.folds < 2:
-        raise DatasetError(f"folds = {settings.folds}: cross-validation needs at least 2 folds")
+    check_k(settings.k, n, DatasetError)
+    check_folds(settings.folds, DatasetError)
     if test is not None:
         _check_test_set(data, test)  # before the long work, not after it
     Xs = standardised(data)

@@ -16,10 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from texture._validate import check_grey_u8
 from texture.errors import FeatureNameError
 from texture.glcm import DIRECTIONS_DEG, BlockGrid, block_glcm
 from texture.haralick import HARALICK_NAMES, haralick
-from texture.preprocess import check_grey_u8, preprocess
+from texture.preprocess import preprocess
 
 __all__ = [
     "FEATURE_SETS",

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from texture._validate import check_quantised
 from texture.errors import ImageInputError
 
 __all__ = ["DIRECTIONS_DEG", "BlockGrid", "block_glcm", "block_grid", "glcm"]
@@ -60,26 +61,6 @@ class BlockGrid:
         """Top-left pixel (x, y) of every block, row-major order, shape (n_blocks, 2), int."""
         ys, xs = np.mgrid[0 : self.rows, 0 : self.cols]
         return np.stack([xs.ravel(), ys.ravel()], axis=1) * self.block_px
-
-
-def _check_quantised(image_q: np.ndarray, levels: int) -> None:
-    if not isinstance(image_q, np.ndarray) or image_q.ndim != 2:
-        shape = getattr(image_q, "shape", None)
-        raise ImageInputError(
-            f"quantised image must be a 2-D array, got shape {shape}; "
-            "quantise a grey image with texture.preprocess first"
-        )
-    if not np.issubdtype(image_q.dtype, np.integer):
-        raise ImageInputError(
-            f"quantised image has dtype {image_q.dtype}; grey levels must be integers 0 .. levels-1"
-        )
-    if not 2 <= int(levels) <= 256:
-        raise ImageInputError(f"levels = {levels} is out of range; use 2 to 256 grey levels")
-    if image_q.size and (int(image_q.min()) < 0 or int(image_q.max()) >= levels):
-        raise ImageInputError(
-            f"quantised image holds values {int(image_q.min())} .. {int(image_q.max())}, outside "
-            f"0 .. {levels - 1}; quantise it to {levels} levels first (texture.quantise)"
-        )
 
 
 def block_grid(image_shape: tuple[int, ...], block_px: int) -> BlockGrid:
@@ -168,7 +149,7 @@ def glcm(image_q: np.ndarray, levels: int, distance: int = 1, normed: bool = Tru
                [1, 0, 6, 1],
                [0, 0, 1, 2]])
     """
-    _check_quantised(image_q, levels)
+    check_quantised(image_q, levels)
     counts = _counts(image_q[None], int(levels), int(distance))[0]
     return _normalise(counts) if normed else counts
 
@@ -189,7 +170,7 @@ def block_glcm(
         (matrices, grid): float64 array (n_blocks, 4, levels, levels), blocks in row-major order,
         and the :class:`BlockGrid` saying where each block lies.
     """
-    _check_quantised(image_q, levels)
+    check_quantised(image_q, levels)
     grid = block_grid(image_q.shape, block_px)
     b = grid.block_px
     cropped = image_q[: grid.rows * b, : grid.cols * b]

@@ -18,6 +18,7 @@ import numpy as np
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 from sklearn.neighbors import KNeighborsClassifier, NearestNeighbors
 
+from texture._validate import as_samples, check_finite, check_folds, check_samples
 from texture.errors import ParameterError
 from texture.stats import grouped_bootstrap_interval, wilson_interval
 
@@ -59,20 +60,6 @@ def _vote(neighbour_labels: np.ndarray, n_classes: int) -> np.ndarray:
     return counts.argmax(axis=1)
 
 
-def _check(X: np.ndarray, y: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    X = np.asarray(X, dtype=np.float64)
-    if X.ndim == 1:
-        X = X[:, None]
-    y = np.asarray(y)
-    if X.ndim != 2 or len(X) != len(y):
-        raise ParameterError(f"samples {X.shape} and labels {y.shape} do not match")
-    if k < 1 or k >= len(X):
-        raise ParameterError(f"k = {k} must be at least 1 and less than the {len(X)} samples")
-    if not np.isfinite(X).all():
-        raise ParameterError("samples hold NaN or infinite values")
-    return X, y
-
-
 def loo_error(X: np.ndarray, y: np.ndarray, k: int = 1) -> float:
     """Leave-one-out error rate N_e / N of the k-NN rule.
 
@@ -90,7 +77,7 @@ def loo_error(X: np.ndarray, y: np.ndarray, k: int = 1) -> float:
     Returns:
         The fraction of samples that their k nearest other samples misclassify.
     """
-    X, y = _check(X, y, k)
+    X, y = check_samples(X, y, k)
     index = NearestNeighbors(n_neighbors=k).fit(X)
     _, neighbours = index.kneighbors()  # without X: no sample is its own neighbour
     predicted = _vote(y[neighbours], int(y.max()) + 1)
@@ -192,10 +179,9 @@ def cross_validate(
     Raises:
         ParameterError: fewer than 2 folds asked for, or a class with a single sample.
     """
-    X, y = _check(X, y, k)
+    X, y = check_samples(X, y, k)
     n_classes = int(y.max()) + 1
-    if folds < 2:
-        raise ParameterError(f"folds = {folds}: cross-validation needs at least 2 folds")
+    check_folds(folds)
     smallest = int(np.bincount(y).min())
     grouped = False
     if groups is not None:
@@ -247,17 +233,15 @@ def holdout_error(
     confidence: float = 0.95,
 ) -> Evaluation:
     """Error on an independent test set, standardised with the training set's statistics."""
-    X_train, y_train = _check(X_train, y_train, k)
-    X_test = np.asarray(X_test, dtype=np.float64)
-    X_test = X_test[:, None] if X_test.ndim == 1 else X_test
+    X_train, y_train = check_samples(X_train, y_train, k)
+    X_test = as_samples(X_test)
     y_test = np.asarray(y_test)
     if X_test.ndim != 2 or len(X_test) != len(y_test) or X_test.shape[1] != X_train.shape[1]:
         raise ParameterError(
             f"test samples {X_test.shape} and labels {y_test.shape} do not match the "
             f"{X_train.shape[1]} training features"
         )
-    if not np.isfinite(X_test).all():
-        raise ParameterError("test samples hold NaN or infinite values")
+    check_finite(X_test, "test samples")
     scaler = Standardiser.fit(X_train)
     predicted = knn_predict(scaler.apply(X_train), y_train, scaler.apply(X_test), k)
     n_classes = int(max(y_train.max(), np.max(y_test))) + 1

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from texture._validate import check_k
 from texture.dataset import TextureDataset, TextureParams
 from texture.errors import ModelError
 from texture.features import block_features, resolve_features
@@ -149,8 +150,7 @@ def train(
     Raises:
         ModelError: k or select out of range, or both columns and select given.
     """
-    if not 1 <= k < dataset.n_samples:
-        raise ModelError(f"k = {k} must be at least 1 and below the {dataset.n_samples} samples")
+    check_k(k, dataset.n_samples, ModelError)
     if select is not None:
         if columns is not None:
             raise ModelError("give feature columns or a number to select, not both")

@@ -6,22 +6,10 @@ All functions are pure: arrays in, arrays out.
 import cv2
 import numpy as np
 
+from texture._validate import check_grey_u8, check_levels, check_u8
 from texture.errors import ImageInputError
 
 __all__ = ["equalise", "preprocess", "quantise", "to_grey"]
-
-
-def _check_u8(image: np.ndarray, what: str) -> None:
-    if not isinstance(image, np.ndarray):
-        raise ImageInputError(f"{what} must be a numpy array, got {type(image).__name__}")
-    if image.dtype != np.uint8:
-        if image.dtype == np.uint16:
-            raise ImageInputError(
-                f"{what} is 16-bit; convert it to 8-bit first (for example image >> 8)"
-            )
-        raise ImageInputError(f"{what} has dtype {image.dtype}; an 8-bit (uint8) image is needed")
-    if image.size == 0:
-        raise ImageInputError(f"{what} is empty (shape {image.shape})")
 
 
 def to_grey(image: np.ndarray) -> np.ndarray:
@@ -36,7 +24,7 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     Raises:
         ImageInputError: for another dtype or channel count.
     """
-    _check_u8(image, "image")
+    check_u8(image, "image")
     if image.ndim == 2:
         return image
     if image.ndim == 3 and image.shape[2] == 3:
@@ -44,16 +32,6 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     if image.ndim == 3 and image.shape[2] == 4:
         return cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY)
     raise ImageInputError(f"image has shape {image.shape}; expected (H, W) grey or (H, W, 3) BGR")
-
-
-def check_grey_u8(image: np.ndarray, what: str = "image") -> None:
-    """Raise :class:`ImageInputError` unless ``image`` is a non-empty 2-D uint8 array."""
-    _check_u8(image, what)
-    if image.ndim != 2:
-        raise ImageInputError(
-            f"{what} has shape {image.shape}; a single-channel grey image is needed: "
-            "convert colour with texture.to_grey first"
-        )
 
 
 def equalise(grey_u8: np.ndarray) -> np.ndarray:
@@ -83,8 +61,7 @@ def quantise(grey_u8: np.ndarray, levels: int = 8) -> np.ndarray:
         uint8 array (H, W) with values in [0, levels).
     """
     check_grey_u8(grey_u8)
-    if not 2 <= int(levels) <= 256:
-        raise ImageInputError(f"levels = {levels} is out of range; use 2 to 256 grey levels")
+    check_levels(levels)
     return ((grey_u8.astype(np.uint16) * int(levels)) >> 8).astype(np.uint8)
 
 
