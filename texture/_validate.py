@@ -26,6 +26,10 @@ __all__ = [
 def check_u8(image: np.ndarray, what: str) -> None:
     """Raise unless ``image`` is a non-empty uint8 numpy array (of any number of channels).
 
+    Args:
+        image: the array to check.
+        what: how the message names it ("image", "quantised image").
+
     Raises:
         ImageInputError: naming ``what``: not an array, 16-bit, another dtype, or empty.
     """
@@ -93,6 +97,11 @@ def check_quantised(image_q: np.ndarray, levels: int) -> None:
 def check_k(k: int, n_samples: int, error: type[TextureError] = ParameterError) -> None:
     """Raise unless ``k`` neighbours can vote among ``n_samples``: 1 <= k < n_samples.
 
+    Args:
+        k: neighbours that vote.
+        n_samples: the samples they are chosen from.
+        error: the error type the caller raises for a bad argument.
+
     Raises:
         TextureError: of the type ``error``, naming k and the number of samples.
     """
@@ -102,6 +111,10 @@ def check_k(k: int, n_samples: int, error: type[TextureError] = ParameterError) 
 
 def check_folds(folds: int, error: type[TextureError] = ParameterError) -> None:
     """Raise unless ``folds`` is at least 2.
+
+    Args:
+        folds: the number of cross-validation folds asked for.
+        error: the error type the caller raises for a bad argument.
 
     Raises:
         TextureError: of the type ``error``, naming the number of folds.
@@ -141,6 +154,10 @@ def check_samples(X: np.ndarray, y: np.ndarray, k: int) -> tuple[np.ndarray, np.
 
 def check_finite(X: np.ndarray, what: str) -> None:
     """Raise unless every value of ``X`` is finite.
+
+    Args:
+        X: the samples.
+        what: how the message names them ("samples", "test samples").
 
     Raises:
         ParameterError: ``what`` holds NaN or an infinity.

@@ -106,7 +106,14 @@ class TextureAnalysis:
 
 
 def standardised(data: TextureDataset) -> np.ndarray:
-    """The data set's features standardised with its own statistics (it is the training set)."""
+    """The data set's features standardised with its own statistics (it is the training set).
+
+    Args:
+        data: the data set.
+
+    Returns:
+        float64 (n_samples, n_features), each column of mean 0 and (unless constant) sd 1.
+    """
     return Standardiser.fit(data.X).apply(data.X)
 
 
@@ -133,27 +140,20 @@ def _check_test_set(data: TextureDataset, test: TextureDataset) -> None:
         )
 
 
-def analyse(
-    data: TextureDataset,
-    settings: AnalysisSettings = AnalysisSettings(),
-    test: TextureDataset | None = None,
-) -> TextureAnalysis:
-    """Run the whole analysis.
+def _loo_errors(
+    Xs: np.ndarray,
+    y: np.ndarray,
+    singles: list[Ranked],
+    pairs: list[Ranked],
+    sfs_ranked: list[Ranked],
+    settings: AnalysisSettings,
+) -> tuple[list[LooResult], list[SfsStep]]:
+    """LOO errors of the candidate subsets, best first, and the forward-selection steps.
 
-    Raises:
-        DatasetError: a test set whose classes or features differ from the training set's, or
-            settings the data cannot support (k or folds too large).
+    The candidates are the best singles and pairs by distance, every forward-selection step and
+    all features; a subset is measured once, whatever the order of its features.
     """
-    y = data.y
     n = len(y)
-    check_k(settings.k, n, DatasetError)
-    check_folds(settings.folds, DatasetError)
-    if test is not None:
-        _check_test_set(data, test)  # before the long work, not after it
-    Xs = standardised(data)
-    singles = rank_singles(Xs, y)
-    pairs = rank_pairs(Xs, y)
-    sfs_ranked = forward_select(Xs, y, settings.sfs_max)
 
     def loo(features: tuple[int, ...], source: str) -> LooResult:
         e = loo_error(Xs[:, list(features)], y, settings.k)
@@ -173,46 +173,86 @@ def analyse(
     everything = tuple(range(Xs.shape[1]))
     candidates.setdefault(everything, loo(everything, "all features"))
     ranked_loo = sorted(candidates.values(), key=lambda r: (r.error, len(r.features)))
-    selected = ranked_loo[0].features
+    return ranked_loo, sfs_steps
 
-    size = min(settings.select_features, Xs.shape[1])
+
+def _cross_validations(
+    data: TextureDataset, settings: AnalysisSettings
+) -> dict[str, CrossValidation]:
+    """Cross-validation with all features, and with forward selection inside each fold."""
+    size = min(settings.select_features, data.X.shape[1])
+    s = settings
     try:
-        cv = {
+        return {
             "all features": cross_validate(
-                data.X,
-                y,
-                data.groups,
-                settings.k,
-                settings.folds,
-                settings.seed,
-                confidence=settings.confidence,
+                data.X, data.y, data.groups, s.k, s.folds, s.seed, confidence=s.confidence
             ),
             f"forward selection of {size} by BD inside each training fold": cross_validate(
                 data.X,
-                y,
+                data.y,
                 data.groups,
-                settings.k,
-                settings.folds,
-                settings.seed,
+                s.k,
+                s.folds,
+                s.seed,
                 select=_sfs_selector(size),
-                confidence=settings.confidence,
+                confidence=s.confidence,
             ),
         }
     except ValueError as err:
         raise DatasetError(f"cross-validation: {err}") from err
 
-    tests: dict[str, Evaluation] = {}
+
+def _test_errors(
+    data: TextureDataset,
+    test: TextureDataset,
+    selected: tuple[int, ...],
+    settings: AnalysisSettings,
+) -> dict[str, Evaluation]:
+    """Errors on the test set with all features and with the selected subset."""
+    y = data.y
+    y_test = np.array([data.classes.index(test.classes[c]) for c in test.y])
+    cols = list(selected)
+    return {
+        "all features": holdout_error(data.X, y, test.X, y_test, settings.k, settings.confidence),
+        "selected subset": holdout_error(
+            data.X[:, cols], y, test.X[:, cols], y_test, settings.k, settings.confidence
+        ),
+    }
+
+
+def analyse(
+    data: TextureDataset,
+    settings: AnalysisSettings = AnalysisSettings(),
+    test: TextureDataset | None = None,
+) -> TextureAnalysis:
+    """Run the whole analysis.
+
+    Args:
+        data: the training data set.
+        settings: what to evaluate (k, how many subsets, folds, seed, confidence).
+        test: an independent test set with the training set's features and (some of) its
+            classes, or None.
+
+    Returns:
+        The rankings, LOO errors, selection steps, cross-validations and test-set errors.
+
+    Raises:
+        DatasetError: a test set whose classes or features differ from the training set's, or
+            settings the data cannot support (k or folds too large).
+    """
+    y = data.y
+    check_k(settings.k, len(y), DatasetError)
+    check_folds(settings.folds, DatasetError)
     if test is not None:
-        y_test = np.array([data.classes.index(test.classes[c]) for c in test.y])
-        cols = list(selected)
-        tests = {
-            "all features": holdout_error(
-                data.X, y, test.X, y_test, settings.k, settings.confidence
-            ),
-            "selected subset": holdout_error(
-                data.X[:, cols], y, test.X[:, cols], y_test, settings.k, settings.confidence
-            ),
-        }
+        _check_test_set(data, test)  # before the long work, not after it
+    Xs = standardised(data)
+    singles = rank_singles(Xs, y)
+    pairs = rank_pairs(Xs, y)
+    sfs_ranked = forward_select(Xs, y, settings.sfs_max)
+    ranked_loo, sfs_steps = _loo_errors(Xs, y, singles, pairs, sfs_ranked, settings)
+    selected = ranked_loo[0].features
+    cv = _cross_validations(data, settings)
+    tests = {} if test is None else _test_errors(data, test, selected, settings)
     return TextureAnalysis(
         tuple(singles),
         tuple(pairs),

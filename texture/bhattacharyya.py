@@ -1,22 +1,10 @@
-r"""Bhattacharyya distance between classes modelled as multivariate Gaussians (thesis eq. 5.2-5.3).
+"""Bhattacharyya distance between classes modelled as multivariate Gaussians (thesis eq. 5.2-5.3).
 
-.. math::
-
-    BD = \frac18 (m_1 - m_2)^T S^{-1} (m_1 - m_2)
-         + \frac12 \ln \frac{\det S}{\sqrt{\det S_1 \det S_2}}, \qquad S = \frac{S_1 + S_2}2
-
-with m_i the class means and S_i the class covariances (unbiased, ddof = 1).
-
-Singular covariances. A feature that is constant within a class, or two features that are
-exactly collinear, make S_i singular and the log term infinite or undefined. Where the smallest
-eigenvalue of S_1, S_2 or S is below ``1e-10`` times the largest diagonal entry of S (or S is
-zero), all three get the same ridge ``lambda I`` with ``lambda = 1e-6 * max(mean diag(S),
-1e-12)`` before the distance is taken, and the result says ``regularised = True``. The distance
-is then large but finite where the classes really do differ, and 0 where both are the same
-constant. It is never NaN.
-
-With more than two classes, the distance of a feature subset is the smallest over all pairs of
-classes: a subset is only as good as it is at the two classes it separates worst.
+Class means and unbiased covariances (ddof = 1) of each feature subset. Where a covariance is
+(nearly) singular, a feature constant within a class or two collinear features, all three
+covariances get the same small ridge and the result says ``regularised``: the distance is finite
+and never NaN. With more than two classes a subset's distance is the smallest over the pairs of
+classes. The formula and the ridge's thresholds are in ``docs/texture.md``.
 """
 
 from collections.abc import Sequence
@@ -44,7 +32,7 @@ def bhattacharyya(
 
     Returns:
         (bd, regularised): float64 array (...) of distances (>= 0, finite) and a bool array
-        (...) saying where the ridge of the module docstring was applied.
+        (...) saying where the ridge (see docs/texture.md) was applied.
     """
     m1, m2 = np.asarray(m1, float), np.asarray(m2, float)
     S1, S2 = np.asarray(S1, float), np.asarray(S2, float)
@@ -84,7 +72,16 @@ class ClassStats:
 
 
 def class_stats(X: np.ndarray, y: np.ndarray, n_classes: int) -> ClassStats:
-    """Per-class means and covariances of samples X (n, d) with labels y in 0 .. n_classes-1."""
+    """Per-class means and covariances of samples.
+
+    Args:
+        X: samples, float (n, d).
+        y: labels 0 .. n_classes-1, shape (n,); every class needs at least 2 samples.
+        n_classes: the number of classes.
+
+    Returns:
+        Means (n_classes, d) and unbiased covariances (n_classes, d, d).
+    """
     means, covs = [], []
     for c in range(n_classes):
         Xc = X[y == c]
@@ -104,6 +101,9 @@ def subset_distances(
 
     Returns:
         (bd, regularised): float64 (n_subsets,) and bool (n_subsets,).
+
+    Raises:
+        DatasetError: subsets that are not index lists or not all of the same length.
     """
     lengths = {len(s) if isinstance(s, Sequence | np.ndarray) else -1 for s in subsets}
     if len(lengths) != 1 or -1 in lengths:

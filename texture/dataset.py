@@ -1,7 +1,9 @@
 """Texture data sets: folders of images, one folder per class, cut into blocks of features.
 
-This module reads files (the edge of the package); the features come from the pure
-:func:`texture.block_features`.
+:func:`build_dataset` reads every image of every class folder (:data:`IMAGE_SUFFIXES`) and
+gives a :class:`TextureDataset`: one row of features per block, with its class, source image
+and position. This module reads files (the edge of the package); the features come from the
+pure :func:`texture.block_features`. Unreadable or unsuitable inputs raise ``DatasetError``.
 """
 
 import logging
@@ -66,11 +68,18 @@ class TextureDataset:
 
     @property
     def n_samples(self) -> int:
+        """The number of blocks (rows of ``X``)."""
         return len(self.y)
 
 
 def read_grey(path: Path) -> np.ndarray:
     """Read an 8-bit image file as grey (colour is converted, as the thesis's step 1 does).
+
+    Args:
+        path: the image file.
+
+    Returns:
+        uint8 array (H, W).
 
     Raises:
         DatasetError: for a file that is missing, not an image, or not 8-bit.
@@ -95,6 +104,12 @@ def read_grey(path: Path) -> np.ndarray:
 
 def list_images(folder: Path) -> list[Path]:
     """The image files of a folder, sorted by name; other files are skipped with a log line.
+
+    Args:
+        folder: the folder of one class's images.
+
+    Returns:
+        The paths of its files with a suffix of :data:`IMAGE_SUFFIXES` (hidden files left out).
 
     Raises:
         DatasetError: when the folder does not exist or holds no image files.
@@ -126,6 +141,9 @@ def build_dataset(
         params: block size, levels, distance, features.
         progress: optional wrapper (iterable, total) -> iterable, e.g. a progress bar.
         min_classes: fewest classes accepted (2 for training; 1 for a test set of one class).
+
+    Returns:
+        The features of every block, with class, source image and position of each.
 
     Raises:
         DatasetError: fewer than ``min_classes`` classes, an empty or missing folder, an

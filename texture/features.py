@@ -2,9 +2,7 @@
 
 Names are ``<feature>_<direction>`` for one direction (``cor_135``), ``<feature>_mean`` for the
 average over the four directions and ``<feature>_range`` for their range (max - min), with the
-short feature names of :data:`texture.haralick.HARALICK_NAMES`.
-
-Two sets are predefined:
+short feature names of :data:`texture.haralick.HARALICK_NAMES`. Two sets are predefined:
 
 * ``thesis``: the 20 features of the thesis's Table 5.4, in its order: asm, con, cor and ent in
   the directions 0, 45, 90, 135, then the four averages.
@@ -45,7 +43,11 @@ FEATURE_SETS: dict[str, tuple[str, ...]] = {
 
 
 def all_feature_names() -> tuple[str, ...]:
-    """Every feature name that :func:`block_features` can compute (the ``full`` set)."""
+    """Every feature name that :func:`block_features` can compute.
+
+    Returns:
+        The names of the ``full`` set, in its order.
+    """
     return FEATURE_SETS["full"]
 
 
@@ -53,6 +55,12 @@ def resolve_features(spec: str | Sequence[str]) -> tuple[str, ...]:
     """Turn a set name (``"thesis"``, ``"full"``) or a list of names into checked feature names.
 
     A string that is not a set name is read as comma-separated names (``"cor_0,ent_90"``).
+
+    Args:
+        spec: a set name, comma-separated names, or a sequence of names.
+
+    Returns:
+        The feature names, in the order given.
 
     Raises:
         FeatureNameError: naming the unknown feature and listing the valid forms.
@@ -93,7 +101,15 @@ class BlockFeatures:
 
 
 def features_from_matrices(P: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """Named features of co-occurrence stacks P (n, 4, Ng, Ng) -> float64 (n, len(names))."""
+    """Named features of stacks of co-occurrence matrices, one stack per block.
+
+    Args:
+        P: co-occurrence matrices (n, 4, Ng, Ng), directions in the order of DIRECTIONS_DEG.
+        names: checked feature names (:func:`resolve_features`).
+
+    Returns:
+        float64 array (n, len(names)).
+    """
     base = tuple(dict.fromkeys(name.rpartition("_")[0] for name in names))
     per_dir = haralick(P, base)  # (n, 4, len(base))
     columns = []

@@ -1,23 +1,10 @@
 """Grey-level co-occurrence matrices (GLCM), for a whole image or for every block of it at once.
 
-Directions follow Haralick (1973) and the thesis's eq. 4.1-4.4, in image coordinates (row down,
-column right). Each matrix is symmetric, so a direction and its opposite give the same matrix:
-
-====  =======================  ==========================  ===================
- deg   neighbour of (r, c)      same as                     scikit-image angle
-====  =======================  ==========================  ===================
-   0   (r, c + d)               (r, c - d)                  0
-  45   (r - d, c + d), up-right (r + d, c - d), down-left   3*pi/4 (its "135")
-  90   (r - d, c)               (r + d, c)                  pi/2
- 135   (r - d, c - d), up-left  (r + d, c + d), down-right  pi/4 (its "45")
-====  =======================  ==========================  ===================
-
-scikit-image measures its angles with the row axis pointing down, so its pi/4 pairs a pixel with
-the one below-right: Haralick's 135 degrees. mahotas's four directions are, in order, 0, 135, 90
-and 45 degrees of this convention.
-
-Pairs never cross a block boundary: a 32 x 32 block gives 32 * 31 horizontal pairs, each counted
-twice (as (i, j) and (j, i)), as in the thesis's Fig. 4.2.
+Four symmetric matrices per region, in the directions 0, 45, 90 and 135 degrees of Haralick
+(1973) and the thesis's eq. 4.1-4.4, in image coordinates (row down, column right). Pairs never
+cross a block boundary, and each pair is counted as (i, j) and as (j, i), as in the thesis's
+Fig. 4.2. Which neighbour each direction means, and how it maps onto scikit-image's and
+mahotas's angles, is in ``docs/texture.md``.
 """
 
 from dataclasses import dataclass
@@ -55,6 +42,7 @@ class BlockGrid:
 
     @property
     def n_blocks(self) -> int:
+        """The number of blocks, rows x cols."""
         return self.rows * self.cols
 
     def origins_xy(self) -> np.ndarray:
@@ -66,8 +54,15 @@ class BlockGrid:
 def block_grid(image_shape: tuple[int, ...], block_px: int) -> BlockGrid:
     """Lay a grid of ``block_px`` square blocks on an image, from its top-left corner.
 
+    Args:
+        image_shape: the image's shape, (height, width, ...).
+        block_px: block side in pixels, at least 2.
+
+    Returns:
+        The grid; a remainder narrower than a block at the right or bottom is left out.
+
     Raises:
-        ImageInputError: when the block is not positive or larger than the image.
+        ImageInputError: when the block is smaller than 2 px or larger than the image.
     """
     height, width = int(image_shape[0]), int(image_shape[1])
     if int(block_px) < 2:
@@ -139,7 +134,7 @@ def glcm(image_q: np.ndarray, levels: int, distance: int = 1, normed: bool = Tru
 
     Returns:
         float64 array (4, levels, levels) (int64 counts when ``normed`` is False), directions in
-        the order 0, 45, 90, 135 degrees (see the module docstring for which neighbour each means).
+        the order 0, 45, 90, 135 degrees (docs/texture.md says which neighbour each means).
 
     Example:
         >>> img = np.array([[0, 0, 1, 1], [0, 0, 1, 1], [0, 2, 2, 2], [2, 2, 3, 3]])

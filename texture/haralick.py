@@ -1,41 +1,10 @@
-r"""The 14 texture features of Haralick, Shanmugam and Dinstein (1973), the thesis's Appendix I.
+"""The 14 texture features of Haralick, Shanmugam and Dinstein (1973), the thesis's Appendix I.
 
-Computed for any stack of co-occurrence matrices at once (no loop over matrices). Notation, with
-grey levels numbered from 0 as they are stored (i, j = 0 .. Ng-1), p the normalised matrix::
-
-    p_x(i) = sum_j p(i, j)          p_y(j) = sum_i p(i, j)
-    mu_x = sum_i i p_x(i)           sigma_x^2 = sum_i (i - mu_x)^2 p_x(i)     (same for y)
-    p_{x+y}(k) = sum_{i+j=k} p(i, j),   k = 0 .. 2Ng-2
-    p_{x-y}(k) = sum_{|i-j|=k} p(i, j), k = 0 .. Ng-1
-    HXY  = -sum p(i,j) ln p(i,j)                      HX = -sum p_x ln p_x,  HY likewise
-    HXY1 = -sum p(i,j) ln(p_x(i) p_y(j))              HXY2 = -sum p_x(i) p_y(j) ln(p_x(i) p_y(j))
-
-Every logarithm is natural (entropies in nats), with 0 ln 0 = 0. The features, in this order:
-
- 1. ``asm``  angular second moment      sum p(i,j)^2
- 2. ``con``  contrast                   sum_k k^2 p_{x-y}(k)
- 3. ``cor``  correlation                (sum i j p(i,j) - mu_x mu_y) / (sigma_x sigma_y); 1 where
-    sigma_x sigma_y = 0 (a uniform region), as mahotas and scikit-image define it
- 4. ``var``  sum of squares: variance   sum (i - mu_x)^2 p(i,j)
- 5. ``idm``  inverse difference moment  sum p(i,j) / (1 + (i - j)^2)
- 6. ``savg`` sum average                sum_k k p_{x+y}(k)   (Haralick counts levels from 1,
-    which adds 2 to this feature and changes no other)
- 7. ``svar`` sum variance               sum_k (k - savg)^2 p_{x+y}(k)   (the paper prints the sum
-    entropy in place of savg, a known misprint)
- 8. ``sent`` sum entropy                -sum_k p_{x+y}(k) ln p_{x+y}(k)
- 9. ``ent``  entropy                    HXY
-10. ``dvar`` difference variance        sum_k (k - mu_{x-y})^2 p_{x-y}(k), mu_{x-y} = sum_k k
-    p_{x-y}(k): the variance of the distribution of |i - j| (mahotas's
-    ``use_x_minus_y_variance=True``; its default takes the variance of the numbers p_{x-y})
-11. ``dent`` difference entropy         -sum_k p_{x-y}(k) ln p_{x-y}(k)
-12. ``imc1`` information measure of correlation 1   (HXY - HXY1) / max(HX, HY); 0 where
-    max(HX, HY) = 0
-13. ``imc2`` information measure of correlation 2   sqrt(1 - exp(-2 (HXY2 - HXY))), Linfoot's
-    coefficient, which needs the natural logarithm
-14. ``mcc``  maximal correlation coefficient  sqrt of the second largest eigenvalue of
-    Q(i, j) = sum_k p(i,k) p(j,k) / (p_x(i) p_y(k)) over levels that occur; computed as the
-    second largest singular value of p(i,j) / sqrt(p_x(i) p_y(j)), whose squared singular values
-    are the eigenvalues of Q (more accurate than forming Q)
+Computed for any stack of co-occurrence matrices at once (no loop over matrices), with grey
+levels numbered from 0 as they are stored and natural logarithms (entropies in nats, 0 ln 0 = 0),
+in the order of :data:`HARALICK_NAMES`. Every formula, and the choice made where the literature
+differs (correlation of a uniform region, the sum average's offset, the sum variance misprint,
+the difference variance, mcc from singular values), is in ``docs/texture.md``.
 """
 
 from collections.abc import Sequence

@@ -44,11 +44,13 @@ class Standardiser:
 
     @classmethod
     def fit(cls, X: np.ndarray) -> "Standardiser":
+        """The mean and standard deviation (ddof = 0) of each column of samples X (n, d)."""
         mean = X.mean(axis=0)
         scale = X.std(axis=0)
         return cls(mean, np.where(scale > 0, scale, 1.0))
 
     def apply(self, X: np.ndarray) -> np.ndarray:
+        """Samples X (n, d) shifted by the mean and divided by the scale, float64 (n, d)."""
         return (X - self.mean) / self.scale
 
 
@@ -85,7 +87,17 @@ def loo_error(X: np.ndarray, y: np.ndarray, k: int = 1) -> float:
 
 
 def knn_predict(X_train: np.ndarray, y_train: np.ndarray, X: np.ndarray, k: int = 1) -> np.ndarray:
-    """Classes that the k-NN rule on (X_train, y_train) gives the samples X."""
+    """Classes that the k-NN rule on (X_train, y_train) gives the samples X.
+
+    Args:
+        X_train: training samples (m, d).
+        y_train: their labels (m,).
+        X: samples to classify (n, d).
+        k: neighbours that vote, 1 .. m.
+
+    Returns:
+        The predicted label of each sample, shape (n,).
+    """
     classifier = KNeighborsClassifier(n_neighbors=k).fit(X_train, y_train)
     return classifier.predict(X)
 
@@ -147,6 +159,45 @@ class CrossValidation:
 Selector = Callable[[np.ndarray, np.ndarray], Sequence[int]]
 
 
+def _splits(
+    X: np.ndarray, y: np.ndarray, groups: np.ndarray | None, folds: int, seed: int
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], int, bool]:
+    """Stratified folds as (train, test) index pairs, how many, and whether groups stay whole.
+
+    Folds are grouped when ``groups`` is given and every class has at least two groups, with no
+    more folds than the smallest class has groups; otherwise no more than it has samples.
+
+    Raises:
+        ParameterError: ungrouped folds and a class with a single sample.
+    """
+    n_classes = int(y.max()) + 1
+    smallest = int(np.bincount(y).min())
+    grouped = False
+    if groups is not None:
+        per_class = min(len(np.unique(groups[y == c])) for c in range(n_classes))
+        grouped = per_class >= 2
+    if grouped:
+        used = min(folds, per_class)
+        splitter = StratifiedGroupKFold(n_splits=used, shuffle=True, random_state=seed)
+        splits = list(splitter.split(X, y, groups))
+    else:
+        used = min(folds, smallest)
+        if used < 2:
+            raise ParameterError(
+                f"a class has {smallest} sample(s): cross-validation needs at least 2 per class"
+            )
+        splits = list(StratifiedKFold(used, shuffle=True, random_state=seed).split(X, y))
+    if used < folds:
+        log.info(
+            "cross-validation with %d folds instead of %d (the smallest class has %d %s)",
+            used,
+            folds,
+            per_class if grouped else smallest,
+            "images" if grouped else "samples",
+        )
+    return splits, used, grouped
+
+
 def cross_validate(
     X: np.ndarray,
     y: np.ndarray,
@@ -176,36 +227,18 @@ def cross_validate(
         select: optional function (X_train_standardised, y_train) -> feature indices.
         confidence: level of the intervals.
 
+    Returns:
+        The pooled error with its interval, the error of each fold, the folds used, whether
+        they were grouped by image, the image interval and each fold's selected features.
+
     Raises:
-        ParameterError: fewer than 2 folds asked for, or a class with a single sample.
+        ParameterError: fewer than 2 folds asked for, a class with a single sample, samples
+            and labels that do not match, k outside 1 .. n - 1, or samples that are not finite.
     """
     X, y = check_samples(X, y, k)
     n_classes = int(y.max()) + 1
     check_folds(folds)
-    smallest = int(np.bincount(y).min())
-    grouped = False
-    if groups is not None:
-        per_class = min(len(np.unique(groups[y == c])) for c in range(n_classes))
-        grouped = per_class >= 2
-    if grouped:
-        used = min(folds, per_class)
-        splitter = StratifiedGroupKFold(n_splits=used, shuffle=True, random_state=seed)
-        splits = list(splitter.split(X, y, groups))
-    else:
-        used = min(folds, smallest)
-        if used < 2:
-            raise ParameterError(
-                f"a class has {smallest} sample(s): cross-validation needs at least 2 per class"
-            )
-        splits = list(StratifiedKFold(used, shuffle=True, random_state=seed).split(X, y))
-    if used < folds:
-        log.info(
-            "cross-validation with %d folds instead of %d (the smallest class has %d %s)",
-            used,
-            folds,
-            per_class if grouped else smallest,
-            "images" if grouped else "samples",
-        )
+    splits, used, grouped = _splits(X, y, groups, folds, seed)
     predicted = np.empty_like(y)
     fold_errors, chosen = [], []
     for train, test in splits:
@@ -232,7 +265,23 @@ def holdout_error(
     k: int = 1,
     confidence: float = 0.95,
 ) -> Evaluation:
-    """Error on an independent test set, standardised with the training set's statistics."""
+    """Error on an independent test set, standardised with the training set's statistics.
+
+    Args:
+        X_train: raw training features (m, d).
+        y_train: training labels (m,).
+        X_test: raw test features (n, d), the same d features.
+        y_test: test labels (n,), numbered as the training labels.
+        k: neighbours that vote.
+        confidence: level of the Wilson interval.
+
+    Returns:
+        The error on the test set with its interval and confusion counts.
+
+    Raises:
+        ParameterError: samples and labels that do not match (or test features that do not
+            match the training features), k outside 1 .. m - 1, or samples that are not finite.
+    """
     X_train, y_train = check_samples(X_train, y_train, k)
     X_test = as_samples(X_test)
     y_test = np.asarray(y_test)

@@ -48,9 +48,18 @@ class TextureModel:
 
     @property
     def feature_names(self) -> tuple[str, ...]:
+        """The names of the features the classifier uses, in column order."""
         return tuple(self.params.features[c] for c in self.columns)
 
     def save(self, path: Path) -> None:
+        """Write the model as an ``.npz`` archive without pickles (see the module docstring).
+
+        Args:
+            path: the file to write; it is replaced if it exists.
+
+        Raises:
+            OSError: the file cannot be written.
+        """
         meta = {
             "format": FORMAT,
             "classes": list(self.classes),
@@ -75,6 +84,12 @@ class TextureModel:
     @classmethod
     def load(cls, path: Path) -> "TextureModel":
         """Read a model written by :meth:`save`.
+
+        Args:
+            path: the ``.npz`` file.
+
+        Returns:
+            The model, with its arrays' shapes checked against its metadata.
 
         Raises:
             ModelError: a missing or damaged file, or one of another format.
@@ -147,6 +162,9 @@ def train(
         select: instead of ``columns``, keep this many features chosen by forward selection
             with the Bhattacharyya criterion on the training data.
 
+    Returns:
+        The model: the training samples of the chosen columns, standardised, and the scaler.
+
     Raises:
         ModelError: k or select out of range, or both columns and select given.
     """
@@ -183,7 +201,18 @@ class BlockClassification:
 
 
 def classify_blocks(model: TextureModel, grey_u8: np.ndarray) -> BlockClassification:
-    """Classify every block of a grey image with a trained model (pure: array in, result out)."""
+    """Classify every block of a grey image with a trained model (pure: array in, result out).
+
+    Args:
+        model: a trained model.
+        grey_u8: uint8 grey image (H, W), at least one block in size.
+
+    Returns:
+        The class of every block and the share of each class.
+
+    Raises:
+        ImageInputError: an image that is not 8-bit grey or is smaller than a block.
+    """
     p = model.params
     bf = block_features(grey_u8, p.block_px, p.levels, p.distance_px, p.features, p.equalise)
     X = model.standardiser.apply(bf.values[:, list(model.columns)])

@@ -1,6 +1,9 @@
 """PNG figures of a texture analysis, as the thesis shows them (Figs. 5.25-5.30).
 
-Each function draws one figure into a file with matplotlib's Agg backend (no window).
+Each function draws one figure into a file with matplotlib's Agg backend (no window) and returns
+the path: distances of single features and pairs, class densities and scatters of the best, the
+preprocessing steps, an image's block grid and a map of classified blocks. A figure that cannot
+be written raises :class:`texture.errors.OutputError` naming the file.
 """
 
 from collections.abc import Sequence
@@ -48,8 +51,20 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 def plot_bd_1d(
     ranked: Sequence[Ranked], names: Sequence[str], path: Path, highlight: int = 3
 ) -> Path:
-    """Bar chart of every single feature's distance, in feature order (Fig. 5.27); the best
-    ``highlight`` in red."""
+    """Bar chart of every single feature's distance, in feature order (Fig. 5.27).
+
+    Args:
+        ranked: the single features ranked best first (:func:`texture.rank_singles`).
+        names: the feature names, by feature index.
+        path: the PNG file to write.
+        highlight: this many best features are drawn in red.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        OutputError: the file cannot be written.
+    """
     bd = np.zeros(len(names))
     for r in ranked:
         bd[r.features[0]] = r.bd
@@ -64,7 +79,20 @@ def plot_bd_1d(
 
 
 def plot_bd_2d(ranked: Sequence[Ranked], names: Sequence[str], path: Path, top: int = 20) -> Path:
-    """Bar chart of the best ``top`` feature pairs (Fig. 5.28)."""
+    """Bar chart of the best ``top`` feature pairs (Fig. 5.28).
+
+    Args:
+        ranked: the feature pairs ranked best first (:func:`texture.rank_pairs`).
+        names: the feature names, by feature index.
+        path: the PNG file to write.
+        top: how many of the best pairs to show.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        OutputError: the file cannot be written.
+    """
     shown = list(ranked[:top])
     labels = [f"{names[a]}, {names[b]}" for a, b in (r.features for r in shown)]
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -83,7 +111,22 @@ def plot_densities(
     names: Sequence[str],
     path: Path,
 ) -> Path:
-    """Kernel density of each class along each of the given single features (Fig. 5.29)."""
+    """Kernel density of each class along each of the given single features (Fig. 5.29).
+
+    Args:
+        Xs: standardised samples (n, d).
+        y: class index of each sample (n,).
+        classes: the class names, by index.
+        features: the feature indices to draw, one panel each.
+        names: the feature names, by feature index.
+        path: the PNG file to write.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        OutputError: the file cannot be written.
+    """
     fig, axes = plt.subplots(1, len(features), figsize=(4 * len(features), 3.4), squeeze=False)
     for ax, f in zip(axes[0], features, strict=True):
         lo, hi = np.percentile(Xs[:, f], [0.5, 99.5])
@@ -109,7 +152,22 @@ def plot_scatters(
     names: Sequence[str],
     path: Path,
 ) -> Path:
-    """Scatter plots of the samples in the best feature pairs (Fig. 5.30)."""
+    """Scatter plots of the samples in the best feature pairs (Fig. 5.30).
+
+    Args:
+        Xs: standardised samples (n, d).
+        y: class index of each sample (n,).
+        classes: the class names, by index.
+        pairs: the feature index pairs to draw, one panel each.
+        names: the feature names, by feature index.
+        path: the PNG file to write.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        OutputError: the file cannot be written.
+    """
     cols = min(2, len(pairs))
     rows = int(np.ceil(len(pairs) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 3.8 * rows), squeeze=False)
@@ -126,7 +184,20 @@ def plot_scatters(
 
 
 def plot_block_grid(grey_u8: np.ndarray, block_px: int, title: str, path: Path) -> Path:
-    """An image with its grid of blocks, each one training sample (Fig. 5.26)."""
+    """An image with its grid of blocks, each one training sample (Fig. 5.26).
+
+    Args:
+        grey_u8: uint8 grey image (H, W).
+        block_px: block side, px.
+        title: the figure's title.
+        path: the PNG file to write.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        OutputError: the file cannot be written.
+    """
     h, w = grey_u8.shape
     fig, ax = plt.subplots(figsize=(6.4, 6.4 * h / w + 0.4))
     ax.imshow(grey_u8, cmap="gray", vmin=0, vmax=255)
@@ -142,7 +213,21 @@ def plot_block_grid(grey_u8: np.ndarray, block_px: int, title: str, path: Path) 
 def plot_preprocessing(
     grey_u8: np.ndarray, levels: int, title: str, equalise_histogram: bool, path: Path
 ) -> Path:
-    """The image, equalised (if the analysis did), and quantised to ``levels`` (Fig. 5.25)."""
+    """The image, equalised (if the analysis did), and quantised to ``levels`` (Fig. 5.25).
+
+    Args:
+        grey_u8: uint8 grey image (H, W).
+        levels: grey levels Ng of the quantised panel.
+        title: the start of each panel's title.
+        equalise_histogram: whether the analysis equalised before quantising.
+        path: the PNG file to write.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        OutputError: the file cannot be written.
+    """
     eq = equalise(grey_u8) if equalise_histogram else grey_u8
     q = quantise(eq, levels)
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
@@ -160,7 +245,21 @@ def plot_preprocessing(
 def plot_class_map(
     grey_u8: np.ndarray, labels: np.ndarray, classes: Sequence[str], block_px: int, path: Path
 ) -> Path:
-    """The image with each block tinted by its class, and a legend with the class shares."""
+    """The image with each block tinted by its class, and a legend with the class shares.
+
+    Args:
+        grey_u8: uint8 grey image (H, W).
+        labels: class index of every block, int (rows, cols).
+        classes: the class names, by index.
+        block_px: block side, px.
+        path: the PNG file to write.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        OutputError: the file cannot be written.
+    """
     h, w = grey_u8.shape
     fig, ax = plt.subplots(figsize=(6.4, 6.4 * h / w + 0.6))
     ax.imshow(grey_u8, cmap="gray", vmin=0, vmax=255)

@@ -1,6 +1,9 @@
 """Image preprocessing of the thesis's Example 4, step 1: grey, equalised, quantised.
 
-All functions are pure: arrays in, arrays out.
+All functions are pure: arrays in, arrays out. They take 8-bit images as OpenCV loads them
+(grey, BGR or BGRA) and raise :class:`texture.errors.ImageInputError` with the remedy for
+anything else (16-bit, float, empty). :func:`preprocess` chains :func:`to_grey`,
+:func:`equalise` and :func:`quantise` in the thesis's order.
 """
 
 import cv2

@@ -51,7 +51,16 @@ def _cv(cv: CrossValidation, data: TextureDataset) -> dict[str, Any]:
 def report_dict(
     data: TextureDataset, analysis: TextureAnalysis, test: TextureDataset | None = None
 ) -> dict[str, Any]:
-    """The machine-readable report (what report.json holds)."""
+    """The machine-readable report (what report.json holds, without its ``figures``).
+
+    Args:
+        data: the training data set the analysis ran on.
+        analysis: the result of :func:`texture.analyse` on ``data``.
+        test: the independent test set, if the analysis had one.
+
+    Returns:
+        A JSON-ready dict; feature subsets are given by name, lists are sorted best first.
+    """
     p = data.params
     s = analysis.settings
     return {

@@ -45,12 +45,28 @@ def _ranked(X: np.ndarray, y: np.ndarray, subsets: list[tuple[int, ...]]) -> lis
 
 
 def rank_singles(X: np.ndarray, y: np.ndarray) -> list[Ranked]:
-    """Every single feature of X (n, d), best first."""
+    """Every single feature ranked by Bhattacharyya distance.
+
+    Args:
+        X: samples (n, d).
+        y: labels 0 .. n_classes-1, shape (n,).
+
+    Returns:
+        d :class:`Ranked` single features, best first (ties by feature index).
+    """
     return _ranked(X, y, [(f,) for f in range(X.shape[1])])
 
 
 def rank_pairs(X: np.ndarray, y: np.ndarray) -> list[Ranked]:
-    """Every pair of features of X (n, d), d (d - 1) / 2 of them, best first."""
+    """Every pair of features ranked by Bhattacharyya distance.
+
+    Args:
+        X: samples (n, d).
+        y: labels 0 .. n_classes-1, shape (n,).
+
+    Returns:
+        d (d - 1) / 2 :class:`Ranked` pairs, best first (ties by feature indices).
+    """
     return _ranked(X, y, list(combinations(range(X.shape[1]), 2)))
 
 
