@@ -2,7 +2,8 @@
 
 The JSON holds at least ``n_samples``, ``classes``, ``features``, ``bd_1d``
 (``[{"features": [name], "bd": x}]``), ``bd_2d`` (``[{"features": [a, b], "bd": x}]``) and
-``loo`` (``[{"features": [...], "error": x}]``), each sorted best first.
+``loo`` (``[{"features": [...], "error": x}]``), each sorted best first. Text files are
+UTF-8; a file that cannot be written raises :class:`texture.errors.OutputError` naming it.
 """
 
 import csv
