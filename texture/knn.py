@@ -13,14 +13,14 @@
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from math import sqrt
 
 import numpy as np
-from scipy.stats import norm
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 from sklearn.neighbors import KNeighborsClassifier, NearestNeighbors
 
+from texture._validate import as_samples, check_finite, check_folds, check_samples
 from texture.errors import ParameterError
+from texture.stats import grouped_bootstrap_interval, wilson_interval
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +32,6 @@ __all__ = [
     "holdout_error",
     "knn_predict",
     "loo_error",
-    "wilson_interval",
 ]
 
 
@@ -45,11 +44,13 @@ class Standardiser:
 
     @classmethod
     def fit(cls, X: np.ndarray) -> "Standardiser":
+        """The mean and standard deviation (ddof = 0) of each column of samples X (n, d)."""
         mean = X.mean(axis=0)
         scale = X.std(axis=0)
         return cls(mean, np.where(scale > 0, scale, 1.0))
 
     def apply(self, X: np.ndarray) -> np.ndarray:
+        """Samples X (n, d) shifted by the mean and divided by the scale, float64 (n, d)."""
         return (X - self.mean) / self.scale
 
 
@@ -59,20 +60,6 @@ def _vote(neighbour_labels: np.ndarray, n_classes: int) -> np.ndarray:
     rows = np.repeat(np.arange(neighbour_labels.shape[0]), neighbour_labels.shape[1])
     np.add.at(counts, (rows, neighbour_labels.ravel()), 1)
     return counts.argmax(axis=1)
-
-
-def _check(X: np.ndarray, y: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    X = np.asarray(X, dtype=np.float64)
-    if X.ndim == 1:
-        X = X[:, None]
-    y = np.asarray(y)
-    if X.ndim != 2 or len(X) != len(y):
-        raise ParameterError(f"samples {X.shape} and labels {y.shape} do not match")
-    if k < 1 or k >= len(X):
-        raise ParameterError(f"k = {k} must be at least 1 and less than the {len(X)} samples")
-    if not np.isfinite(X).all():
-        raise ParameterError("samples hold NaN or infinite values")
-    return X, y
 
 
 def loo_error(X: np.ndarray, y: np.ndarray, k: int = 1) -> float:
@@ -92,7 +79,7 @@ def loo_error(X: np.ndarray, y: np.ndarray, k: int = 1) -> float:
     Returns:
         The fraction of samples that their k nearest other samples misclassify.
     """
-    X, y = _check(X, y, k)
+    X, y = check_samples(X, y, k)
     index = NearestNeighbors(n_neighbors=k).fit(X)
     _, neighbours = index.kneighbors()  # without X: no sample is its own neighbour
     predicted = _vote(y[neighbours], int(y.max()) + 1)
@@ -100,27 +87,19 @@ def loo_error(X: np.ndarray, y: np.ndarray, k: int = 1) -> float:
 
 
 def knn_predict(X_train: np.ndarray, y_train: np.ndarray, X: np.ndarray, k: int = 1) -> np.ndarray:
-    """Classes that the k-NN rule on (X_train, y_train) gives the samples X."""
+    """Classes that the k-NN rule on (X_train, y_train) gives the samples X.
+
+    Args:
+        X_train: training samples (m, d).
+        y_train: their labels (m,).
+        X: samples to classify (n, d).
+        k: neighbours that vote, 1 .. m.
+
+    Returns:
+        The predicted label of each sample, shape (n,).
+    """
     classifier = KNeighborsClassifier(n_neighbors=k).fit(X_train, y_train)
     return classifier.predict(X)
-
-
-def wilson_interval(errors: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval for an error rate of ``errors`` out of ``n`` trials."""
-    if n <= 0:
-        raise ParameterError(f"n = {n} trials: an interval needs at least one trial")
-    if not 0 <= errors <= n:
-        raise ParameterError(f"errors = {errors} must lie between 0 and n = {n}")
-    if not 0 < confidence < 1:
-        raise ParameterError(f"confidence = {confidence} must lie strictly between 0 and 1")
-    z = float(norm.ppf(0.5 + confidence / 2))
-    p = errors / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    # at no errors or all errors the interval ends exactly at the observed rate
-    low = 0.0 if errors == 0 else max(0.0, centre - half)
-    high = 1.0 if errors == n else min(1.0, centre + half)
-    return low, high
 
 
 @dataclass(frozen=True)
@@ -180,27 +159,43 @@ class CrossValidation:
 Selector = Callable[[np.ndarray, np.ndarray], Sequence[int]]
 
 
-def _image_bootstrap(
-    wrong: np.ndarray, y: np.ndarray, groups: np.ndarray, confidence: float, seed: int
-) -> tuple[float, float]:
-    """Percentile interval of the error with images resampled, within each class."""
-    rng = np.random.default_rng(seed)
-    images = np.unique(groups)
-    err = np.array([wrong[groups == g].sum() for g in images], dtype=float)
-    cnt = np.array([(groups == g).sum() for g in images], dtype=float)
-    cls = np.array([y[groups == g][0] for g in images])
-    draws = 2000
-    tot_err = np.zeros(draws)
-    tot_cnt = np.zeros(draws)
-    for c in np.unique(cls):
-        members = np.flatnonzero(cls == c)
-        pick = rng.choice(members, size=(draws, len(members)), replace=True)
-        tot_err += err[pick].sum(axis=1)
-        tot_cnt += cnt[pick].sum(axis=1)
-    rates = tot_err / tot_cnt
-    tail = (1 - confidence) / 2 * 100
-    low, high = np.percentile(rates, [tail, 100 - tail])
-    return float(low), float(high)
+def _splits(
+    X: np.ndarray, y: np.ndarray, groups: np.ndarray | None, folds: int, seed: int
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], int, bool]:
+    """Stratified folds as (train, test) index pairs, how many, and whether groups stay whole.
+
+    Folds are grouped when ``groups`` is given and every class has at least two groups, with no
+    more folds than the smallest class has groups; otherwise no more than it has samples.
+
+    Raises:
+        ParameterError: ungrouped folds and a class with a single sample.
+    """
+    n_classes = int(y.max()) + 1
+    smallest = int(np.bincount(y).min())
+    grouped = False
+    if groups is not None:
+        per_class = min(len(np.unique(groups[y == c])) for c in range(n_classes))
+        grouped = per_class >= 2
+    if grouped:
+        used = min(folds, per_class)
+        splitter = StratifiedGroupKFold(n_splits=used, shuffle=True, random_state=seed)
+        splits = list(splitter.split(X, y, groups))
+    else:
+        used = min(folds, smallest)
+        if used < 2:
+            raise ParameterError(
+                f"a class has {smallest} sample(s): cross-validation needs at least 2 per class"
+            )
+        splits = list(StratifiedKFold(used, shuffle=True, random_state=seed).split(X, y))
+    if used < folds:
+        log.info(
+            "cross-validation with %d folds instead of %d (the smallest class has %d %s)",
+            used,
+            folds,
+            per_class if grouped else smallest,
+            "images" if grouped else "samples",
+        )
+    return splits, used, grouped
 
 
 def cross_validate(
@@ -232,37 +227,18 @@ def cross_validate(
         select: optional function (X_train_standardised, y_train) -> feature indices.
         confidence: level of the intervals.
 
+    Returns:
+        The pooled error with its interval, the error of each fold, the folds used, whether
+        they were grouped by image, the image interval and each fold's selected features.
+
     Raises:
-        ParameterError: fewer than 2 folds asked for, or a class with a single sample.
+        ParameterError: fewer than 2 folds asked for, a class with a single sample, samples
+            and labels that do not match, k outside 1 .. n - 1, or samples that are not finite.
     """
-    X, y = _check(X, y, k)
+    X, y = check_samples(X, y, k)
     n_classes = int(y.max()) + 1
-    if folds < 2:
-        raise ParameterError(f"folds = {folds}: cross-validation needs at least 2 folds")
-    smallest = int(np.bincount(y).min())
-    grouped = False
-    if groups is not None:
-        per_class = min(len(np.unique(groups[y == c])) for c in range(n_classes))
-        grouped = per_class >= 2
-    if grouped:
-        used = min(folds, per_class)
-        splitter = StratifiedGroupKFold(n_splits=used, shuffle=True, random_state=seed)
-        splits = list(splitter.split(X, y, groups))
-    else:
-        used = min(folds, smallest)
-        if used < 2:
-            raise ParameterError(
-                f"a class has {smallest} sample(s): cross-validation needs at least 2 per class"
-            )
-        splits = list(StratifiedKFold(used, shuffle=True, random_state=seed).split(X, y))
-    if used < folds:
-        log.info(
-            "cross-validation with %d folds instead of %d (the smallest class has %d %s)",
-            used,
-            folds,
-            per_class if grouped else smallest,
-            "images" if grouped else "samples",
-        )
+    check_folds(folds)
+    splits, used, grouped = _splits(X, y, groups, folds, seed)
     predicted = np.empty_like(y)
     fold_errors, chosen = [], []
     for train, test in splits:
@@ -275,7 +251,9 @@ def cross_validate(
         predicted[test] = knn_predict(Xtr[:, cols], y[train], Xte[:, cols], kk)
         fold_errors.append(float(np.mean(predicted[test] != y[test])))
     pooled = _evaluation(y, predicted, n_classes, confidence)
-    image_ci = _image_bootstrap(predicted != y, y, groups, confidence, seed) if grouped else None
+    image_ci = (
+        grouped_bootstrap_interval(predicted != y, y, groups, confidence, seed) if grouped else None
+    )
     return CrossValidation(pooled, tuple(fold_errors), used, grouped, image_ci, tuple(chosen))
 
 
@@ -287,18 +265,32 @@ def holdout_error(
     k: int = 1,
     confidence: float = 0.95,
 ) -> Evaluation:
-    """Error on an independent test set, standardised with the training set's statistics."""
-    X_train, y_train = _check(X_train, y_train, k)
-    X_test = np.asarray(X_test, dtype=np.float64)
-    X_test = X_test[:, None] if X_test.ndim == 1 else X_test
+    """Error on an independent test set, standardised with the training set's statistics.
+
+    Args:
+        X_train: raw training features (m, d).
+        y_train: training labels (m,).
+        X_test: raw test features (n, d), the same d features.
+        y_test: test labels (n,), numbered as the training labels.
+        k: neighbours that vote.
+        confidence: level of the Wilson interval.
+
+    Returns:
+        The error on the test set with its interval and confusion counts.
+
+    Raises:
+        ParameterError: samples and labels that do not match (or test features that do not
+            match the training features), k outside 1 .. m - 1, or samples that are not finite.
+    """
+    X_train, y_train = check_samples(X_train, y_train, k)
+    X_test = as_samples(X_test)
     y_test = np.asarray(y_test)
     if X_test.ndim != 2 or len(X_test) != len(y_test) or X_test.shape[1] != X_train.shape[1]:
         raise ParameterError(
             f"test samples {X_test.shape} and labels {y_test.shape} do not match the "
             f"{X_train.shape[1]} training features"
         )
-    if not np.isfinite(X_test).all():
-        raise ParameterError("test samples hold NaN or infinite values")
+    check_finite(X_test, "test samples")
     scaler = Standardiser.fit(X_train)
     predicted = knn_predict(scaler.apply(X_train), y_train, scaler.apply(X_test), k)
     n_classes = int(max(y_train.max(), np.max(y_test))) + 1

@@ -20,7 +20,7 @@ from navigation.mission.records import (
     pose_json,
     rounded,
 )
-from texture.knn import wilson_interval
+from texture.stats import wilson_interval
 
 __all__ = ["KeyFrame", "MissionRecord", "TrackPoint", "TrialsSummary", "summarise"]
 
