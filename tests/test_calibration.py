@@ -28,11 +28,11 @@ from vision.calibration import (
     CornerDetection,
     IntrinsicsStd,
     ViewFailure,
-    _worst_bend,
     calibrate,
     detect_corners,
     reconstruct_corners,
     verify,
+    worst_bend,
 )
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.errors import CalibrationError, ImageError
@@ -148,9 +148,9 @@ def test_found_but_too_blurry(views):
 
 def test_grid_regularity_measure():
     grid = PATTERN.object_points()[:, :2].reshape(6, 9, 2) * 1000
-    assert _worst_bend(grid) == pytest.approx(0.0, abs=1e-12)
+    assert worst_bend(grid) == pytest.approx(0.0, abs=1e-12)
     grid[2, 4] += [0.0, 12.5]  # half a square off the line of its neighbours
-    assert _worst_bend(grid) == pytest.approx(0.5)
+    assert worst_bend(grid) == pytest.approx(0.5)
 
 
 def test_image_must_be_uint8():

@@ -28,7 +28,8 @@ from vision.positioning.corridor import (
     verdict_for,
 )
 from vision.positioning.offset import estimate_offset
-from vision.positioning.vanishing import FrameFit, PlaneLines, euler, fit_frame, residual
+from vision.positioning.planes import PlaneLines
+from vision.positioning.vanishing import FrameFit, euler, fit_frame, residual
 
 CAM = THESIS_CAMERA
 W, H, HEIGHT = 2.5, 2.5, 1.2

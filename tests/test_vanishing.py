@@ -1,4 +1,4 @@
-"""Tests of the line geometry's building blocks in vision.vanishing.
+"""Tests of the line geometry's building blocks in vision.positioning (planes, vanishing, vectors).
 
 Each fast path is checked against the plain computation it replaces: the camera model's own
 point functions, np.cross and np.linalg (norm, inv, cond, svd), cv2.Rodrigues and cv2.dilate,
@@ -16,24 +16,26 @@ from hypothesis import strategies as st
 
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.positioning.lines import canny, hough_segments_array
+from vision.positioning.planes import (
+    PlaneLines,
+    distort_xy,
+    grow,
+    interpretation_planes,
+    near_edges,
+    plane_lines,
+    refit_lines,
+)
 from vision.positioning.vanishing import (
     VERTICAL,
-    PlaneLines,
-    _distort,
-    _inverse,
-    _pairs,
-    _planes,
-    _refit,
     euler,
     euler_cov,
     fit_frame,
     frame_of,
-    grow,
-    near_edges,
-    plane_lines,
+    inverse_normal,
     rodrigues,
     vanishing_point,
 )
+from vision.positioning.vectors import pairs
 
 CAM = THESIS_CAMERA
 SKEWED = CameraModel(650.0, 640.0, 330.0, 250.0, 0.01, (-0.3, 0.2, 0.004, -0.003, 0.05))
@@ -46,11 +48,11 @@ PINHOLE = CAM.without_distortion()
 def test_distort_is_the_camera_models_distort_points_to_the_bit(camera):
     rng = np.random.default_rng(0)
     uv = rng.uniform([-100, -80], [740, 560], (500, 2))
-    u, v = _distort(camera, uv[:, 0], uv[:, 1])
+    u, v = distort_xy(camera, uv[:, 0], uv[:, 1])
     expected = camera.distort_points(uv)
     assert np.array_equal(u, expected[:, 0]) and np.array_equal(v, expected[:, 1])
     # plain numbers too
-    assert _distort(camera, float(uv[0, 0]), float(uv[0, 1])) == tuple(expected[0])
+    assert distort_xy(camera, float(uv[0, 0]), float(uv[0, 1])) == tuple(expected[0])
 
 
 @pytest.mark.parametrize("camera", [CAM, SKEWED])
@@ -68,7 +70,7 @@ def test_vanishing_point_in_both_images(camera):
 def test_planes_are_the_cross_product_of_the_end_rays():
     rng = np.random.default_rng(1)
     ideal = rng.uniform(0, 640, (40, 4))
-    normal, mid = _planes(SKEWED, ideal)
+    normal, mid = interpretation_planes(SKEWED, ideal)
     xy = SKEWED.pixels_to_normalised(ideal.reshape(-1, 2))
     rays = np.concatenate([xy, np.ones((len(xy), 1))], axis=1).reshape(-1, 2, 3)
     n = np.cross(rays[:, 0], rays[:, 1])
@@ -105,7 +107,7 @@ def spd(cond: float, seed: int) -> np.ndarray:
 def test_the_inverse_of_a_well_conditioned_normal_matrix_is_numpys(log_cond, seed):
     A = spd(10.0**log_cond, seed)
     assert np.linalg.cond(A) < 1e12 / 3  # Frobenius within a factor 3 of it: accepted
-    inv, expected = _inverse(A), np.linalg.inv(A)
+    inv, expected = inverse_normal(A), np.linalg.inv(A)
     assert inv is not None and np.array_equal(inv, inv.T)
     err = np.linalg.norm(inv - expected) / np.linalg.norm(expected)
     assert err < 1e-13 * 10.0**log_cond + 1e-14
@@ -113,29 +115,29 @@ def test_the_inverse_of_a_well_conditioned_normal_matrix_is_numpys(log_cond, see
 
 @settings(max_examples=40, deadline=None)
 @given(log_cond=st.floats(12.1, 18), seed=st.integers(0, 10_000))
-def test_an_ill_conditioned_normal_matrix_has_no_inverse(log_cond, seed):
+def test_an_ill_conditioned_normal_matrix_has_noinverse_normal(log_cond, seed):
     A = spd(10.0**log_cond, seed)
     assert not np.linalg.cond(A) < 1e12  # what fit_frame's test used to be
-    assert _inverse(A) is None
+    assert inverse_normal(A) is None
 
 
-def test_singular_normal_matrices_have_no_inverse():
+def test_singular_normal_matrices_have_noinverse_normal():
     rng = np.random.default_rng(2)
     for rank in (0, 1, 2):
         J = rng.normal(size=(8, rank)) @ rng.normal(size=(rank, 3))
-        assert _inverse(J.T @ J) is None
+        assert inverse_normal(J.T @ J) is None
     J = rng.normal(size=(8, 3))
     J[:, 2] = 0.0  # a rotation the lines do not see at all
-    assert _inverse(J.T @ J) is None
+    assert inverse_normal(J.T @ J) is None
 
 
 def test_pairs_are_numpys_upper_triangle_and_shared_read_only():
     for n in (0, 1, 2, 7, 16):
-        i, j = _pairs(n)
+        i, j = pairs(n)
         ei, ej = np.triu_indices(n, 1)
         assert np.array_equal(i, ei) and np.array_equal(j, ej)
     with pytest.raises(ValueError, match="read-only"):
-        _pairs(5)[0][0] = 3
+        pairs(5)[0][0] = 3
 
 
 def test_frame_of_puts_forward_left_and_up_in_the_columns():
@@ -229,7 +231,7 @@ def test_each_line_is_refitted_to_its_own_canny_pixels():
     # one group per piece, the group's chord its own ends (no lens: ideal = image pixels)
     k = len(segs)
     length = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
-    var, ends = _refit(segs, np.arange(k), k, edges, PINHOLE, segs.copy(), length)
+    var, ends = refit_lines(segs, np.arange(k), k, edges, PINHOLE, segs.copy(), length)
     y, x = np.nonzero(edges)
     points = np.column_stack([x, y]).astype(np.float64)
     checked = 0
@@ -257,7 +259,7 @@ def test_a_refit_that_turns_its_line_keeps_the_hough_ends():
         edges[y, x] = 255
     segs = np.array([[201.0, 400.0, 199.0, 50.0], [303.0, 400.0, 303.0, 50.0]])
     length = np.full(2, 350.0)
-    var, ends = _refit(segs, np.arange(2), 2, edges, PINHOLE, segs.copy(), length)
+    var, ends = refit_lines(segs, np.arange(2), 2, edges, PINHOLE, segs.copy(), length)
     assert np.allclose(ends[0, [0, 2]], 200.0)  # the Hough piece leant by 0.3 degrees
     assert np.array_equal(ends[1], segs[1])
     assert var[1] == pytest.approx(2.0 / 350.0**2 + math.radians(0.1) ** 2)

@@ -29,15 +29,17 @@ from vision.ocr.engines import OcrResult, available_engines, make_engine
 from vision.plate.detect import NoPlate, PlateDetection, detect_plate, detect_plates, rectify_plate
 from vision.plate.params import Advice, PlateParams
 from vision.plate.writing import assess_glare
-from vision.positioning.corridor import (
+from vision.positioning import (
     CorridorGeometry,
     CorridorView,
     Estimate,
     PositioningParams,
+    Segment,
     Verdict,
+    canny,
     corridor_view,
+    hough_segments,
 )
-from vision.positioning.lines import Segment, canny, hough_segments
 from vision.units import measure_between, object_distance_m, object_size_m
 
 __all__ = [

@@ -8,20 +8,18 @@ offset from the floor-wall corners. The method is described in ``docs/positionin
     print(view.verdict, view.heading_deg, view.offset_m)
 """
 
-from vision.positioning.corridor import (
-    Corner,
-    CorridorGeometry,
+from vision.positioning.corridor import corridor_view
+from vision.positioning.lines import Segment, canny, hough_segments
+from vision.positioning.offset import Corner
+from vision.positioning.params import CorridorGeometry, PositioningParams, Tolerances
+from vision.positioning.view import (
     CorridorView,
     DoorCandidate,
     DoorEdge,
     Estimate,
-    PositioningParams,
-    Tolerances,
     Verdict,
-    corridor_view,
     verdict_for,
 )
-from vision.positioning.lines import Segment, canny, hough_segments
 
 __all__ = [
     "Corner",

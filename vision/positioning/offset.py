@@ -53,7 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from vision.positioning.lines import Segment
-from vision.positioning.vanishing import ALONG, FrameFit, PlaneLines
+from vision.positioning.planes import PlaneLines
+from vision.positioning.vanishing import ALONG, FrameFit
 
 __all__ = ["CORNERS", "Corner", "OffsetFit", "estimate_offset"]
 
