@@ -1,7 +1,7 @@
 """Benchmark: perception per 640 x 480 frame, and reading a plate in-process vs pytesseract.
 
 1. Lines, corners and plate candidates together: vision.positioning.corridor_view (Canny,
-   Hough, door edges, verdict, estimates) plus vision.doorplate.detect_plate (Harris corners,
+   Hough, door edges, verdict, estimates) plus vision.plate.detect_plate (Harris corners,
    rectangle hypotheses) on rendered corridor and doorplate views; median and p90 per frame.
 2. A plate read: OCR of a rectified plate crop with Tesseract in-process (tesserocr), and, in
    the same run, the reference pytesseract (a process per read); median per read and ratio.

@@ -1,4 +1,4 @@
-"""Tests of rectangle hypotheses from corners (vision.plate_candidates): edge support of
+"""Tests of rectangle hypotheses from corners (vision.plate.candidates): edge support of
 segments on hand-made edges, the pairs that could be sides, the fan of partners a corner keeps,
 and the rectangles (four corners, or three and the parallelogram's fourth) of a drawn plate."""
 

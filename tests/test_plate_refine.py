@@ -1,4 +1,4 @@
-"""Tests of outline refinement (vision.plate_refine): bilinear sampling, line fits with
+"""Tests of outline refinement (vision.plate.refine): bilinear sampling, line fits with
 outliers, where adjacent sides meet, and a drawn plate's outline refined from a rough
 hypothesis to sub-pixel corners."""
 

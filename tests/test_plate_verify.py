@@ -1,4 +1,4 @@
-"""Tests of outline verification (vision.plate_verify): the percentile it uses against numpy's,
+"""Tests of outline verification (vision.plate.verify): the percentile it uses against numpy's,
 the upright warp, the quick look that turns down blank hypotheses, and the measures and score
 of a drawn plate against a blank panel and a dark one."""
 

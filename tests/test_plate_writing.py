@@ -1,4 +1,4 @@
-"""Tests of writing and glare on upright plate crops (vision.plate_writing): the noise
+"""Tests of writing and glare on upright plate crops (vision.plate.writing): the noise
 estimate, the marks found (and the shortcut that spares the median where there can be
 none), lines of writing, and glare on crops drawn by hand."""
 

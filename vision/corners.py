@@ -1,44 +1,14 @@
 """Harris corners: the response det(C) - k trace(C)^2, a threshold and non-maximum suppression.
 
-The thesis's detector (section 3.6.1, eq. 3.7-3.11), step by step::
+The thesis's detector (section 3.6.1, eq. 3.7-3.11): Sobel derivatives (or their int16 sums,
+:func:`sobel_sums`, the same response to the last bit), a Gaussian or box window, the response
+in (grey levels / px)^4, and peaks suppressed as ``skimage.feature.corner_peaks`` does. Its
+relation to ``cv2.cornerHarris`` and the stride-2 evaluation are described in
+``docs/doorplates.md``.
 
-    1. optionally smooth the image with a Gaussian (``derivative_sigma``);
-    2. derivatives Ix, Iy by the 3 x 3 Sobel kernels divided by 8, so that they are the
-       slope in grey levels per pixel of the (Sobel-smoothed) image (or the int16 Sobel
-       sums themselves, :func:`sobel_sums`, which give the same response to the last bit);
-    3. the structure matrix C = [<Ix^2> <IxIy>; <IxIy> <Iy^2>], where <.> is a Gaussian
-       window of ``sigma`` px (weights summing to 1), or a box of ``box_px`` x ``box_px``;
-    4. R = det(C) - k trace(C)^2, k in 0.04-0.15 (the thesis's range);
-    5. corners: local maxima of R within a (2 nms_px + 1)^2 window, above a threshold
-       (relative to the largest response, or absolute), optionally refined to sub-pixel by a
-       parabola through each peak and its neighbours.
-
-R is in (grey levels / px)^4: positive at corners, negative along edges, near zero where the
-image is flat. With ``box_px = b`` the response is OpenCV's up to a constant:
-``cv2.cornerHarris(grey, b, 3, k) == 16 / 255**4 * harris_response(grey, k, box_px=b)``
-(OpenCV scales its 3 x 3 Sobel derivatives by 1 / (4 b 255) -- twice the slope, over b, in
-units of the full grey range -- and sums the b x b window without normalising it; the b^2
-cancel, leaving C times (2 / 255)^2 and R times (2 / 255)^4). A Gaussian window, the thesis's,
-has no OpenCV counterpart. Borders are reflected (OpenCV's BORDER_REFLECT_101) in both.
-
-Non-maximum suppression follows ``skimage.feature.corner_peaks``: candidates are the pixels
-equal to the maximum of their window and above the threshold; they are visited from the
-strongest down, and each kept corner suppresses the others within ``nms_px`` (Chebyshev
-distance), so plateaus give one corner. Corners within ``border_px`` of the image's edge are
-dropped.
-
-Images are numpy arrays as OpenCV gives them: uint8 grey (H, W) or BGR (H, W, 3), or float32 /
-float64 grey in grey levels. Points are (x, y) = (column, row) in pixels.
-
-Example::
-
-    corners = harris_corners(grey, k=0.04, sigma=1.5, threshold_rel=0.01, nms_px=3)
-    for (x, y), r in zip(corners.points_px, corners.responses):
-        ...
-
-Errors: :class:`vision.errors.ImageError` for an image of the wrong type, dtype or shape,
-:class:`vision.errors.ParameterError` for a parameter out of its range; both messages say what
-to pass instead.
+Images: uint8 grey (H, W) or BGR (H, W, 3), or float32 / float64 grey in grey levels; points
+are (x, y) = (column, row) pixels. Bad images raise :class:`vision.errors.ImageError`, bad
+parameters :class:`vision.errors.ParameterError`.
 """
 
 import math

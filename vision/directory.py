@@ -1,30 +1,9 @@
 """Contextual processing: what OCR read, matched against the directory of occupants.
 
-OCR is not perfect (the thesis's own reader could not tell I from 1, lost dots and spaces, and
-could not read Ñ), but the robot knows who works in the building. A read is matched against every
-occupant's name, with and without the title, and the plate text:
-
-1. **Canonical form**, on both sides: accents and tildes removed (Unicode NFKD, combining marks
-   dropped), upper case, ``|``, ``!`` and ``¡`` read as I (and ``l`` as I in a mostly upper-case
-   read), everything that is not a letter or a digit (dots, commas, hyphens) turned into a
-   space, runs of spaces collapsed. "Dr. Álvaro Muñoz" and "DR.ALVARO MUNOZ" are both
-   "DR ALVARO MUNOZ".
-2. **Titles are optional.** If the read begins with a title (DR, DRA, ING, PROF, LIC, SR, SRA,
-   ..., or a title from the directory, within one cheap confusion), it is compared with the
-   names and the plate texts without their titles; otherwise with names, title + name and
-   plate texts alike. A missing, extra or
-   different title costs nothing, and a shared title lends no likeness to different names.
-3. **Weighted edit distance.** Inserting or deleting a letter or substituting another costs 1; the
-   confusions OCR makes cost little: 0.25 for I/1, O/0, S/5, B/8, Z/2, G/6, T/7, A/4 and for
-   inserting or deleting a space; 0.5 for D/O, D/0, Q/O, C/G, U/V, E/F, M/N, H/N, P/R.
-4. **Score** = 1 - distance / length of the longer canonical form: 1 for an exact read.
-5. **Decision.** The best occupant is a ``match`` if its score is at least ``accept`` (0.75) and
-   no other occupant is within ``margin`` (0.5) edit units of its distance; if another is, the
-   result is ``ambiguous``; below ``accept`` it is ``unknown``. Either way the candidates come
-   with the result, best first.
-
-Pure: no I/O, no OCR, no ``navigation`` (the caller turns its map into :class:`Occupant`
-records). Example::
+A read and every occupant's name (with and without the title) and plate text are put in a
+canonical form, compared by an edit distance that charges little for the confusions OCR makes
+(I/1, O/0, ...), scored 0-1, and the best occupant is a match, ambiguous or unknown. Pure: no
+I/O, no OCR, no ``navigation``. The rules are described in ``docs/vision.md``::
 
     directory = Directory([Occupant("Álvaro Muñoz", "Dr.", "2.01", "DR. ÁLVARO MUÑOZ")])
     directory.match("DR ÁLVAR0 MUÑ0Z")   # Match(kind='match', room='2.01', score=0.97, ...)
@@ -81,7 +60,7 @@ _AS_I = {"|": "I", "!": "I", "¡": "I"}
 
 
 def canonical(text: str) -> str:
-    """The canonical form of a name or a read (see the module docstring).
+    """The canonical form of a name or a read (see ``docs/vision.md``).
 
     >>> canonical("Dr. Álvaro  Muñoz")
     'DR ALVARO MUNOZ'
@@ -319,7 +298,7 @@ class Directory:
         return out
 
     def match(self, text: str, top: int = 5) -> Match:
-        """Match a read against the directory (see the module docstring for the rule).
+        """Match a read against the directory (the rule in ``docs/vision.md``).
 
         Args:
             text: what OCR read.

@@ -1,27 +1,9 @@
 """The thesis's explicit calibration: the projection matrix by DLT and its RQ decomposition.
 
-A world point (X, Y, Z) projects to the pixel (x, y) through the 3 x 4 matrix A (eq. 2.7-2.9)::
-
-    x = (a11 X + a12 Y + a13 Z + a14) / (a31 X + a32 Y + a33 Z + a34)
-    y = (a21 X + a22 Y + a23 Z + a24) / (a31 X + a32 Y + a33 Z + a34)
-
-Each correspondence gives two equations linear in the twelve a_ij (eq. 2.10); N of them stack into
-W a = 0 (eq. 2.11-2.12), which fixes A up to scale from N >= 6 points not all on one plane.
-
-The scale is fixed by a31^2 + a32^2 + a33^2 = 1 (Faugeras and Toscani), not by a34 = 1: a34 is
-the depth of the world origin, and when the origin lies near the camera's principal plane
-(a34 close to 0) the a34 = 1 normalisation blows up. The rotation part of the third row of a real
-camera K [R | t] is r3, a unit vector, so the constraint is always satisfiable and never
-singular, and it makes a31 X + a32 Y + a33 Z + a34 the point's depth. :func:`dlt` minimises the
-algebraic error |W a| under exactly that constraint (eliminating the nine other unknowns in
-closed form, then an eigenvector of a 3 x 3 matrix), after Hartley's normalisation of both point
-sets (a similarity, under which the constraint only changes by a known factor), and picks the
-sign that puts the points in front of the camera.
-
-:func:`decompose_projection` splits A = lambda K [R | t] (eq. 2.13) by an RQ decomposition of its
-left 3 x 3 block: K upper triangular with a positive diagonal and K[2, 2] = 1 (the thesis's
-V^-1 B^-1 F, principal point, axis skew/aspect and focal length in one matrix), R a rotation
-(det +1, world to camera, eq. 2.13's R) and t the translation (its T).
+:func:`dlt` finds the 3 x 4 matrix A of eq. 2.7-2.12 from N >= 6 correspondences not on one
+plane, with the scale fixed by a31^2 + a32^2 + a33^2 = 1 (Faugeras and Toscani) after Hartley's
+normalisation; :func:`decompose_projection` splits A = lambda K [R | t] (eq. 2.13) by an RQ
+decomposition. The method is described in ``docs/vision.md``.
 
 Arrays: world points (N, 3) in any unit (t comes out in the same unit), pixels (N, 2) (x, y).
 """

@@ -1,28 +1,11 @@
 """Unit conversions and object sizes from images (the thesis's eq. 2.19-2.24, Table 5.2).
 
 Pure functions on scalars. Lengths are metres unless a name says otherwise (``_mm``, ``_px``);
-pixel counts and focal lengths from calibration are in pixels (``_px``).
+pixel counts and focal lengths from calibration are in pixels (``_px``). The thesis's sizing
+on the image plane (:func:`object_size_from_sensor_m`) and the pinhole form in pixels
+(:func:`object_size_m`) agree when the depth is taken from the optical centre; how they relate
+is described in ``docs/vision.md``::
 
-The two ways to size an object, and how they relate:
-
-- The thesis's eq. 2.22-2.24 (similar triangles of Fig. 2.4) work on the image plane in a
-  length unit: ``Delta_X = Delta_x (Z + f) / f``, with ``Delta_x`` the size of the image on the
-  image plane and ``f`` the focal length in the same unit, and ``Z`` the distance from the
-  (frontal) image plane to the object, so that ``Z + f`` is the object's depth from the optical
-  centre. See :func:`object_size_from_sensor_m`.
-- The pinhole form works in pixels: ``Delta_X = Delta_px * Z_c / f_px``, with ``Z_c`` the depth
-  of the object from the optical centre. See :func:`object_size_m`.
-
-With ``Delta_x = Delta_px * pixel_size`` and ``f = f_px * pixel_size`` the pixel size cancels and
-the two agree when ``Z_c = Z + f``. The ``+ f`` is physical only when the pixel size is the
-sensor's: Table 5.2 used the camera display's (0.08 mm), which makes f 55 mm where the lens's is a
-few millimetres, and its result at Z = 80 cm 6.9 % larger than the pinhole form's with Z_c = Z.
-
-Example::
-
-    >>> pitch = pixel_size_from_dpi(312.5)
-    >>> round(focal_length_mm(677.852, 680.841, pitch).fx_mm, 3)
-    55.096
     >>> round(object_size_m(100.0, 2.0, 677.852), 4)
     0.295
 """
@@ -178,7 +161,7 @@ def object_size_from_sensor_m(
         size_on_sensor_m: Delta_x, the image's size on the image plane (pixels times the pixel
             size), metres.
         distance_m: Z, the distance from the image plane to the object, metres; the object's
-            depth from the optical centre is Z + f (see the module docstring).
+            depth from the optical centre is Z + f (see ``docs/vision.md``).
         focal_length_m: f, metres.
 
     Returns:
@@ -197,7 +180,7 @@ def object_size_m(size_px: float, distance_m: float, focal_px: float) -> float:
     """The size of an object from the size of its image in pixels (pinhole model).
 
     ``Delta_X = Delta_px * Z / f_px``, for an object lying in a plane parallel to the image at
-    depth Z; the pixel form of eq. 2.23 (see the module docstring). The pixels are distortion-free
+    depth Z; the pixel form of eq. 2.23 (see ``docs/vision.md``). The pixels are distortion-free
     (undistort the image or the points first).
 
     Args:

@@ -1,4 +1,4 @@
-"""Doorplates, steps 2 and 3 of :mod:`vision.doorplate`: Harris corners to rectangle hypotheses.
+"""Doorplates, steps 2 and 3 of :mod:`vision.plate.detect`: Harris corners to rectangle hypotheses.
 
 Pairs of corners that could be sides of a plate (plausible tilt and length) and that edges
 support; each corner keeps a few partners each way (:func:`fan`); four corners joined by four

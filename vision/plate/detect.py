@@ -1,77 +1,13 @@
 """Doorplates: find the plate in a frame, rectify it for OCR, and say when glare spoils it.
 
-The thesis (section 3.6.1, Example 3) found the rectangle of a doorplate among Harris corners.
-This module does that, precisely and safely::
+The search (the thesis's section 3.6.1, Example 3): Harris corners, rectangle hypotheses
+supported by edges, sub-pixel refinement, verification of the light face and its writing, and
+the glare check; each step lives in a module of its own, this one is the public face (the
+search, its results and the checks of what callers pass). The method is described in
+``docs/doorplates.md``.
 
-    found = detect_plate(frame, camera=THESIS_CAMERA)          # PlateDetection or NoPlate
-    if found.found and found.readable:
-        crop = rectify_plate(frame, found.corners_px, camera=THESIS_CAMERA)  # 300 x 120 grey
-    elif found.found:
-        ...  # glare: found.advice is Advice.MOVE or Advice.CHANGE_EXPOSURE
-    else:
-        ...  # found.reason says why there is none
-
-1. **Corners**: Harris corners (:mod:`vision.corners`) above an absolute and a relative
-   threshold, the strongest 200; by default the response is evaluated at every second pixel
-   from full-resolution derivatives (``harris_stride``), twice as fast and as good here,
-   since step 4 makes up the last pixel (``corner_scale`` shrinks the image itself too).
-2. **Sides**: pairs of corners whose segment could be a side of a plate (near-horizontal for
-   the top and bottom, near-vertical for the left and right, of a plausible length) and is
-   *supported by edges*: along most of its length the gradient is strong and perpendicular
-   to it, within a pixel or two. Each corner keeps a few partners each way, and of several
-   along one edge line the nearest and the farthest, so that tiles or an edge dotted with
-   corners do not swamp the search.
-3. **Rectangles**: four corners joined by four supported sides, convex, of a plausible
-   aspect ratio (mean width over mean height, 1.5-4 by default: a 0.30 x 0.12 m plate is
-   2.5 face on, about 2.2 at 30 deg yaw and more when seen from below) and size; also three
-   corners with two supported sides, the fourth corner completing the parallelogram when
-   its two sides are supported too (a corner that Harris missed, in glare or low contrast).
-   The best supported (then the largest) are refined first; a hypothesis overlapping a
-   plate already found, or repeating one turned down, is skipped; one with no writing on
-   it at all (a door handle) is turned down before refining.
-4. **Refinement**: grey-level profiles across each side; on each, the outline is the
-   outermost strong edge within a border's width beyond the strongest (so a plate with a
-   dark border is measured to the border's outside, one without to its face), unless that
-   makes the side's border much wider than the others' (a door frame or a poster next to
-   the plate); a line fitted to these points per side, with outliers rejected; adjacent
-   lines intersected, for sub-pixel corners. A fitted side less supported by edges than the
-   hypothesis's own keeps the latter. With a camera model, the points are undistorted first
-   and the lines fitted where the plate's sides are straight.
-5. **Verification and score**: every side of the outline supported by edges along most of
-   its length; the light face against the outline's dark side (a dark border, or what lies
-   beyond); writing on it (dark marks of letter height inside, clear of the outline: a door
-   handle or a blank panel has none). Score: mean support, times a contrast term, times the
-   fraction of the inside that is face or writing. The best is returned, or all of them
-   that do not overlap.
-6. **Glare** (the thesis's failure case): a stretch of a line of writing saturated over the
-   line's height and longer than a letter or two -- letters should be there and none are --
-   or, with no writing left, a plate (twice min_height_px or more) over half saturated.
-   Advice: *move* when writing is left beside it (a specular highlight moves with the
-   viewpoint), *change exposure* when all of it is washed out. A glared plate is returned
-   with ``glare=True`` and is never to be read; an over-exposed plate whose writing is
-   intact is readable and not glare.
-
-The steps live in modules of one job each; this one is the public face (the search, the
-results and the checks of what callers pass):
-
-* :mod:`vision.corners`: step 1, from the image's Sobel sums (int16, half the memory of
-  float slopes; the edge support of later steps reads them too);
-* :mod:`vision.plate_candidates`: steps 2 and 3, corners to rectangle hypotheses;
-* :mod:`vision.plate_refine`: step 4, a hypothesis to a sub-pixel outline;
-* :mod:`vision.plate_verify`: step 5, the upright crop, its measures and score, and the
-  quick look that turns blank hypotheses down;
-* :mod:`vision.plate_writing`: the writing on a crop and the glare of step 6;
-* :mod:`vision.plate_params`: :class:`PlateParams`, :class:`Advice` and
-  :class:`GlareCheck`, which all of them share (re-exported here).
-
-Only geometry and contrast are used -- no colours, no fonts, nothing of the renderer's look.
-The detector assumes a plate lighter than its border or surroundings, with dark writing, as
-in the design; it works on grey levels, so a plate of the same grey as its wall is not seen.
-
-Images: uint8 grey (H, W) or BGR (H, W, 3). Points are (x, y) pixels of the input image
-(distorted pixels for a camera frame). A plate that is not there is a :class:`NoPlate`
-result, not an exception; bad input raises :class:`vision.errors.ImageError`, bad parameters
-:class:`vision.errors.ParameterError`.
+Images: uint8 grey (H, W) or BGR (H, W, 3); points are (x, y) pixels of the input image. A plate
+that is not there is a :class:`NoPlate`, not an exception.
 """
 
 from dataclasses import dataclass, field, replace
@@ -259,7 +195,8 @@ def _coarse_candidates(grey: np.ndarray, params: PlateParams) -> tuple[int, np.n
 
 
 def _search(image, camera, params: PlateParams) -> tuple[list[PlateDetection], NoPlate | None]:
-    """Steps 1-6 of the module: the plates found, best first, or why there is none."""
+    """Steps 1-6 of the search (``docs/doorplates.md``): the plates found, best first, or why
+    there is none."""
     if not isinstance(params, PlateParams):
         raise ParameterError(f"params is a {type(params).__name__}; give PlateParams(...)")
     grey = _frame(image, camera)

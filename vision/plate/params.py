@@ -1,5 +1,5 @@
 """How doorplates are looked for, and what glare does to one: the parameters and small types
-that every stage of :mod:`vision.doorplate` shares (its candidates, refinement and
+that every stage of :mod:`vision.plate.detect` shares (its candidates, refinement and
 verification import them from here, so none imports another's caller).
 """
 
@@ -50,7 +50,7 @@ class PlateParams:
         min_outline_support: the same for every side of the refined outline (an outline
             made of the ends of letters, or of unrelated edges, is supported only in parts).
         border_frac: the widest border between the light face and the outline, as a
-            fraction of the plate's height (step 4 of :mod:`vision.doorplate`).
+            fraction of the plate's height (step 4 of :mod:`vision.plate.detect`).
         min_contrast: the least difference between the face and the outline's dark side,
             grey levels.
         ink_range: (min, max) fraction of the inside that writing must cover.

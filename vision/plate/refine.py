@@ -1,4 +1,4 @@
-"""Doorplates, step 4 of :mod:`vision.doorplate`: a rectangle hypothesis to a sub-pixel outline.
+"""Doorplates, step 4 of :mod:`vision.plate.detect`: a rectangle hypothesis to a sub-pixel outline.
 
 Grey-level profiles across each side of the hypothesis; on each, the outermost strong edge
 within a border's width beyond the strongest, unless that makes the side's border much wider
@@ -144,7 +144,7 @@ def _profiles(grey: np.ndarray, q: np.ndarray, lengths: np.ndarray, t: np.ndarra
 def refine(
     grey: np.ndarray, q: np.ndarray, sx, sy, params: PlateParams, camera: CameraModel | None
 ) -> np.ndarray | None:
-    """The sub-pixel outline of a hypothesis (step 4 of :mod:`vision.doorplate`).
+    """The sub-pixel outline of a hypothesis (step 4 of :mod:`vision.plate.detect`).
 
     Args:
         grey: uint8 (H, W) image.

@@ -1,4 +1,4 @@
-"""Doorplates, step 5 of :mod:`vision.doorplate`: is an outline a plate's?
+"""Doorplates, step 5 of :mod:`vision.plate.detect`: is an outline a plate's?
 
 An outline is warped upright (:func:`warp`) and measured (:func:`inspect`): the edge support
 of its sides, the light face against its dark side (a dark border, or what lies beyond), the

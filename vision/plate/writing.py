@@ -1,11 +1,11 @@
-"""Doorplates, steps 5 and 6 of :mod:`vision.doorplate` on an upright crop: the writing on a
+"""Doorplates, steps 5 and 6 of :mod:`vision.plate.detect` on an upright crop: the writing on a
 plate, and the glare that hides it.
 
 Writing is dark marks of letter height inside the plate, clear of its outline, darker than
 the face around them (:func:`writing`); glare is a stretch of a line of writing saturated over
 the line's height and longer than a letter or two, or, with no writing left, a plate over half
 saturated (:func:`glare`; :func:`assess_glare` for a crop that
-:func:`vision.doorplate.rectify_plate` gives). Crops are uint8 grey (H, W) arrays.
+:func:`vision.plate.rectify_plate` gives). Crops are uint8 grey (H, W) arrays.
 """
 
 import math
@@ -116,7 +116,7 @@ def lines_of(marks: np.ndarray) -> list[tuple[int, int, float, float]]:
 
 
 def glare(inner: np.ndarray, marks: np.ndarray, params: PlateParams) -> GlareCheck:
-    """Glare (step 6 of :mod:`vision.doorplate`): on a line of writing, within the columns it
+    """Glare (step 6 of :mod:`vision.plate.detect`): on a line of writing, within the columns it
     would span if centred (so that a blob over one end of a name counts, and the empty
     margins beside a short line do not), a stretch of columns saturated over the line's
     height (its middle 80 %) longer than glare_run_frac line heights. With no writing left:
@@ -162,11 +162,11 @@ def glare(inner: np.ndarray, marks: np.ndarray, params: PlateParams) -> GlareChe
 
 
 def assess_glare(plate: np.ndarray, params: PlateParams = DEFAULT_PARAMS) -> GlareCheck:
-    """Whether glare or saturation spoils a rectified plate (step 6 of :mod:`vision.doorplate`).
+    """Whether glare or saturation spoils a rectified plate (step 6 of :mod:`vision.plate.detect`).
 
     Args:
         plate: uint8 grey (H, W) upright crop of the whole plate, as
-            :func:`vision.doorplate.rectify_plate` gives it, at least 16 x 8 px.
+            :func:`vision.plate.rectify_plate` gives it, at least 16 x 8 px.
         params: the saturation level and the glare run (see :class:`PlateParams`).
 
     Returns:

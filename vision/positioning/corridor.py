@@ -1,62 +1,11 @@
 """Where the camera stands in the corridor: door edges, the thesis's verdict, metric estimates.
 
-The thesis's geometric positioning (section 3.5, Fig. 3.3; Example 2, Table 5.3) takes the
-vertical door edges as reference lines: Canny, Hough, the angles of the detected edges
-(90 = vertical), and "well positioned" when they are close to 90. :func:`corridor_view` does
-that, and measures, with standard deviations, what the angles only hint at: the camera's roll
-and pitch, its heading relative to the corridor and its lateral offset from the centre line.
-
-Frames and signs: the corridor frame C has x along the corridor (away from the home end), y to
-the left, z up (the map's axes, REP-103), origin at the camera. The camera body (x forward,
-y left, z up) sits in C as R_z(heading) R_y(pitch) R_x(roll), the mount's convention
-(:mod:`vision.mount`): heading counter-clockwise positive (turned left); pitch positive looking
-down; roll positive with the camera's right side down, which turns the picture counter-clockwise
-(the verticals' tops lean to the left, angles above 90).
-
-The method works on points only; the frame itself is never undistorted:
-
-1. Canny with automatic thresholds, probabilistic Hough segments (:mod:`vision.lines`).
-2. Segment end points undistorted with the camera model, collinear pieces merged, each line
-   refitted to its own Canny pixels and turned into its interpretation plane
-   (:func:`vision.vanishing.plane_lines`).
-3. The corridor as a Manhattan world (:mod:`vision.vanishing`): the vertical from the
-   near-vertical lines (the door edges), the direction along the corridor from the lines'
-   directions in the horizontal plane, then the three directions refined together over all
-   their lines, with the covariance of the fit.
-4. Roll, pitch and heading: the Euler angles of that rotation. The corridor's vanishing point v
-   (where the floor-wall, ceiling-wall and door-top lines meet) is the image of its axis; for a
-   level camera heading = atan((v_x - c_x) / f_x): v right of the principal point means the
-   camera turned left.
-5. Offset from the corridor's four long corners (:mod:`vision.offset`), with the corridor's
-   width and height from the map and the camera height from the mount; the feet of the door
-   edges (step 6) tell a floor corner from a skirting board or a door top parallel to it.
-6. Door edges are the vertical lines at least ``min_edge_px`` long, each extended along the
-   Canny pixels that continue it (Hough leaves long edges in pieces). Two of them make a door
-   candidate when one wall can hold both as the two sides of a door: a side wall, at the
-   distance step 5 gives (or W/2), where both fit between floor and ceiling, share at least
-   0.8 m of their heights and stand a door's width apart (``door_width_m``); or a wall facing
-   the camera, where both bottoms stand on the floor in view at the same distance (within
-   10 %), share 0.8 m of height and stand a door's width apart. The pairs that share the most
-   height are taken first; each edge is used once and no door lies inside another.
-
-The verdict (:func:`verdict_for`), the first rule that applies, with :class:`Tolerances`:
-
-- "down-tilted": pitch > its tolerance. The camera looks down: the vanishing point and the
-  horizon rise above the principal point and the verticals converge towards the bottom (the
-  thesis's Fig. 5.18: edges at 84, 85, 92, 90 degrees). "up-tilted": pitch < -tolerance, the
-  mirror case, which the thesis does not name.
-- "left-tilted": heading > its tolerance, the robot turned left (the vanishing point right of
-  the principal point); "right-tilted": heading < -tolerance. The base can only turn, so this is
-  the robot's orientation the thesis judges.
-- "left-tilted": roll < -its tolerance, the camera leaning left (the verticals' tops lean to
-  the right, angles below 90); "right-tilted": roll > tolerance (tops to the left, angles above
-  90): a mast that is not upright.
-- "well positioned": none of these: the undistorted verticals stand upright and parallel, and
-  the vanishing point lies close to the principal point.
-- "unknown": too few lines for an orientation.
-
-Assumptions: a Manhattan corridor; |heading| < 45 degrees (beyond it the corridor's axis and
-the cross direction swap); the camera height from the mount; W and H from the map.
+:func:`corridor_view` is the pipeline of the thesis's geometric positioning (section 3.5,
+Table 5.3) on one frame: Canny and Hough, the lines as planes through the camera, the
+corridor's Manhattan frame (roll, pitch, heading with standard deviations), the lateral offset
+from the floor-wall corners, and the door edges and doors. It works on points only; the frame
+is never undistorted. The method, its frames and signs and the verdict's rules are described in
+``docs/positioning.md``.
 """
 
 import math

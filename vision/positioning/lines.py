@@ -1,38 +1,11 @@
 """Edges and straight lines: Canny with automatic thresholds, the Hough transform and segments.
 
-The thesis's positioning (section 3.5, Fig. 3.3) finds edges with Canny and straight lines with
-the Hough transform; it tuned Canny's Gaussian width and its two hysteresis thresholds by hand
-(Figs. 3.5-3.7). Here they are parameters with an automatic default taken from the image itself.
-
-Canny (:func:`canny`): the grey image is smoothed with a Gaussian of standard deviation
-``sigma`` px; the gradient is the 3 x 3 Sobel pair of the smoothed image (eq. 3.1) and its
-magnitude the Euclidean norm (eq. 3.2). Tracking starts on a ridge stronger than T1 (``high``)
-and continues while it stays above T2 (``low``), T1 > T2. The automatic rule
-(:func:`auto_thresholds`)::
-
-    T1 = max(quantile(|G|, high_quantile), min_high)        T2 = low_ratio * T1
-
-over every pixel's gradient magnitude (computed on every third row and column, which changes
-the quantile by far less than a grey level). With the defaults (0.95, 0.4, 20): the strongest
-twentieth of the image may start an edge, and an edge continues down to 40 % of that strength.
-Object boundaries take up a few per cent of a photograph's pixels, so a high quantile lands
-above the gradients of noise and fine texture and below those of the boundaries, whatever the
-exposure and contrast (doubling the contrast doubles both thresholds and keeps the edges);
-``low_ratio`` = 0.4 is MATLAB's ``edge(I, 'canny')`` ratio (the thesis's tool), and ``sigma`` =
-sqrt(2) its default width. ``min_high`` keeps a flat image from turning its noise into edges:
-20 is the Sobel magnitude of a sharp step of 10 grey levels after smoothing with sigma sqrt(2).
-
-Hough: :func:`hough_lines` is the standard (rho, theta) transform, :func:`hough_segments` the
-probabilistic one that returns segments with end points. Both call OpenCV, whose output shapes
-differ between versions (4.x: (N, 1, 2), (N, 1, 3) and (N, 1, 4), or None when nothing is
-found; 5.x: (N, 2) or (N, 1, 2), (N, 3) and (N, 4), and empty arrays); :func:`as_rows`
-normalises them.
-
-Angles follow the thesis's Table 5.3: a line's angle is measured from the image's x axis,
-counter-clockwise as the image is seen on a screen (image y points down), in [0, 180) degrees:
-0 horizontal, 90 vertical; below 90 the line's top leans to the right.
-
-Pure functions: arrays in, frozen dataclasses and arrays out.
+The thesis (section 3.5, Fig. 3.3) found edges with Canny and lines with the Hough transform,
+tuning Canny by hand; here Canny's thresholds default to a rule taken from the image itself
+(:func:`auto_thresholds`), and OpenCV's Hough output is normalised across its versions
+(:func:`as_rows`). Angles follow the thesis's Table 5.3: from the image's x axis,
+counter-clockwise on the screen, in [0, 180) degrees, 90 vertical. The rule and the conventions
+are described in ``docs/positioning.md``.
 """
 
 import math
@@ -216,7 +189,10 @@ def auto_thresholds(
     low_ratio: float = LOW_RATIO,
     min_high: float = MIN_HIGH,
 ) -> tuple[float, float]:
-    """Canny's (T1, T2) from the image's gradient statistics (the rule in the module docstring).
+    """Canny's (T1, T2) from the image's gradient statistics (``docs/positioning.md``).
+
+    T1 = max(quantile(|G|, high_quantile), min_high) and T2 = low_ratio * T1, over the
+    gradient magnitudes of every third row and column of the smoothed image.
 
     Args:
         image: uint8 grey (H, W) or BGR (H, W, 3).

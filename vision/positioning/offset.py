@@ -1,50 +1,11 @@
 """The camera's lateral offset from the corridor's centre line, from its four long corners.
 
-In the corridor frame C (x along the corridor, y left, z up, origin at the camera), a line along
-the corridor at (y, z) is seen at the angle alpha = atan2(z, y) about the corridor axis,
-whatever its distance: the plane through it and the camera contains the x axis. The corridor's
-four long corners, where the floor and the ceiling meet the left and right walls, lie at::
-
-    floor-left (W/2 - o, -h)      floor-right (-W/2 - o, -h)
-    ceiling-left (W/2 - o, H - h) ceiling-right (-W/2 - o, H - h)
-
-for a camera at offset o (left positive) and height h, in a corridor W wide and H high. With the
-two floor corners alone this is the rule "each floor-wall line's slope gives the distance to its
-wall": d = h / tan(-alpha), and o = (d_right - d_left) / 2.
-
-:func:`estimate_offset`:
-
-1. Search: for offsets o on a 2 cm grid, the four predicted corner angles collect evidence from
-   the lines along the corridor within a 0.5-degree kernel. Each corner counts its best line
-   only (the two edges of a seam are one piece of evidence), a line counts its length up to
-   60 px (a line is evidence of a corner or it is not), and the floor's corners count twice as
-   much as the ceiling's: the camera height above the floor is known exactly, and ceilings carry
-   long lines parallel to the corridor (tile seams, light strips).
-
-   Lines along the corridor alone cannot tell a corner from a line parallel to it on the wall:
-   a skirting board's top is the floor corner of a corridor 8 cm less deep, a door's top the
-   ceiling corner of a lower one. Two more kinds of evidence help:
-
-   - The feet of the vertical edges, as half a line each (the best one per floor corner),
-     within the kernel widened by how far the foot's angle moves when the foot is traced a
-     few pixels short or long: door edges stand on the floor, so the foot of one on a side
-     wall lies on that wall's floor corner, below its skirting board.
-   - A line on the floor beside a wall (less than 15 cm from it) takes a third of its evidence
-     off that wall's floor corner: a line there is more likely the floor corner itself, with
-     the skirting board's top the line above it. A preference, not a proof: the line above
-     stays a rival (step 4).
-2. Each corner's line is the longest within 0.8 degrees of where that corner should be.
-3. Least squares of alpha_k = corner_k(o) + delta, with delta a rotation about the corridor axis
-   that the frame fit left, its prior N(0, sd^2) from that fit; Gauss-Newton from the search's
-   offset. Corners that disagree beyond 3 standard deviations are dropped, the least trusted
-   first (ceiling before floor), and the fit repeated.
-4. The standard deviation is the fit's, scaled by sqrt(chi^2 / dof) when that exceeds 1, and
-   at least half the distance to any other offset the search scored nearly as well (one corner
-   line alone cannot tell a corner from a seam or a skirting board parallel to it, so it needs
-   a clear lead over its rivals: twice their score, against 1.25 times for several corners;
-   two ceiling corners count as one floor corner, as in the search).
-   When another peak of the search, more than 8 cm away, scores at least 0.8 times the best,
-   the lines cannot tell which is the corridor's corner: no offset, and the problem says so.
+A line along the corridor at (y, z) in the corridor frame is seen at the angle atan2(z, y) about
+the corridor axis, whatever its distance; the four corners where floor and ceiling meet the
+walls give four such angles for each offset. :func:`estimate_offset` searches a grid of offsets
+for the one the lines (and the door edges' feet) support, fits it by least squares with a
+rotation about the axis, and says when rival offsets fit about as well. The method is described
+in ``docs/positioning.md``.
 """
 
 import math
@@ -204,7 +165,7 @@ def estimate_offset(
     feet: np.ndarray | None = None,
     foot_sd_rad: float = 0.005,
 ) -> OffsetFit:
-    """The camera's offset from the centre line (the method in the module docstring).
+    """The camera's offset from the centre line (the method in ``docs/positioning.md``).
 
     Args:
         lines: the image's lines.

@@ -83,7 +83,7 @@ class CorridorView:
     Attributes:
         edges: the door edges, left to right.
         doors: door candidates.
-        verdict: the thesis's verdict (the rules in the module docstring).
+        verdict: the thesis's verdict (the rules of :func:`verdict_for`).
         edge_angles_deg: the edges' angles, 90 = vertical, as the thesis's Table 5.3 lists them.
         roll_deg, pitch_deg, heading_deg: the camera's attitude relative to the corridor, or
             None when it could not be measured.
@@ -127,7 +127,12 @@ def verdict_for(
     pitch_deg: float | None,
     tolerances: Tolerances = Tolerances(),
 ) -> Verdict:
-    """The verdict for a camera attitude, by the rules of the module docstring.
+    """The verdict for a camera attitude, by the thesis's rules (``docs/positioning.md``).
+
+    The first rule that applies: down- or up-tilted when |pitch| exceeds its tolerance (pitch
+    positive: down), then left- or right-tilted when |heading| does (heading positive: turned
+    left), then right- or left-tilted when |roll| does (roll positive: right side down); else
+    well positioned.
 
     The same rules judge estimates and ground truth. An angle that is None is not judged; with
     all three None the verdict is unknown.
