@@ -21,6 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from vision._validate import number, whole_px
 from vision.errors import CameraModelError, ImageError
 
 __all__ = ["THESIS_CAMERA", "CameraModel"]
@@ -51,13 +52,9 @@ class CameraModel:
 
     def __post_init__(self) -> None:
         for name in ("fx", "fy", "cx", "cy", "skew"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
-                raise CameraModelError(f"{name} = {value!r} must be a number")
+            number(getattr(self, name), name, CameraModelError)
         for name in ("width_px", "height_px"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer):
-                raise CameraModelError(f"{name} = {value!r} must be a whole number of pixels")
+            whole_px(getattr(self, name), name, CameraModelError)
         try:
             dist = tuple(float(v) for v in self.dist)
         except (TypeError, ValueError) as err:

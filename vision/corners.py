@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from vision._validate import is_number, px_at_least
 from vision.errors import ImageError, ParameterError
 
 __all__ = [
@@ -101,15 +102,17 @@ def as_grey(image: np.ndarray, name: str = "image") -> np.ndarray:
     return np.ascontiguousarray(image)
 
 
-def _check_k(k: float) -> float:
+def _harris_k(k: float) -> float:
+    """Harris's k as a float, in the thesis's range (eq. 3.11)."""
     lo, hi = HARRIS_K_RANGE
-    if isinstance(k, bool) or not isinstance(k, int | float | np.floating) or not lo <= k <= hi:
+    if not is_number(k) or not lo <= k <= hi:
         raise ParameterError(f"k = {k!r}; give a number in {lo}-{hi} (the thesis's eq. 3.11)")
     return float(k)
 
 
-def _check_sigma(name: str, sigma: float, allow_zero: bool) -> float:
-    ok = isinstance(sigma, int | float | np.floating) and not isinstance(sigma, bool)
+def _sigma_px(name: str, sigma: float, allow_zero: bool) -> float:
+    """A Gaussian width as a float: finite, above 0 (or 0 with allow_zero), up to 32 px."""
+    ok = is_number(sigma)
     if ok:
         ok = math.isfinite(sigma) and (sigma >= 0 if allow_zero else sigma > 0)
         ok = ok and sigma <= _MAX_SIGMA_PX
@@ -119,12 +122,6 @@ def _check_sigma(name: str, sigma: float, allow_zero: bool) -> float:
             f"{name} = {sigma!r}; give a number of pixels from {low} to {_MAX_SIGMA_PX:g}"
         )
     return float(sigma)
-
-
-def _check_int(name: str, value: int, lowest: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lowest:
-        raise ParameterError(f"{name} = {value!r}; give a whole number of pixels >= {lowest}")
-    return int(value)
 
 
 def _gaussian(img: np.ndarray, sigma: float) -> np.ndarray:
@@ -149,7 +146,7 @@ def image_gradients(
         ParameterError: derivative_sigma out of range.
     """
     grey = as_grey(image)
-    derivative_sigma = _check_sigma("derivative_sigma", derivative_sigma, allow_zero=True)
+    derivative_sigma = _sigma_px("derivative_sigma", derivative_sigma, allow_zero=True)
     if derivative_sigma > 0:
         grey = _gaussian(grey.astype(np.float32), derivative_sigma)
     border = cv2.BORDER_REFLECT_101
@@ -178,7 +175,7 @@ def sobel_sums(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cv2.spatialGradient(grey, ksize=3, borderType=cv2.BORDER_REFLECT_101)
 
 
-def _check_gradients(gradients, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _gradients_of(gradients, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     ok = isinstance(gradients, tuple | list) and len(gradients) == 2
     ok = ok and all(
         isinstance(g, np.ndarray) and g.dtype in (np.float32, np.int16) and g.shape == shape[:2]
@@ -227,11 +224,11 @@ def harris_response(
             match it.
         ParameterError: k, sigma, box_px, derivative_sigma or stride out of range.
     """
-    k = _check_k(k)
+    k = _harris_k(k)
     if box_px is None:
-        sigma = _check_sigma("sigma", sigma, allow_zero=False)
+        sigma = _sigma_px("sigma", sigma, allow_zero=False)
     else:
-        box_px = _check_int("box_px", box_px, 1)
+        box_px = px_at_least(box_px, "box_px", 1)
     if stride not in (1, 2) or isinstance(stride, bool):
         raise ParameterError(f"stride = {stride!r}; give 1 (every pixel) or 2 (every second)")
     if stride == 2 and (box_px is not None or sigma < 1.0):
@@ -243,7 +240,7 @@ def harris_response(
         ix, iy = image_gradients(image, derivative_sigma)
         own = True  # ours to overwrite
     else:
-        ix, iy = _check_gradients(gradients, as_grey(image).shape)
+        ix, iy = _gradients_of(gradients, as_grey(image).shape)
         own = False
     border = cv2.BORDER_REFLECT_101
     # Sobel sums s are 8 slopes: s s' / 64 is the slopes' product, exactly (|s s'| < 2^24).
@@ -332,8 +329,8 @@ def _nms(
     threshold_abs: float | None,
     border_px: int | None,
 ) -> tuple[np.ndarray, float]:
-    nms_px = _check_int("nms_px", nms_px, 1)
-    border_px = nms_px if border_px is None else _check_int("border_px", border_px, 0)
+    nms_px = px_at_least(nms_px, "nms_px", 1)
+    border_px = nms_px if border_px is None else px_at_least(border_px, "border_px", 0)
     if threshold_rel is not None and not (
         isinstance(threshold_rel, int | float | np.floating) and 0 <= threshold_rel < 1
     ):
@@ -445,12 +442,12 @@ def harris_corners(
         ParameterError: a parameter out of range.
     """
     if max_corners is not None:
-        max_corners = _check_int("max_corners", max_corners, 1)
+        max_corners = px_at_least(max_corners, "max_corners", 1)
     response = harris_response(
         image, k, sigma, derivative_sigma=derivative_sigma, gradients=gradients, stride=stride
     )
-    nms_px = _check_int("nms_px", nms_px, 1)
-    border_px = nms_px if border_px is None else _check_int("border_px", border_px, 0)
+    nms_px = px_at_least(nms_px, "nms_px", 1)
+    border_px = nms_px if border_px is None else px_at_least(border_px, "border_px", 0)
     if stride == 2:
         nms_px, border_px = max(1, round(nms_px / 2)), -(-border_px // 2)
     xy, threshold = _nms(response, nms_px, threshold_rel, threshold_abs, border_px)

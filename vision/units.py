@@ -10,11 +10,12 @@ is described in ``docs/vision.md``::
     0.295
 """
 
-import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
+from vision._validate import measure
 from vision.camera import CameraModel
 from vision.errors import CameraModelError
 
@@ -58,16 +59,8 @@ class FocalLengthMm:
     fy_err_mm: float
 
 
-def _check(name: str, value: float, remedy: str, *, allow_zero: bool = False) -> float:
-    """``value`` as a float, or CameraModelError unless it is finite and > 0 (>= 0)."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise CameraModelError(f"{name} = {value!r} is not a number; {remedy}") from err
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise CameraModelError(f"{name} = {value!r} must be finite and {bound}; {remedy}")
-    return v
+# a bad size, distance or focal length is a bad camera model's number
+_measure = partial(measure, error=CameraModelError)
 
 
 def pixel_size(width_m: float, height_m: float, width_px: int, height_px: int) -> PixelSize:
@@ -86,10 +79,10 @@ def pixel_size(width_m: float, height_m: float, width_px: int, height_px: int) -
     Raises:
         CameraModelError: when a dimension is not finite and > 0.
     """
-    w = _check("width_m", width_m, "give the sensor or display width in metres")
-    h = _check("height_m", height_m, "give the sensor or display height in metres")
-    n = _check("width_px", width_px, "give the number of pixels across the image, e.g. 640")
-    m = _check("height_px", height_px, "give the number of pixels down the image, e.g. 480")
+    w = _measure(width_m, "width_m", "give the sensor or display width in metres")
+    h = _measure(height_m, "height_m", "give the sensor or display height in metres")
+    n = _measure(width_px, "width_px", "give the number of pixels across the image, e.g. 640")
+    m = _measure(height_px, "height_px", "give the number of pixels down the image, e.g. 480")
     return PixelSize(w / n, h / m)
 
 
@@ -103,8 +96,8 @@ def pixel_size_from_dpi(dpi_x: float, dpi_y: float | None = None) -> PixelSize:
     Raises:
         CameraModelError: when a resolution is not finite and > 0.
     """
-    dx = _check("dpi_x", dpi_x, "give the resolution in pixels per inch, e.g. 312")
-    dy = dx if dpi_y is None else _check("dpi_y", dpi_y, "give pixels per inch, e.g. 312")
+    dx = _measure(dpi_x, "dpi_x", "give the resolution in pixels per inch, e.g. 312")
+    dy = dx if dpi_y is None else _measure(dpi_y, "dpi_y", "give pixels per inch, e.g. 312")
     return PixelSize(MM_PER_INCH / dx / 1000.0, MM_PER_INCH / dy / 1000.0)
 
 
@@ -116,8 +109,8 @@ def pixels_to_mm(length_px: float, dpi: float) -> float:
     Raises:
         CameraModelError: when the length is negative or not finite, or dpi is not > 0.
     """
-    px = _check("length_px", length_px, "give a length in pixels", allow_zero=True)
-    d = _check("dpi", dpi, "give the resolution in pixels per inch, e.g. 312")
+    px = _measure(length_px, "length_px", "give a length in pixels", allow_zero=True)
+    d = _measure(dpi, "dpi", "give the resolution in pixels per inch, e.g. 312")
     return px * MM_PER_INCH / d
 
 
@@ -141,12 +134,12 @@ def focal_length_mm(
     Raises:
         CameraModelError: when a focal length is not > 0 or an error is negative.
     """
-    fx = _check("fx_px", fx_px, "give the calibrated focal length in pixels")
-    fy = _check("fy_px", fy_px, "give the calibrated focal length in pixels")
-    ex = _check("fx_err_px", fx_err_px, "give a standard error >= 0 px", allow_zero=True)
-    ey = _check("fy_err_px", fy_err_px, "give a standard error >= 0 px", allow_zero=True)
-    aw = _check("pixel.width_m", pixel.width_m, "give the pixel size in metres") * 1000.0
-    ah = _check("pixel.height_m", pixel.height_m, "give the pixel size in metres") * 1000.0
+    fx = _measure(fx_px, "fx_px", "give the calibrated focal length in pixels")
+    fy = _measure(fy_px, "fy_px", "give the calibrated focal length in pixels")
+    ex = _measure(fx_err_px, "fx_err_px", "give a standard error >= 0 px", allow_zero=True)
+    ey = _measure(fy_err_px, "fy_err_px", "give a standard error >= 0 px", allow_zero=True)
+    aw = _measure(pixel.width_m, "pixel.width_m", "give the pixel size in metres") * 1000.0
+    ah = _measure(pixel.height_m, "pixel.height_m", "give the pixel size in metres") * 1000.0
     return FocalLengthMm(fx * aw, fy * ah, ex * aw, ey * ah)
 
 
@@ -170,9 +163,9 @@ def object_size_from_sensor_m(
     Raises:
         CameraModelError: when a size is negative or a distance or focal length is not > 0.
     """
-    dx = _check("size_on_sensor_m", size_on_sensor_m, "give a size >= 0 m", allow_zero=True)
-    z = _check("distance_m", distance_m, "give the distance to the object in metres")
-    f = _check("focal_length_m", focal_length_m, "give the focal length in metres")
+    dx = _measure(size_on_sensor_m, "size_on_sensor_m", "give a size >= 0 m", allow_zero=True)
+    z = _measure(distance_m, "distance_m", "give the distance to the object in metres")
+    f = _measure(focal_length_m, "focal_length_m", "give the focal length in metres")
     return dx * (z + f) / f
 
 
@@ -194,9 +187,9 @@ def object_size_m(size_px: float, distance_m: float, focal_px: float) -> float:
     Raises:
         CameraModelError: when the size is negative or the distance or focal length is not > 0.
     """
-    s = _check("size_px", size_px, "give the image's size in pixels", allow_zero=True)
-    z = _check("distance_m", distance_m, "give the depth of the object in metres")
-    f = _check("focal_px", focal_px, "give the calibrated focal length in pixels")
+    s = _measure(size_px, "size_px", "give the image's size in pixels", allow_zero=True)
+    z = _measure(distance_m, "distance_m", "give the depth of the object in metres")
+    f = _measure(focal_px, "focal_px", "give the calibrated focal length in pixels")
     return s * z / f
 
 
@@ -214,9 +207,9 @@ def object_distance_m(size_m: float, size_px: float, focal_px: float) -> float:
     Raises:
         CameraModelError: when a size or the focal length is not > 0.
     """
-    s = _check("size_m", size_m, "give the object's real size in metres")
-    p = _check("size_px", size_px, "measure a nonzero image size in pixels")
-    f = _check("focal_px", focal_px, "give the calibrated focal length in pixels")
+    s = _measure(size_m, "size_m", "give the object's real size in metres")
+    p = _measure(size_px, "size_px", "measure a nonzero image size in pixels")
+    f = _measure(focal_px, "focal_px", "give the calibrated focal length in pixels")
     return f * s / p
 
 
@@ -245,7 +238,7 @@ def measure_between(
         CameraModelError: when a point is not two finite numbers inside the image, or the distance
             is not finite and > 0.
     """
-    z = _check("distance_m", distance_m, "give the depth of the measured plane in metres")
+    z = _measure(distance_m, "distance_m", "give the depth of the measured plane in metres")
     points = []
     for name, p in (("p1_px", p1_px), ("p2_px", p2_px)):
         try:

@@ -16,6 +16,7 @@ from enum import Enum
 import cv2
 import numpy as np
 
+from vision._validate import is_whole
 from vision.camera import CameraModel
 from vision.corners import as_grey, harris_corners, sobel_sums
 from vision.errors import ImageError, ParameterError
@@ -330,7 +331,7 @@ def rectify_plate(
             f"corners_px has shape {q.shape}; give 4 finite (x, y) points TL, TR, BR, BL"
         )
     ok = isinstance(size, tuple | list) and len(size) == 2
-    ok = ok and all(isinstance(s, int | np.integer) and not isinstance(s, bool) for s in size)
+    ok = ok and all(is_whole(s) for s in size)
     if not ok or not 8 <= min(size) <= max(size) <= 4000:
         raise ParameterError(f"size = {size!r}; give (width, height) in whole px, 8-4000")
     return warp(grey, q, (int(size[0]), int(size[1])), camera)

@@ -1,20 +1,13 @@
 """The parameters of the corridor method: the verdict's tolerances, the corridor's geometry
 from the map, and the line detector's settings (see ``docs/positioning.md``)."""
 
-import math
 from dataclasses import dataclass, field
 
+from vision._validate import positive
 from vision.errors import ParameterError
 from vision.positioning.lines import DEFAULT_SIGMA
 
 __all__ = ["CorridorGeometry", "PositioningParams", "Tolerances"]
-
-
-def _positive(value, name: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{name} = {value!r} must be a number")
-    if not (math.isfinite(value) and value > 0):
-        raise ParameterError(f"{name} = {value}: use a positive number")
 
 
 @dataclass(frozen=True)
@@ -27,7 +20,7 @@ class Tolerances:
 
     def __post_init__(self) -> None:
         for name in ("heading_deg", "roll_deg", "pitch_deg"):
-            _positive(getattr(self, name), f"tolerance {name}")
+            positive(getattr(self, name), f"tolerance {name}")
 
 
 @dataclass(frozen=True)
@@ -45,8 +38,8 @@ class CorridorGeometry:
     door_width_m: tuple[float, float] = (0.6, 1.3)
 
     def __post_init__(self) -> None:
-        _positive(self.width_m, "corridor width_m")
-        _positive(self.height_m, "corridor height_m")
+        positive(self.width_m, "corridor width_m")
+        positive(self.height_m, "corridor height_m")
         lo, hi = self.door_width_m
         if not 0 < lo < hi:
             raise ParameterError(f"door_width_m = {self.door_width_m}: use (lo, hi), 0 < lo < hi")
@@ -87,7 +80,7 @@ class PositioningParams:
 
     def __post_init__(self) -> None:
         for name in ("vertical_deg", "merge_px", "inlier_deg", "min_edge_px", "merge_gap_px"):
-            _positive(getattr(self, name), name)
+            positive(getattr(self, name), name)
         if self.vertical_deg >= 45:
             raise ParameterError(f"vertical_deg = {self.vertical_deg}: use less than 45 degrees")
         high, low = self.canny_high, self.canny_low
