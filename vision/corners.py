@@ -224,6 +224,32 @@ def harris_response(
             match it.
         ParameterError: k, sigma, box_px, derivative_sigma or stride out of range.
     """
+    k, sigma, box_px = _window(k, sigma, box_px, stride)
+    if gradients is None:
+        ix, iy = image_gradients(image, derivative_sigma)
+        own = True  # ours to overwrite
+    else:
+        ix, iy = _gradients_of(gradients, as_grey(image).shape)
+        own = False
+    # Sobel sums s are 8 slopes: s s' / 64 is the slopes' product, exactly (|s s'| < 2^24).
+    scale = 1.0 / 64 if ix.dtype == np.int16 else 1.0
+    if stride == 2:
+        a, b, c, trace = _structure_halved(ix, iy, scale, sigma)
+    else:
+        a, b, c = _structure(ix, iy, scale, sigma, box_px, own)
+        trace = None
+    trace = cv2.add(a, c, dst=trace)
+    cv2.multiply(trace, trace, dst=trace, scale=k)
+    cv2.multiply(b, b, dst=b)
+    response = cv2.multiply(a, c, dst=a)
+    cv2.subtract(response, b, dst=response)
+    cv2.subtract(response, trace, dst=response)
+    return response if stride == 1 else response.copy()  # not a view of the work space
+
+
+def _window(k, sigma, box_px, stride) -> tuple[float, float, int | None]:
+    """:func:`harris_response`'s k and window checked: (k, sigma, box_px), as float, float
+    (sigma as given when there is a box) and int or None."""
     k = _harris_k(k)
     if box_px is None:
         sigma = _sigma_px("sigma", sigma, allow_zero=False)
@@ -236,54 +262,70 @@ def harris_response(
             f"stride 2 needs a Gaussian window of sigma >= 1 px (got sigma = {sigma}, "
             f"box_px = {box_px}); use stride 1"
         )
-    if gradients is None:
-        ix, iy = image_gradients(image, derivative_sigma)
-        own = True  # ours to overwrite
-    else:
-        ix, iy = _gradients_of(gradients, as_grey(image).shape)
-        own = False
+    return k, sigma, box_px
+
+
+def _structure(
+    ix: np.ndarray, iy: np.ndarray, scale: float, sigma: float, box_px: int | None, own: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The structure matrix's <Ix^2>, <IxIy>, <Iy^2> at every pixel: float32 (H, W) each.
+
+    Args:
+        ix, iy: float32 slopes or int16 Sobel sums, (H, W).
+        scale: what turns their products into the slopes' (1/64 for Sobel sums, else 1).
+        sigma: the Gaussian window, px (unused with a box).
+        box_px: a box window's side, px, or None for the Gaussian.
+        own: whether ix and iy may be overwritten (they are when the caller made them).
+    """
     border = cv2.BORDER_REFLECT_101
-    # Sobel sums s are 8 slopes: s s' / 64 is the slopes' product, exactly (|s s'| < 2^24).
-    scale = 1.0 / 64 if ix.dtype == np.int16 else 1.0
-    if stride == 2:
-        # One allocation for a full-size product and the four half-size planes: the products
-        # are shrunk one at a time (pyrDown's binomial has variance 1 px^2; the rest of the
-        # window, sigma^2 - 1, is applied at half size, where a pixel is two). Few and large:
-        # on some machines every fresh full-frame temporary costs page faults worth more than
-        # its arithmetic, and glibc keeps memory freed in one piece this large for the next
-        # frame rather than giving it back.
-        h, w = ix.shape
-        half = ((h + 1) // 2, (w + 1) // 2)
-        work = np.empty(h * w + 4 * half[0] * half[1], np.float32)
-        full = work[: h * w].reshape(h, w)
-        a, b, c, trace = work[h * w :].reshape(4, *half)  # each plane contiguous
-        for (p, q), out in zip(((ix, ix), (ix, iy), (iy, iy)), (a, b, c), strict=True):
-            cv2.multiply(p, q, dst=full, scale=scale, dtype=cv2.CV_32F)
-            cv2.pyrDown(full, dst=out, borderType=border)
-        rest = math.sqrt(sigma * sigma - 1.0) / 2
-        if rest > 0.05:
-            ksize = 2 * math.ceil(3 * rest) + 1
-            for p in (a, b, c):
-                cv2.GaussianBlur(p, (ksize, ksize), rest, dst=p, borderType=border)
-    else:
-        # in place where we may (see above)
-        trace = None
-        b = cv2.multiply(ix, iy, scale=scale, dtype=cv2.CV_32F)
-        a = cv2.multiply(ix, ix, dst=ix if own else None, scale=scale, dtype=cv2.CV_32F)
-        c = cv2.multiply(iy, iy, dst=iy if own else None, scale=scale, dtype=cv2.CV_32F)
+    # in place where we may (see _structure_halved)
+    b = cv2.multiply(ix, iy, scale=scale, dtype=cv2.CV_32F)
+    a = cv2.multiply(ix, ix, dst=ix if own else None, scale=scale, dtype=cv2.CV_32F)
+    c = cv2.multiply(iy, iy, dst=iy if own else None, scale=scale, dtype=cv2.CV_32F)
+    for p in (a, b, c):
+        if box_px is None:
+            ksize = 2 * math.ceil(3 * sigma) + 1
+            cv2.GaussianBlur(p, (ksize, ksize), sigma, dst=p, borderType=border)
+        else:
+            cv2.blur(p, (box_px, box_px), dst=p, borderType=border)
+    return a, b, c
+
+
+def _structure_halved(
+    ix: np.ndarray, iy: np.ndarray, scale: float, sigma: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The structure matrix at every second pixel of every second row, and room for the trace.
+
+    Args:
+        ix, iy: float32 slopes or int16 Sobel sums, (H, W).
+        scale: what turns their products into the slopes' (1/64 for Sobel sums, else 1).
+        sigma: the Gaussian window, px, >= 1.
+
+    Returns:
+        <Ix^2>, <IxIy>, <Iy^2> and an uninitialised plane for the trace, float32
+        ((H + 1) // 2, (W + 1) // 2) each, views of one work space.
+    """
+    border = cv2.BORDER_REFLECT_101
+    # One allocation for a full-size product and the four half-size planes: the products
+    # are shrunk one at a time (pyrDown's binomial has variance 1 px^2; the rest of the
+    # window, sigma^2 - 1, is applied at half size, where a pixel is two). Few and large:
+    # on some machines every fresh full-frame temporary costs page faults worth more than
+    # its arithmetic, and glibc keeps memory freed in one piece this large for the next
+    # frame rather than giving it back.
+    h, w = ix.shape
+    half = ((h + 1) // 2, (w + 1) // 2)
+    work = np.empty(h * w + 4 * half[0] * half[1], np.float32)
+    full = work[: h * w].reshape(h, w)
+    a, b, c, trace = work[h * w :].reshape(4, *half)  # each plane contiguous
+    for (p, q), out in zip(((ix, ix), (ix, iy), (iy, iy)), (a, b, c), strict=True):
+        cv2.multiply(p, q, dst=full, scale=scale, dtype=cv2.CV_32F)
+        cv2.pyrDown(full, dst=out, borderType=border)
+    rest = math.sqrt(sigma * sigma - 1.0) / 2
+    if rest > 0.05:
+        ksize = 2 * math.ceil(3 * rest) + 1
         for p in (a, b, c):
-            if box_px is None:
-                ksize = 2 * math.ceil(3 * sigma) + 1
-                cv2.GaussianBlur(p, (ksize, ksize), sigma, dst=p, borderType=border)
-            else:
-                cv2.blur(p, (box_px, box_px), dst=p, borderType=border)
-    trace = cv2.add(a, c, dst=trace)
-    cv2.multiply(trace, trace, dst=trace, scale=k)
-    cv2.multiply(b, b, dst=b)
-    response = cv2.multiply(a, c, dst=a)
-    cv2.subtract(response, b, dst=response)
-    cv2.subtract(response, trace, dst=response)
-    return response if stride == 1 else response.copy()  # not a view of the work space
+            cv2.GaussianBlur(p, (ksize, ksize), rest, dst=p, borderType=border)
+    return a, b, c, trace
 
 
 def non_max_suppression(

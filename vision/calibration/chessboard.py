@@ -214,52 +214,8 @@ def detect_corners(
         flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
         ok, corners = cv2.findChessboardCorners(grey, pattern.size, flags=flags)
     if not ok:
-        found, width = _probe(grey, pattern)
-        if found is not None and width is not None and width > max_edge_width_px:
-            return CornerDetection(
-                None,
-                ViewFailure.BLURRY,
-                f"too blurry to find the corners: edges {width:.1f} px wide (at most "
-                f"{max_edge_width_px:g}); refocus, hold still or add light",
-                size,
-                width,
-                found,
-            )
-        if found is not None and found != pattern.size:
-            cols, rows = found
-            return CornerDetection(
-                None,
-                ViewFailure.WRONG_SIZE,
-                f"wrong pattern size: the board in view has {cols}x{rows} inner corners, not "
-                f"{pattern}; use pattern {cols}x{rows} (inner corners, not squares), or show "
-                "the whole board",
-                size,
-                width,
-                found,
-            )
-        return CornerDetection(
-            None,
-            ViewFailure.NOT_FOUND,
-            f"no {pattern} chessboard found; show the whole board with a white margin around it",
-            size,
-            width,
-            found,
-        )
-    corners = _canonical(corners)
-    grid = corners.reshape(pattern.rows, pattern.cols, 2)
-    # cornerSubPix's window must hold one corner only: half of the smallest spacing.
-    half = int(np.clip(0.5 * _spacings(grid), 2, 11))
-    refined = (
-        cv2.cornerSubPix(
-            grey,
-            corners.reshape(-1, 1, 2).astype(np.float32),
-            (half, half),
-            (-1, -1),
-            _SUBPIX_CRITERIA,
-        )
-        .reshape(-1, 2)
-        .astype(np.float64)
-    )
+        return _not_found(grey, pattern, max_edge_width_px)
+    refined = _subpixel(grey, _canonical(corners), pattern)
     width = float(
         cv2.estimateChessboardSharpness(grey, pattern.size, refined.reshape(-1, 1, 2))[0][0]
     )
@@ -285,3 +241,66 @@ def detect_corners(
             pattern.size,
         )
     return CornerDetection(refined, None, "", size, width, pattern.size)
+
+
+def _not_found(
+    grey: np.ndarray, pattern: ChessboardPattern, max_edge_width_px: float
+) -> CornerDetection:
+    """Why OpenCV found no ``pattern`` in a view: a board too blurry, one of another size, or
+    none at all.
+
+    Args:
+        grey: uint8 (H, W) view.
+        pattern: the board looked for.
+        max_edge_width_px: the widest edges of a sharp enough board, px.
+    """
+    size = (grey.shape[1], grey.shape[0])
+    found, width = _probe(grey, pattern)
+    if found is not None and width is not None and width > max_edge_width_px:
+        return CornerDetection(
+            None,
+            ViewFailure.BLURRY,
+            f"too blurry to find the corners: edges {width:.1f} px wide (at most "
+            f"{max_edge_width_px:g}); refocus, hold still or add light",
+            size,
+            width,
+            found,
+        )
+    if found is not None and found != pattern.size:
+        cols, rows = found
+        return CornerDetection(
+            None,
+            ViewFailure.WRONG_SIZE,
+            f"wrong pattern size: the board in view has {cols}x{rows} inner corners, not "
+            f"{pattern}; use pattern {cols}x{rows} (inner corners, not squares), or show "
+            "the whole board",
+            size,
+            width,
+            found,
+        )
+    return CornerDetection(
+        None,
+        ViewFailure.NOT_FOUND,
+        f"no {pattern} chessboard found; show the whole board with a white margin around it",
+        size,
+        width,
+        found,
+    )
+
+
+def _subpixel(grey: np.ndarray, corners: np.ndarray, pattern: ChessboardPattern) -> np.ndarray:
+    """The corners (cols * rows, 2) float64 refined by ``cv2.cornerSubPix`` in a window of
+    half the smallest spacing between them (2-11 px), so that it holds one corner only."""
+    grid = corners.reshape(pattern.rows, pattern.cols, 2)
+    half = int(np.clip(0.5 * _spacings(grid), 2, 11))
+    return (
+        cv2.cornerSubPix(
+            grey,
+            corners.reshape(-1, 1, 2).astype(np.float32),
+            (half, half),
+            (-1, -1),
+            _SUBPIX_CRITERIA,
+        )
+        .reshape(-1, 2)
+        .astype(np.float64)
+    )

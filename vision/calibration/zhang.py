@@ -147,23 +147,8 @@ def calibrate(
             others were not), views of different image sizes or pattern, boards all at the
             same tilt, or a solution that does not converge.
     """
-    names = list(names) if names is not None else [f"view {i + 1}" for i in range(len(detections))]
-    if len(names) != len(detections):
-        raise CalibrationError(f"{len(names)} names for {len(detections)} views; give one each")
-    if not detections:
-        raise CalibrationError(f"no views given; calibration needs at least {MIN_VIEWS}")
+    names = _view_names(detections, pattern, names)
     size = detections[0].image_size
-    for name, d in zip(names, detections, strict=True):
-        if d.image_size != size:
-            raise CalibrationError(
-                f"{name} is {d.image_size[0]} x {d.image_size[1]} px, {names[0]} "
-                f"{size[0]} x {size[1]}; calibrate one camera at one resolution at a time"
-            )
-        if d.found and d.corners_px.shape != (pattern.n_corners, 2):
-            raise CalibrationError(
-                f"{name} has {len(d.corners_px)} corners, pattern {pattern} needs "
-                f"{pattern.n_corners}; detect the corners with the same pattern"
-            )
     views = [
         CalibratedView(i, n, d.found, d.reason)
         for i, (n, d) in enumerate(zip(names, detections, strict=True))
@@ -175,32 +160,9 @@ def calibrate(
             f"{len(used)} of {len(detections)} views usable, calibration needs at least "
             f"{MIN_VIEWS}" + (f": {why}" if why else "; take more views of the board")
         )
-    obj = [pattern.object_points().astype(np.float32)] * len(used)
-    img = [detections[i].corners_px.astype(np.float32) for i in used]
-    flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
-    try:
-        rms, K, D, rvecs, tvecs, std_in, _, per_view = cv2.calibrateCameraExtended(
-            obj, img, size, None, None, flags=flags, criteria=_CALIB_CRITERIA
-        )
-    except cv2.error as err:
-        raise CalibrationError(
-            f"calibration of {len(used)} views failed in OpenCV ({err.err}); the views may be "
-            "too alike: tilt the board more between views"
-        ) from err
-    D = np.zeros(5) if D is None else np.ravel(D)[:5]
-    std_in = np.ravel(std_in)
-    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(D)) and np.isfinite(rms)):
-        raise CalibrationError(
-            f"calibration of {len(used)} views did not converge; tilt the board more between views"
-        )
-    normals = np.array([cv2.Rodrigues(r)[0][:, 2] for r in rvecs])
-    spread = math.degrees(math.acos(float(np.clip((normals @ normals.T).min(), -1.0, 1.0))))
-    if spread < _MIN_TILT_SPREAD_DEG:
-        raise CalibrationError(
-            f"the {len(used)} usable views show the board at nearly the same tilt (planes within "
-            f"{spread:.1f} deg of each other), which leaves the focal length undetermined; tilt "
-            "the board by 10-45 deg in different directions between views"
-        )
+    rms, K, D, rvecs, tvecs, std_in, per_view = _solve(
+        [detections[i].corners_px for i in used], pattern, size, fix_k3
+    )
     camera = CameraModel(
         float(K[0, 0]),
         float(K[1, 1]),
@@ -228,3 +190,82 @@ def calibrate(
         log.info("views not used: %s", _why_not(views))
     log.info("calibrated from %d of %d views, RMS %.4f px", len(used), len(detections), rms)
     return Calibration(camera, std, float(rms), pattern, tuple(views))
+
+
+def _view_names(
+    detections: Sequence[CornerDetection],
+    pattern: ChessboardPattern,
+    names: Sequence[str] | None,
+) -> list[str]:
+    """The views' names (given, or "view 1", ...), once the views are checked to be of one
+    image size and, where found, of ``pattern``'s corners.
+
+    Raises:
+        CalibrationError: no views, a name missing or extra, or views that do not match.
+    """
+    names = list(names) if names is not None else [f"view {i + 1}" for i in range(len(detections))]
+    if len(names) != len(detections):
+        raise CalibrationError(f"{len(names)} names for {len(detections)} views; give one each")
+    if not detections:
+        raise CalibrationError(f"no views given; calibration needs at least {MIN_VIEWS}")
+    size = detections[0].image_size
+    for name, d in zip(names, detections, strict=True):
+        if d.image_size != size:
+            raise CalibrationError(
+                f"{name} is {d.image_size[0]} x {d.image_size[1]} px, {names[0]} "
+                f"{size[0]} x {size[1]}; calibrate one camera at one resolution at a time"
+            )
+        if d.found and d.corners_px.shape != (pattern.n_corners, 2):
+            raise CalibrationError(
+                f"{name} has {len(d.corners_px)} corners, pattern {pattern} needs "
+                f"{pattern.n_corners}; detect the corners with the same pattern"
+            )
+    return names
+
+
+def _solve(
+    corners_px: list[np.ndarray], pattern: ChessboardPattern, size: tuple[int, int], fix_k3: bool
+) -> tuple:
+    """``cv2.calibrateCameraExtended`` on the usable views, its solution checked.
+
+    Args:
+        corners_px: each usable view's corners, (cols * rows, 2) float64 px.
+        pattern: the board.
+        size: (width, height) of the images, px.
+        fix_k3: keep k3 at 0.
+
+    Returns:
+        (rms px, K (3, 3), D (5,), rvecs, tvecs, standard errors (at least 9,) of fx, fy, cx,
+        cy, k1, k2, p1, p2, k3, per-view RMS errors), as OpenCV gives them.
+
+    Raises:
+        CalibrationError: OpenCV failed, did not converge, or the boards all show one tilt.
+    """
+    n = len(corners_px)
+    obj = [pattern.object_points().astype(np.float32)] * n
+    img = [c.astype(np.float32) for c in corners_px]
+    flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
+    try:
+        rms, K, D, rvecs, tvecs, std_in, _, per_view = cv2.calibrateCameraExtended(
+            obj, img, size, None, None, flags=flags, criteria=_CALIB_CRITERIA
+        )
+    except cv2.error as err:
+        raise CalibrationError(
+            f"calibration of {n} views failed in OpenCV ({err.err}); the views may be "
+            "too alike: tilt the board more between views"
+        ) from err
+    D = np.zeros(5) if D is None else np.ravel(D)[:5]
+    std_in = np.ravel(std_in)
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(D)) and np.isfinite(rms)):
+        raise CalibrationError(
+            f"calibration of {n} views did not converge; tilt the board more between views"
+        )
+    normals = np.array([cv2.Rodrigues(r)[0][:, 2] for r in rvecs])
+    spread = math.degrees(math.acos(float(np.clip((normals @ normals.T).min(), -1.0, 1.0))))
+    if spread < _MIN_TILT_SPREAD_DEG:
+        raise CalibrationError(
+            f"the {n} usable views show the board at nearly the same tilt (planes within "
+            f"{spread:.1f} deg of each other), which leaves the focal length undetermined; tilt "
+            "the board by 10-45 deg in different directions between views"
+        )
+    return rms, K, D, rvecs, tvecs, std_in, per_view

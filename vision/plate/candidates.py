@@ -252,6 +252,57 @@ def candidates(pts: np.ndarray, sx, sy, params: PlateParams) -> tuple[np.ndarray
     sup_v[vp[:, 0], vp[:, 1]] = vs
     right, left = _links(n, hp, hs, pts)
     down, up = _links(n, vp, vs, pts)
+    missing, corners, known = _hypotheses(right, left, down, up, sup_h, sup_v)
+    if len(missing) == 0:
+        return none
+    q = np.empty((len(missing), 4, 2))
+    for k, at in enumerate(corners):
+        q[:, k] = pts[at]
+    part = (missing >= 0).nonzero()[0]
+    mm = missing[part]
+    q[part, mm] = q[part, (mm - 1) % 4] + q[part, (mm + 1) % 4] - q[part, (mm + 2) % 4]
+    ok = quads_ok(q, params)
+    score = known / 4
+    # the missing corner's two sides, checked for all such hypotheses at once
+    part = part[ok[part]]
+    if len(part):
+        mm = missing[part]
+        p0 = np.concatenate([q[part, (mm - 1) % 4], q[part, mm]])
+        p1 = np.concatenate([q[part, mm], q[part, (mm + 1) % 4]])
+        s = segment_support(p0, p1, sx, sy, params, 2, 10).reshape(2, -1)
+        ok[part] = s.min(axis=0) >= params.min_support
+        score[part] += s.sum(axis=0) / 4
+    sel = ok.nonzero()[0]
+    q, score = q[sel], score[sel]
+    area = 0.5 * np.abs(
+        np.einsum("mi,mi->m", q[:, :, 0], q[:, _NEXT, 1])
+        - np.einsum("mi,mi->m", q[:, :, 1], q[:, _NEXT, 0])
+    )
+    order = np.lexsort((-area, -np.round(score, 2)))
+    return score[order], q[order]
+
+
+def _hypotheses(
+    right: np.ndarray,
+    left: np.ndarray,
+    down: np.ndarray,
+    up: np.ndarray,
+    sup_h: np.ndarray,
+    sup_v: np.ndarray,
+) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
+    """The corner quadruples the links join: four corners by four sides, and three corners by
+    two sides with the fourth missing.
+
+    Args:
+        right, left, down, up: (N, N) bool links kept each way (see :func:`fan`).
+        sup_h, sup_v: (N, N) the support of each horizontal (left to right) and vertical (top
+            to bottom) pair, 0 where there is none.
+
+    Returns:
+        (missing (M,): the corner each hypothesis lacks, -1 for none; the corners TL, TR, BR,
+        BL as four (M,) index arrays (a missing corner's is a placeholder); (M,) the summed
+        support of the sides it has).
+    """
     # four corners, four sides: TL -> TR, TL -> BL, TR -> BR, BL -> BR; and TL, TR, BL
     # with BR missing
     ra, rb = right.nonzero()
@@ -267,18 +318,13 @@ def candidates(pts: np.ndarray, sx, sy, params: PlateParams) -> tuple[np.ndarray
     c3, d3 = lc[t], ld[t]
     t, b4 = up[lc].nonzero()  # TR, BR, BL: TL missing
     c4, d4 = lc[t], ld[t]
-    m = np.repeat(_MISSING, [len(a0), len(a1), len(a2), len(a3), len(b4)])
-    if len(m) == 0:
-        return none
+    missing = np.repeat(_MISSING, [len(a0), len(a1), len(a2), len(a3), len(b4)])
     corners = (
         np.concatenate([a0, a1, a2, a3, b4]),
         np.concatenate([b0, b1, b2, a3, b4]),
         np.concatenate([c0, b1, c2, c3, c4]),
         np.concatenate([d0, d1, c2, d3, d4]),
     )
-    q = np.empty((len(m), 4, 2))
-    for k, at in enumerate(corners):
-        q[:, k] = pts[at]
     known = np.concatenate(
         [
             sup_h[a0, b0] + sup_v[b0, c0] + sup_h[d0, c0] + sup_v[a0, d0],
@@ -288,28 +334,7 @@ def candidates(pts: np.ndarray, sx, sy, params: PlateParams) -> tuple[np.ndarray
             sup_h[d4, c4] + sup_v[b4, c4],
         ]
     )
-    part = (m >= 0).nonzero()[0]
-    mm = m[part]
-    q[part, mm] = q[part, (mm - 1) % 4] + q[part, (mm + 1) % 4] - q[part, (mm + 2) % 4]
-    ok = quads_ok(q, params)
-    score = known / 4
-    # the missing corner's two sides, checked for all such hypotheses at once
-    part = part[ok[part]]
-    if len(part):
-        mm = m[part]
-        p0 = np.concatenate([q[part, (mm - 1) % 4], q[part, mm]])
-        p1 = np.concatenate([q[part, mm], q[part, (mm + 1) % 4]])
-        s = segment_support(p0, p1, sx, sy, params, 2, 10).reshape(2, -1)
-        ok[part] = s.min(axis=0) >= params.min_support
-        score[part] += s.sum(axis=0) / 4
-    sel = ok.nonzero()[0]
-    q, score = q[sel], score[sel]
-    area = 0.5 * np.abs(
-        np.einsum("mi,mi->m", q[:, :, 0], q[:, _NEXT, 1])
-        - np.einsum("mi,mi->m", q[:, :, 1], q[:, _NEXT, 0])
-    )
-    order = np.lexsort((-area, -np.round(score, 2)))
-    return score[order], q[order]
+    return missing, corners, known
 
 
 def quads_ok(q: np.ndarray, params: PlateParams) -> np.ndarray:

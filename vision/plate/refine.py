@@ -161,8 +161,49 @@ def refine(
     height = (lengths[1] + lengths[3]) / 2
     reach = min(max(0.25 * height, 3.0), 20.0)
     border = max(2.0, params.border_frac * height)
+    t = np.arange(-reach, reach + _STEP_PX / 2, _STEP_PX)  # along the outward normal
+    pts, side = _outline_points(grey, q, lengths, t, border, params)
+    if camera is not None:
+        pts = undistort(camera, pts)
+    lines = fit_lines(pts, side)
+    if lines is None:
+        return None
+    refined = corners_of(lines, camera)
+    if refined is None:
+        return None
+    refined = _keep_supported_sides(refined, q, lines, sx, sy, params, camera)
+    if refined is None or not np.isfinite(refined).all():
+        return None
+    if np.abs(refined - q).max() > reach + border + 3:
+        return None
+    return refined
+
+
+def _outline_points(
+    grey: np.ndarray,
+    q: np.ndarray,
+    lengths: np.ndarray,
+    t: np.ndarray,
+    border: float,
+    params: PlateParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where each profile across the sides crosses the outline, sub-pixel.
+
+    On each profile, the outermost strong edge within ``border`` beyond the strongest; on a
+    side whose border comes out much wider than the others', the edge nearest the others'
+    width instead (or that width itself, with no edge near it).
+
+    Args:
+        grey: uint8 (H, W) image.
+        q: (4, 2) the hypothesis; lengths: (4,) its sides' lengths, px.
+        t: (T,) where the profiles are sampled along the outward normal, px, _STEP_PX apart.
+        border: the widest border between face and outline, px.
+        params: edge_min.
+
+    Returns:
+        (points (P, 2) float64 in the image's pixels, their side labels (P,) 0-3, sorted).
+    """
     step = _STEP_PX
-    t = np.arange(-reach, reach + step / 2, step)  # along the outward normal
     last = len(t) - 1
     prof, side, base, out = _profiles(grey, q, lengths, t)
     deriv = np.zeros_like(prof)
@@ -206,27 +247,39 @@ def refine(
     te = t[i] + np.clip(sub, -0.5, 0.5) * step
     ex = extrapolate[rows]
     te[ex] = t[strongest[rows][ex]] + width
-    pts = base[rows] + te[:, None] * out[rows]
-    if camera is not None:
-        pts = undistort(camera, pts)
-    lines = fit_lines(pts, side[rows])
-    if lines is None:
-        return None
-    refined = corners_of(lines, camera)
-    if refined is None:
-        return None
-    # a fitted side less supported by edges than the hypothesis's own keeps the latter
+    return base[rows] + te[:, None] * out[rows], side[rows]
+
+
+def _keep_supported_sides(
+    refined: np.ndarray,
+    q: np.ndarray,
+    lines: list,
+    sx: np.ndarray,
+    sy: np.ndarray,
+    params: PlateParams,
+    camera: CameraModel | None,
+) -> np.ndarray | None:
+    """The refined corners, with a fitted side less supported by edges than the hypothesis's
+    own put back where the hypothesis had it.
+
+    Args:
+        refined, q: (4, 2) the refined outline and the hypothesis.
+        lines: the fitted sides (point, unit direction), top, right, bottom, left; the sides
+            put back are replaced in it.
+        sx, sy: int16 (H, W) Sobel sums.
+        params: the edge support parameters.
+        camera: the lens model, or None.
+
+    Returns:
+        (4, 2) corners, or None when two adjacent sides come out parallel.
+    """
     both = np.concatenate([refined, q])
     support = segment_support(both, both[[1, 2, 3, 0, 5, 6, 7, 4]], sx, sy, params, 1, 24)
     worse = np.flatnonzero(support[4:] > support[:4] + 0.1)
-    if len(worse):
-        ideal = q if camera is None else undistort(camera, q)
-        for k in worse:
-            d = ideal[(k + 1) % 4] - ideal[k]
-            lines[k] = (ideal[k], d / max(float(np.hypot(*d)), 1e-9))
-        refined = corners_of(lines, camera)
-    if refined is None or not np.isfinite(refined).all():
-        return None
-    if np.abs(refined - q).max() > reach + border + 3:
-        return None
-    return refined
+    if not len(worse):
+        return refined
+    ideal = q if camera is None else undistort(camera, q)
+    for k in worse:
+        d = ideal[(k + 1) % 4] - ideal[k]
+        lines[k] = (ideal[k], d / max(float(np.hypot(*d)), 1e-9))
+    return corners_of(lines, camera)

@@ -60,6 +60,18 @@ class OffsetFit:
 
 
 def _wrap(a):
+    """Angles wrapped into [-pi, pi): ``(a + pi) % (2 pi) - pi``, so pi itself becomes -pi.
+
+    ``navigation.geometry.wrap_angle`` wraps into (-pi, pi] instead; vision may not import
+    navigation, so this one stays, with its own convention (the offset's results depend on it
+    only for differences of exactly pi).
+
+    Args:
+        a: a float or a float64 array of angles, rad.
+
+    Returns:
+        The same shape, each angle in [-pi, pi).
+    """
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
@@ -186,6 +198,67 @@ def estimate_offset(
     alpha = along_angles(lines, fit.M, idx)
     w = lines.length[idx]
     grid = np.arange(-W / 2 + 0.05, W / 2 - 0.05 + 1e-9, _GRID_M)
+    score = _search(alpha, w, grid, (W, H, h), fit.M, feet, foot_sd_rad)
+    best_g = int(np.argmax(score))
+    o = float(grid[best_g])
+    ties = _ties(score, best_g)
+    if len(ties):
+        others = ", ".join(f"{grid[t]:+.2f}" for t in ties)
+        return OffsetFit(
+            None,
+            None,
+            (),
+            f"lines parallel to the corridor's corners fit offsets {o:+.2f} m and {others} m "
+            "about as well: cannot tell which are its corners, no offset",
+        )
+    picked = _corner_lines(lines, fit, idx, alpha, _corner_angles(W, H, h, o)[0])
+    if not picked:
+        return OffsetFit(None, None, (), "no floor or ceiling corner of the corridor: no offset")
+    which = np.array([p[0] for p in picked])
+    measured = np.array([p[2] for p in picked])
+    sd = np.array([p[3] for p in picked])
+    sd_rot = max(math.sqrt(fit.cov[0, 0]) if fit.cov is not None else 0.01, 3e-4)
+    o, sd_o, keep = _robust_fit((W, H, h), which, measured, sd, o, sd_rot)
+    if not abs(o) < W / 2:
+        return OffsetFit(None, None, (), f"the offset fit left the corridor ({o:.2f} m)")
+    lead = 0.5 if _WEIGHT[which[keep]].sum() <= 1.0 else 0.8  # one floor corner's worth, or more
+    rivals = (np.abs(grid - grid[best_g]) > _RIVAL_M) & (score > lead * score[best_g])
+    if rivals.any():
+        sd_o = max(sd_o, float(np.abs(grid[rivals] - o).max()) / 2)
+    y = np.array([W / 2, -W / 2, W / 2, -W / 2]) - o
+    z = np.array([-h, -h, H - h, H - h])
+    corners = []
+    for i in keep:
+        k, line = picked[i][0], picked[i][1]
+        segment = Segment(*map(float, lines.image[line]))
+        corners.append(Corner(CORNERS[k], float(y[k]), float(z[k]), segment))
+    return OffsetFit(float(o), float(sd_o), tuple(corners), None)
+
+
+def _search(
+    alpha: np.ndarray,
+    w: np.ndarray,
+    grid: np.ndarray,
+    corridor: tuple[float, float, float],
+    M: np.ndarray,
+    feet: np.ndarray | None,
+    foot_sd_rad: float,
+) -> np.ndarray:
+    """Step 1: the evidence for each offset of the grid.
+
+    Args:
+        alpha: (L,) the angles about the corridor axis of the lines along the corridor, rad.
+        w: (L,) their lengths, px.
+        grid: (G,) the offsets looked at, m.
+        corridor: (W, H, h), the corridor's width and height and the camera's height, m.
+        M: (3, 3) the corridor's frame R_cam_C.
+        feet: (K, 3) rays through the door edges' feet (camera frame), or None.
+        foot_sd_rad: how far a foot may be off along its edge, rad.
+
+    Returns:
+        (G,) float64 scores.
+    """
+    W, H, h = corridor
     predicted = _corner_angles(W, H, h, grid)  # (G, 4)
     score = np.zeros(len(grid))
     # a line below the horizon can only be a floor corner, one above it a ceiling corner
@@ -201,22 +274,28 @@ def estimate_offset(
         if floor:
             score -= _BESIDE_SHARE * _beside(a, wk, W, h, grid, kernel) @ _WEIGHT[ks]
     if feet is not None and len(feet):
-        foot = _foot_evidence(feet, fit.M, predicted[:, :2], foot_sd_rad)
+        foot = _foot_evidence(feet, M, predicted[:, :2], foot_sd_rad)
         score += _FOOT_PX * (foot @ _WEIGHT[:2])
-    best_g = int(np.argmax(score))
-    o = float(grid[best_g])
-    ties = _ties(score, best_g)
-    if len(ties):
-        others = ", ".join(f"{grid[t]:+.2f}" for t in ties)
-        return OffsetFit(
-            None,
-            None,
-            (),
-            f"lines parallel to the corridor's corners fit offsets {o:+.2f} m and {others} m "
-            "about as well: cannot tell which are its corners, no offset",
-        )
-    near_corner = np.abs(_wrap(alpha[None, :] - _corner_angles(W, H, h, o)[0][:, None]))
-    picked = []  # (corner, line index, alpha, sd)
+    return score
+
+
+def _corner_lines(
+    lines: PlaneLines, fit: FrameFit, idx: np.ndarray, alpha: np.ndarray, corner_rad: np.ndarray
+) -> list[tuple[int, int, float, float]]:
+    """Step 2: each corner's line, the longest within _CORNER_RAD of where the corner should be.
+
+    Args:
+        lines: the image's lines.
+        fit: their frame (its scale widens the lines' standard deviations).
+        idx: (L,) indices of the lines along the corridor; alpha: (L,) their angles, rad.
+        corner_rad: (4,) the corners' angles at the search's offset, rad.
+
+    Returns:
+        (corner, line index, its angle (rad), its standard deviation (rad)) per corner found.
+    """
+    w = lines.length[idx]
+    near_corner = np.abs(_wrap(alpha[None, :] - corner_rad[:, None]))
+    picked = []
     for k in range(len(CORNERS)):
         near = np.nonzero(near_corner[k] < _CORNER_RAD)[0]
         if len(near):
@@ -224,30 +303,36 @@ def estimate_offset(
             # a line's angle about the corridor axis is about as good as its direction
             sd = math.sqrt(float(lines.var[idx[best]])) * max(fit.scale, 1.0)
             picked.append((k, int(idx[best]), float(alpha[best]), sd))
-    if not picked:
-        return OffsetFit(None, None, (), "no floor or ceiling corner of the corridor: no offset")
-    ks = np.array([p[0] for p in picked])
-    a_meas = np.array([p[2] for p in picked])
-    sg = np.array([p[3] for p in picked])
-    sd_rot = max(math.sqrt(fit.cov[0, 0]) if fit.cov is not None else 0.01, 3e-4)
-    keep = np.arange(len(picked))
+    return picked
+
+
+def _robust_fit(
+    corridor: tuple[float, float, float],
+    which: np.ndarray,
+    measured: np.ndarray,
+    sd: np.ndarray,
+    o: float,
+    sd_rot: float,
+) -> tuple[float, float, np.ndarray]:
+    """Step 3: the least-squares offset, dropping corners that disagree beyond 3 standard
+    deviations, the least trusted first (ceiling before floor, then the furthest off).
+
+    Args:
+        corridor: (W, H, h), m.
+        which: (K,) the corners found (indices into CORNERS); measured, sd: (K,) their lines'
+            angles and standard deviations, rad.
+        o: the search's offset, m, where the fit starts.
+        sd_rot: the standard deviation of the frame's rotation about the corridor axis, rad.
+
+    Returns:
+        (offset m, its standard deviation m, the indices into ``which`` of the corners kept).
+    """
+    W, H, h = corridor
+    keep = np.arange(len(which))
     while True:
-        o, sd_o, chi2, res = _fit(W, H, h, ks[keep], a_meas[keep], sg[keep], o, sd_rot)
+        o, sd_o, chi2, res = _fit(W, H, h, which[keep], measured[keep], sd[keep], o, sd_rot)
         if len(keep) < 2 or chi2 <= 9.0 * (len(keep) - 1):
             break
-        trust = _WEIGHT[ks[keep]] - 1e-3 * np.abs(res)  # ceiling first, then the furthest off
+        trust = _WEIGHT[which[keep]] - 1e-3 * np.abs(res)  # ceiling first, then the furthest off
         keep = np.delete(keep, int(np.argmin(trust)))
-    if not abs(o) < W / 2:
-        return OffsetFit(None, None, (), f"the offset fit left the corridor ({o:.2f} m)")
-    lead = 0.5 if _WEIGHT[ks[keep]].sum() <= 1.0 else 0.8  # one floor corner's worth, or more
-    rivals = (np.abs(grid - grid[best_g]) > _RIVAL_M) & (score > lead * score[best_g])
-    if rivals.any():
-        sd_o = max(sd_o, float(np.abs(grid[rivals] - o).max()) / 2)
-    y = np.array([W / 2, -W / 2, W / 2, -W / 2]) - o
-    z = np.array([-h, -h, H - h, H - h])
-    corners = []
-    for i in keep:
-        k, line = picked[i][0], picked[i][1]
-        segment = Segment(*map(float, lines.image[line]))
-        corners.append(Corner(CORNERS[k], float(y[k]), float(z[k]), segment))
-    return OffsetFit(float(o), float(sd_o), tuple(corners), None)
+    return o, sd_o, keep
