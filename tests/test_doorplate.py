@@ -18,17 +18,18 @@ from navigation.sim.render import Renderer, RenderOptions, pose_facing
 from navigation.world import default_world
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.errors import ImageError, ParameterError
-from vision.plate.detect import (
+from vision.plate import (
+    Advice,
     NoPlate,
     NoPlateReason,
     PlateDetection,
+    PlateParams,
+    assess_glare,
     detect_plate,
     detect_plates,
     rectify_plate,
 )
-from vision.plate.detect import _inside as inside_quads
-from vision.plate.params import Advice, PlateParams
-from vision.plate.writing import assess_glare
+from vision.plate.detect import inside_quads
 
 # --- drawn plates ------------------------------------------------------------------------------
 

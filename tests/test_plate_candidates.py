@@ -11,9 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vision.corners import image_gradients, sobel_sums
-from vision.plate.candidates import _all_pairs as all_pairs
+from vision.plate import PlateParams
 from vision.plate.candidates import candidates, fan, quads_ok, segment_support, side_pairs
-from vision.plate.params import PlateParams
 
 PARAMS = PlateParams()
 
@@ -124,6 +123,34 @@ def test_side_pairs_are_of_plausible_length_and_tilt():
     assert {tuple(p) for p in vertical.tolist()} == {(2, 3)}
 
 
+def side_pairs_one_by_one(pts, params):
+    """side_pairs written out: every pair i < j in turn, kept when it could be a side."""
+    out = ([], [])
+    for i in range(len(pts)):
+        for j in range(i + 1, len(pts)):
+            d = pts[j] - pts[i]
+            length = np.hypot(d[0], d[1])
+            for axis in (0, 1):
+                if axis == 0:
+                    lo, hi = params.width_range_px[0] * 0.7, params.width_range_px[1] * 1.3
+                else:
+                    lo = params.min_height_px * 0.7
+                    hi = params.width_range_px[1] / params.aspect_range[0] * 1.3
+                tilt = np.arctan2(abs(d[1 - axis]), abs(d[axis]))
+                if tilt <= math.radians(params.max_tilt_deg[axis]) and lo <= length <= hi:
+                    out[axis].append((j, i) if d[axis] < 0 else (i, j))
+    return tuple(np.array(pairs, np.int64).reshape(-1, 2) for pairs in out)
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 5, 120])
+def test_side_pairs_are_every_plausible_pair_in_order(n):
+    # every pair of corners is looked at once, in the order of np.triu_indices
+    pts = np.random.default_rng(n).uniform([0, 0], [640, 480], (n, 2))
+    got = side_pairs(pts, PARAMS)
+    for pairs, expected in zip(got, side_pairs_one_by_one(pts, PARAMS), strict=True):
+        assert pairs.shape == expected.shape and np.array_equal(pairs, expected)
+
+
 # --- the fan of partners ----------------------------------------------------------------------
 
 
@@ -230,10 +257,3 @@ def test_the_rectangle_is_found_among_corners_of_nothing(seed, n):
     scores, quads = candidates(pts, sx, sy, PARAMS)
     assert quads_ok(quads, PARAMS).all() and np.all((scores > 0.5) & (scores <= 1.0))
     assert np.abs(quads - truth).max(axis=(1, 2)).min() < 1e-9
-
-
-@pytest.mark.parametrize("n", [0, 1, 2, 5, 200])
-def test_all_pairs_are_numpys_upper_triangle(n):
-    i, j = all_pairs(n)
-    ti, tj = np.triu_indices(n, 1)
-    assert np.array_equal(i, ti) and np.array_equal(j, tj)

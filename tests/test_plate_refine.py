@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from test_doorplate import place, plate_image
 
 from vision.corners import sobel_sums
-from vision.plate.params import PlateParams
+from vision.plate import PlateParams
 from vision.plate.refine import bilinear, corners_of, fit_lines, median, refine
 
 SQUARE = np.array([[10.0, 20.0], [110.0, 20.0], [110.0, 60.0], [10.0, 60.0]])  # TL TR BR BL

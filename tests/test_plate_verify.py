@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from test_doorplate import place, plate_image
 
 from vision.corners import sobel_sums
-from vision.plate.params import PlateParams
+from vision.plate import PlateParams
 from vision.plate.verify import CROP, Measures, blank, inspect, percentile, score, warp
 
 QUAD = np.array([[180.0, 140.0], [420.0, 160.0], [420.0, 240.0], [180.0, 262.0]])

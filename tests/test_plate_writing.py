@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_doorplate import plate_image
 
-from vision.plate.params import Advice, PlateParams
+from vision.plate import Advice, PlateParams
 from vision.plate.writing import glare, inner_of, lines_of, noise_sigma, writing
 
 

@@ -19,7 +19,7 @@ from navigation.world import default_world
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.errors import ImageError, ParameterError
 from vision.mount import CameraMount, apply, invert
-from vision.positioning.corridor import (
+from vision.positioning import (
     CorridorGeometry,
     PositioningParams,
     Tolerances,

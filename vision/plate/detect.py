@@ -36,11 +36,12 @@ __all__ = [
     "assess_glare",
     "detect_plate",
     "detect_plates",
+    "inside_quads",
     "rectify_plate",
 ]
 
 _NEXT = [1, 2, 3, 0]  # each corner's successor around a quad
-_EDGE_PX = 1e-3  # see _inside
+_EDGE_PX = 1e-3  # see inside_quads
 
 
 class NoPlateReason(Enum):
@@ -136,10 +137,20 @@ def _same_as(quads: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.hypot(d[..., 0], d[..., 1]).max(axis=1) <= max(3.0, 0.2 * height)
 
 
-def _inside(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Whether each point (M, 2) lies inside or on its convex, clockwise quad (M, 4, 2), as
-    ``cv2.pointPolygonTest`` says, which is asked only about points within _EDGE_PX of a
-    side (it works in float32)."""
+def inside_quads(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Whether each point lies inside or on its quad, as ``cv2.pointPolygonTest`` says.
+
+    A vectorised test of which side of each edge a point lies on; only points within 1e-3 px
+    of a side are left to ``cv2.pointPolygonTest`` itself (it works in float32, so its
+    verdict there is its own).
+
+    Args:
+        points: (M, 2) float64 (x, y) px.
+        quads: (M, 4, 2) float64 convex quads, clockwise in the image (y down), one per point.
+
+    Returns:
+        (M,) bool.
+    """
     e = quads[:, _NEXT] - quads
     v = points[:, None, :] - quads
     cross = e[..., 0] * v[..., 1] - e[..., 1] * v[..., 0]  # |e| times the distance inside
@@ -157,7 +168,7 @@ def _overlapping(quads: np.ndarray, k: np.ndarray) -> np.ndarray:
     """Which hypotheses (M, 4, 2) overlap the plate k: the centre of either inside the other."""
     many = np.broadcast_to(k, quads.shape)
     centre = np.broadcast_to(k.mean(axis=0), (len(quads), 2))
-    return _inside(quads.mean(axis=1), many) | _inside(centre, quads)
+    return inside_quads(quads.mean(axis=1), many) | inside_quads(centre, quads)
 
 
 def _corners(grey: np.ndarray, sums, params: PlateParams, scale: float = 1.0):
