@@ -92,6 +92,7 @@ class CameraModel:
         return self.width_px, self.height_px
 
     def without_distortion(self) -> "CameraModel":
+        """The same intrinsics and image size with no lens distortion (an ideal camera)."""
         return CameraModel(
             self.fx, self.fy, self.cx, self.cy, self.skew, (0.0,) * 5, self.width_px, self.height_px
         )
@@ -99,7 +100,14 @@ class CameraModel:
     # --- points --------------------------------------------------------------------------
 
     def distort_normalised(self, xy: np.ndarray) -> np.ndarray:
-        """Apply the lens distortion to normalised points (N, 2) -> (N, 2)."""
+        """Apply the lens distortion to normalised image points (x, y) = (X/Z, Y/Z).
+
+        Args:
+            xy: (..., 2) normalised points, any array-like of floats.
+
+        Returns:
+            (..., 2) float64 distorted normalised points.
+        """
         xy = np.asarray(xy, dtype=np.float64)
         k1, k2, p1, p2, k3 = self.dist
         x, y = xy[..., 0], xy[..., 1]
@@ -110,14 +118,28 @@ class CameraModel:
         return np.stack([xd, yd], axis=-1)
 
     def normalised_to_pixels(self, xy_d: np.ndarray) -> np.ndarray:
-        """Distorted normalised points (N, 2) -> pixels (N, 2)."""
+        """Distorted normalised points to pixels: u = fx (x_d + skew y_d) + cx, v = fy y_d + cy.
+
+        Args:
+            xy_d: (..., 2) distorted normalised points.
+
+        Returns:
+            (..., 2) float64 pixels (x, y).
+        """
         xy_d = np.asarray(xy_d, dtype=np.float64)
         u = self.fx * (xy_d[..., 0] + self.skew * xy_d[..., 1]) + self.cx
         v = self.fy * xy_d[..., 1] + self.cy
         return np.stack([u, v], axis=-1)
 
     def pixels_to_normalised(self, uv: np.ndarray) -> np.ndarray:
-        """Pixels (N, 2) -> distorted normalised points (N, 2) (the inverse of the above)."""
+        """Pixels to distorted normalised points (the inverse of :meth:`normalised_to_pixels`).
+
+        Args:
+            uv: (..., 2) pixels (x, y).
+
+        Returns:
+            (..., 2) float64 distorted normalised points.
+        """
         uv = np.asarray(uv, dtype=np.float64)
         y = (uv[..., 1] - self.cy) / self.fy
         x = (uv[..., 0] - self.cx) / self.fx - self.skew * y
@@ -140,7 +162,16 @@ class CameraModel:
         return self.normalised_to_pixels(self.distort_normalised(xy))
 
     def undistort_normalised(self, xy_d: np.ndarray, iterations: int = 30) -> np.ndarray:
-        """Invert the distortion of normalised points by fixed-point iteration, (N, 2)."""
+        """Invert the distortion of normalised points by fixed-point iteration.
+
+        Args:
+            xy_d: (..., 2) distorted normalised points.
+            iterations: fixed-point steps; ten converge to far under 0.01 px for lenses like the
+                thesis's.
+
+        Returns:
+            (..., 2) float64 undistorted normalised points.
+        """
         xy_d = np.asarray(xy_d, dtype=np.float64)
         k1, k2, p1, p2, k3 = self.dist
         x, y = xy_d[..., 0].copy(), xy_d[..., 1].copy()
@@ -154,16 +185,37 @@ class CameraModel:
         return np.stack([x, y], axis=-1)
 
     def unproject(self, uv: np.ndarray) -> np.ndarray:
-        """Rays through pixels: (N, 2) pixels -> (N, 3) camera-frame directions with z = 1."""
+        """Rays through pixels: undistorted, normalised, with z = 1.
+
+        Args:
+            uv: (..., 2) pixels (x, y) of the image as taken.
+
+        Returns:
+            (..., 3) float64 camera-frame directions (x, y, 1).
+        """
         xy = self.undistort_normalised(self.pixels_to_normalised(uv))
         return np.concatenate([xy, np.ones((*xy.shape[:-1], 1))], axis=-1)
 
     def undistort_points(self, uv: np.ndarray) -> np.ndarray:
-        """Pixels as an ideal (distortion-free) camera with the same K would see them."""
+        """Pixels as an ideal (distortion-free) camera with the same K would see them.
+
+        Args:
+            uv: (..., 2) pixels of the image as taken.
+
+        Returns:
+            (..., 2) float64 ideal pixels.
+        """
         return self.normalised_to_pixels(self.undistort_normalised(self.pixels_to_normalised(uv)))
 
     def distort_points(self, uv_ideal: np.ndarray) -> np.ndarray:
-        """Ideal pixels -> the pixels this lens puts them on (inverse of undistort_points)."""
+        """Ideal pixels to the pixels this lens puts them on (inverse of :meth:`undistort_points`).
+
+        Args:
+            uv_ideal: (..., 2) pixels of the ideal (undistorted) image.
+
+        Returns:
+            (..., 2) float64 pixels of the image as taken.
+        """
         xy = self.pixels_to_normalised(uv_ideal)
         return self.normalised_to_pixels(self.distort_normalised(xy))
 
@@ -171,6 +223,12 @@ class CameraModel:
 
     def undistort_image(self, image: np.ndarray) -> np.ndarray:
         """The image as an ideal camera with the same K would take it (maps cached per model).
+
+        Args:
+            image: (H, W) or (H, W, C) array of the model's size, any dtype cv2.remap takes.
+
+        Returns:
+            The undistorted image, same shape and dtype (bilinear sampling).
 
         Raises:
             ImageError: when the image size is not the model's.
@@ -184,12 +242,22 @@ class CameraModel:
         return cv2.remap(image, map1, map2, cv2.INTER_LINEAR)
 
     def distort_maps(self) -> tuple[np.ndarray, np.ndarray]:
-        """Maps (float32, H x W) for cv2.remap that turn an ideal image into this lens's image."""
+        """Maps for cv2.remap that turn an ideal image into this lens's image.
+
+        Returns:
+            (map_x, map_y), read-only float32 (H, W) each, cached per model and shared by every
+            caller: for every pixel of the distorted image, where to sample the ideal one.
+        """
         return _distort_maps(self)
 
     # --- files ---------------------------------------------------------------------------
 
     def to_dict(self) -> dict:
+        """The model as plain numbers for JSON.
+
+        Returns:
+            fx, fy, cx, cy, skew, "dist" as a dict k1 .. k3, and "image_size" as [width, height].
+        """
         d = asdict(self)
         d["dist"] = dict(zip(_DIST_NAMES, self.dist, strict=True))
         d["image_size"] = [self.width_px, self.height_px]
@@ -199,6 +267,14 @@ class CameraModel:
     @classmethod
     def from_dict(cls, d: dict, source: str = "camera") -> "CameraModel":
         """Read the dict of :meth:`to_dict` (also the ``camera.json`` of `mailbot calibrate`).
+
+        Args:
+            d: fx, fy, cx, cy and image_size [width, height]; skew (default 0) and dist, a list of
+                five or a dict by name (missing coefficients 0), optional.
+            source: what to call the dict in messages (a file name).
+
+        Returns:
+            The camera model.
 
         Raises:
             CameraModelError: naming the missing or bad field and the source.
@@ -226,10 +302,26 @@ class CameraModel:
             raise CameraModelError(f"{source}: {err}") from err
 
     def save_json(self, path: Path) -> None:
+        """Write :meth:`to_dict` as JSON (ASCII), for :meth:`load_json`.
+
+        Args:
+            path: the file to write.
+        """
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def load_json(cls, path: Path) -> "CameraModel":
+        """Read a camera file written by :meth:`save_json` (or `mailbot calibrate`).
+
+        Args:
+            path: the JSON file.
+
+        Returns:
+            The camera model.
+
+        Raises:
+            CameraModelError: a file that cannot be read, is not JSON, or misses a field.
+        """
         path = Path(path)
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
@@ -242,7 +334,11 @@ class CameraModel:
         return cls.from_dict(data, str(path))
 
     def save_opencv_yaml(self, path: Path) -> None:
-        """Write OpenCV FileStorage YAML: camera_matrix, distortion_coefficients, image size."""
+        """Write OpenCV FileStorage YAML: camera_matrix, distortion_coefficients, image size.
+
+        Args:
+            path: the file to write.
+        """
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
         try:
             fs.write("image_width", self.width_px)
@@ -254,6 +350,19 @@ class CameraModel:
 
     @classmethod
     def load_opencv_yaml(cls, path: Path) -> "CameraModel":
+        """Read OpenCV FileStorage YAML as :meth:`save_opencv_yaml` or OpenCV's tools write it.
+
+        Args:
+            path: the YAML (or XML) file, with camera_matrix, image_width and image_height, and
+                distortion_coefficients (up to 5, or more that are all 0) optionally.
+
+        Returns:
+            The camera model; its skew is K[0, 1] / K[0, 0].
+
+        Raises:
+            CameraModelError: no such file, not a FileStorage file, or a field missing or out
+                of range.
+        """
         path = Path(path)
         if not path.is_file():
             raise CameraModelError(f"{path}: no such camera file")
@@ -294,6 +403,9 @@ class CameraModel:
 
 
 def _grid_maps(cam: CameraModel, fn) -> tuple[np.ndarray, np.ndarray]:
+    """A point function applied to every pixel of the model's image, as two read-only float32
+    (H, W) maps of its x and y.
+    """
     v, u = np.mgrid[0 : cam.height_px, 0 : cam.width_px].astype(np.float64)
     out = fn(np.stack([u.ravel(), v.ravel()], axis=1))
     mx = out[:, 0].reshape(cam.height_px, cam.width_px).astype(np.float32)

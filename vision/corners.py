@@ -66,6 +66,9 @@ def as_grey(image: np.ndarray, name: str = "image") -> np.ndarray:
             grey (H, W) in grey levels; at least 3 x 3 px.
         name: what to call the image in an error message.
 
+    Returns:
+        C-contiguous uint8 (H, W) or float32 (H, W).
+
     Raises:
         ImageError: another type, dtype or shape, NaN or infinite values; the message says
             what to pass instead.
@@ -125,6 +128,7 @@ def _sigma_px(name: str, sigma: float, allow_zero: bool) -> float:
 
 
 def _gaussian(img: np.ndarray, sigma: float) -> np.ndarray:
+    """A Gaussian blur of sigma px (kernel 2 ceil(3 sigma) + 1), borders reflected."""
     ksize = 2 * math.ceil(3 * sigma) + 1
     return cv2.GaussianBlur(img, (ksize, ksize), sigma, borderType=cv2.BORDER_REFLECT_101)
 
@@ -176,6 +180,11 @@ def sobel_sums(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _gradients_of(gradients, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The (Ix, Iy) a caller passes, checked against the image's shape.
+
+    Raises:
+        ImageError: not two float32 or two int16 arrays of the image's (H, W).
+    """
     ok = isinstance(gradients, tuple | list) and len(gradients) == 2
     ok = ok and all(
         isinstance(g, np.ndarray) and g.dtype in (np.float32, np.int16) and g.shape == shape[:2]
@@ -371,6 +380,11 @@ def _nms(
     threshold_abs: float | None,
     border_px: int | None,
 ) -> tuple[np.ndarray, float]:
+    """:func:`non_max_suppression` on a response already checked to be a finite float map.
+
+    Raises:
+        ParameterError: a radius or threshold out of range.
+    """
     nms_px = px_at_least(nms_px, "nms_px", 1)
     border_px = nms_px if border_px is None else px_at_least(border_px, "border_px", 0)
     if threshold_rel is not None and not (

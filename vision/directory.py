@@ -60,12 +60,20 @@ _AS_I = {"|": "I", "!": "I", "¡": "I"}
 
 
 def canonical(text: str) -> str:
-    """The canonical form of a name or a read (see ``docs/vision.md``).
+    """The canonical form of a name or a read (the rule in ``docs/vision.md``).
 
-    >>> canonical("Dr. Álvaro  Muñoz")
-    'DR ALVARO MUNOZ'
-    >>> canonical("PROF. lÑIGO |BAÑEZ")
-    'PROF INIGO IBANEZ'
+    Args:
+        text: any text.
+
+    Returns:
+        Upper case A-Z, digits and single spaces; "" when nothing is left.
+
+    Example::
+
+        >>> canonical("Dr. Álvaro  Muñoz")
+        'DR ALVARO MUNOZ'
+        >>> canonical("PROF. lÑIGO |BAÑEZ")
+        'PROF INIGO IBANEZ'
     """
     decomposed = unicodedata.normalize("NFKD", text)
     letters = "".join(c for c in decomposed if not unicodedata.combining(c))
@@ -102,12 +110,29 @@ class _Costs:
         self.indel[space] = _SPACE_COST
 
     def encode(self, text: str) -> np.ndarray:
+        """A text as indices into the cost tables.
+
+        Args:
+            text: a canonical text.
+
+        Returns:
+            (len(text),) intp; characters not in the alphabet get the last index.
+        """
         return np.array([self.index.get(c, self.unknown) for c in text], np.intp)
 
     def distances(self, query: str, forms: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-        """Weighted edit distances from ``query`` to each row of ``forms`` (F, L) (encoded,
-        padded), whose true lengths are ``lengths``; one DP row per query character, all forms
-        at once."""
+        """Weighted edit distances from a query to many encoded forms at once.
+
+        One dynamic-programming row per query character, for all forms together.
+
+        Args:
+            query: the canonical read.
+            forms: (F, L) intp encoded forms, padded.
+            lengths: (F,) their true lengths.
+
+        Returns:
+            (F,) float64 distances.
+        """
         q = self.encode(query)
         f_count, width = forms.shape
         ins = self.indel[forms]  # (F, L): inserting each form character
@@ -128,8 +153,16 @@ class _Costs:
 def distance(a: str, b: str) -> float:
     """The weighted edit distance between the canonical forms of two texts.
 
-    >>> distance("ALVARO", "ALVAR0")
-    0.25
+    Args:
+        a, b: any texts.
+
+    Returns:
+        The distance in edit units (1 a letter, less for the confusions OCR makes).
+
+    Example::
+
+        >>> distance("ALVARO", "ALVAR0")
+        0.25
     """
     ca, cb = canonical(a), canonical(b)
     costs = _Costs(ca + cb)
@@ -155,6 +188,8 @@ class Occupant:
 
 
 class MatchKind(StrEnum):
+    """What a read matched: one occupant, several too close to call, or none."""
+
     MATCH = "match"
     AMBIGUOUS = "ambiguous"
     UNKNOWN = "unknown"
@@ -162,7 +197,13 @@ class MatchKind(StrEnum):
 
 @dataclass(frozen=True)
 class Candidate:
-    """An occupant the read might be, with its score (0..1) and weighted edit distance."""
+    """An occupant the read might be.
+
+    Attributes:
+        occupant: the occupant.
+        score: 1 - distance / the longer canonical form's length, 0..1.
+        distance: the weighted edit distance of the read from the occupant's nearest form.
+    """
 
     occupant: Occupant
     score: float
@@ -279,7 +320,14 @@ class Directory:
         return None
 
     def scores(self, text: str) -> list[Candidate]:
-        """Every occupant with its score for the read ``text``, best first."""
+        """Every occupant with its score for a read, best first.
+
+        Args:
+            text: what OCR read.
+
+        Returns:
+            One :class:`Candidate` per occupant, by score (highest first), then by distance.
+        """
         query = canonical(text)
         stripped = self._strip_title(query)
         if stripped is not None:

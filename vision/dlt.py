@@ -46,6 +46,12 @@ class DLTResult:
 
 
 def _check_points(points_3d, points_2d) -> tuple[np.ndarray, np.ndarray]:
+    """The correspondences as float64 arrays (N, 3) and (N, 2).
+
+    Raises:
+        CalibrationError: wrong shapes, different counts, fewer than MIN_POINTS, or NaN or
+            infinity.
+    """
     X = np.asarray(points_3d, dtype=np.float64)
     x = np.asarray(points_2d, dtype=np.float64)
     if X.ndim != 2 or X.shape[1] != 3 or x.ndim != 2 or x.shape[1] != 2:
@@ -91,7 +97,15 @@ def _design_matrix(X: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def project(P: np.ndarray, points_3d: np.ndarray) -> np.ndarray:
-    """Pixels of world points through a 3 x 4 projection matrix (eq. 2.9), (N, 3) -> (N, 2)."""
+    """Pixels of world points through a 3 x 4 projection matrix (eq. 2.9).
+
+    Args:
+        P: (3, 4) projection matrix.
+        points_3d: (N, 3) world points (or anything that reshapes to it).
+
+    Returns:
+        (N, 2) float64 pixels (x, y).
+    """
     X = np.asarray(points_3d, dtype=np.float64).reshape(-1, 3)
     h = np.column_stack([X, np.ones(len(X))]) @ np.asarray(P, dtype=np.float64).T
     return h[:, :2] / h[:, 2:3]
@@ -153,6 +167,12 @@ def dlt(points_3d: np.ndarray, points_2d: np.ndarray) -> DLTResult:
 def rq(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """RQ decomposition M = U Q of a 3 x 3 matrix: U upper triangular, diag(U) >= 0, Q orthogonal.
 
+    Args:
+        M: (3, 3) finite matrix.
+
+    Returns:
+        (U, Q), (3, 3) float64 each.
+
     Raises:
         CalibrationError: for an array that is not 3 x 3 and finite.
     """
@@ -185,18 +205,22 @@ class CameraDecomposition:
 
     @property
     def fx(self) -> float:
+        """The focal length along x, px: K[0, 0]."""
         return float(self.K[0, 0])
 
     @property
     def fy(self) -> float:
+        """The focal length along y, px: K[1, 1]."""
         return float(self.K[1, 1])
 
     @property
     def cx(self) -> float:
+        """The principal point's x, px: K[0, 2]."""
         return float(self.K[0, 2])
 
     @property
     def cy(self) -> float:
+        """The principal point's y, px: K[1, 2]."""
         return float(self.K[1, 2])
 
     @property
@@ -211,7 +235,16 @@ class CameraDecomposition:
 
 
 def compose_projection(K: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """P = K [R | t], (3, 4)."""
+    """The projection matrix P = K [R | t].
+
+    Args:
+        K: (3, 3) intrinsics.
+        R: (3, 3) rotation world -> camera.
+        t: (3,) translation world -> camera.
+
+    Returns:
+        (3, 4) float64.
+    """
     return np.asarray(K, float) @ np.column_stack([np.asarray(R, float), np.ravel(t)])
 
 

@@ -51,7 +51,12 @@ class PixelSize:
 
 @dataclass(frozen=True)
 class FocalLengthMm:
-    """Focal lengths in millimetres with their standard errors (Table 5.2)."""
+    """Focal lengths in millimetres with their standard errors (Table 5.2).
+
+    Attributes:
+        fx_mm, fy_mm: the focal lengths, mm.
+        fx_err_mm, fy_err_mm: their standard errors, mm.
+    """
 
     fx_mm: float
     fy_mm: float
@@ -93,6 +98,9 @@ def pixel_size_from_dpi(dpi_x: float, dpi_y: float | None = None) -> PixelSize:
         dpi_x: pixels per inch along a row.
         dpi_y: pixels per inch along a column; the same as ``dpi_x`` when omitted.
 
+    Returns:
+        The pixel's width and height, metres.
+
     Raises:
         CameraModelError: when a resolution is not finite and > 0.
     """
@@ -105,6 +113,13 @@ def pixels_to_mm(length_px: float, dpi: float) -> float:
     """A length in pixels as millimetres at ``dpi`` pixels per inch (eq. 2.21).
 
     ``mm = px * 25.4 / dpi``.
+
+    Args:
+        length_px: the length, px, >= 0.
+        dpi: the resolution, pixels per inch.
+
+    Returns:
+        The length, mm.
 
     Raises:
         CameraModelError: when the length is negative or not finite, or dpi is not > 0.
@@ -130,6 +145,9 @@ def focal_length_mm(
         fx_px, fy_px: focal lengths from calibration, px (Table 5.1: 677.852, 680.841).
         pixel: the pixel size, from :func:`pixel_size` or :func:`pixel_size_from_dpi`.
         fx_err_px, fy_err_px: their standard errors, px (Table 5.1: 2.896, 2.825).
+
+    Returns:
+        The focal lengths and their standard errors, mm.
 
     Raises:
         CameraModelError: when a focal length is not > 0 or an error is negative.
@@ -203,6 +221,9 @@ def object_distance_m(size_m: float, size_px: float, focal_px: float) -> float:
         size_m: the object's real size, metres.
         size_px: its (distortion-free) image's size along the same axis as ``focal_px``, px.
         focal_px: focal length, px.
+
+    Returns:
+        The depth Z, metres.
 
     Raises:
         CameraModelError: when a size or the focal length is not > 0.

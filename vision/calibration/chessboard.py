@@ -28,6 +28,11 @@ class ChessboardPattern:
     """A chessboard: ``cols x rows`` inner corners (OpenCV's patternSize), squares of square_m.
 
     A board of 10 x 7 squares has 9 x 6 inner corners.
+
+    Attributes:
+        cols: inner corners along a row, >= 2.
+        rows: inner corners down a column, >= 2.
+        square_m: the side of one square, metres, > 0.
     """
 
     cols: int
@@ -45,10 +50,18 @@ class ChessboardPattern:
 
     @classmethod
     def parse(cls, text: str, square_m: float) -> "ChessboardPattern":
-        """``"9x6"`` (inner corners, cols x rows) and the square side in metres.
+        """A pattern from text such as ``"9x6"`` (inner corners, cols x rows) and a square size.
+
+        Args:
+            text: COLSxROWS, spaces and a capital X allowed (" 9 X 6 ").
+            square_m: the side of one square, metres.
+
+        Returns:
+            The pattern.
 
         Raises:
-            CalibrationError: for text not of the form COLSxROWS.
+            CalibrationError: for text not of the form COLSxROWS, or a pattern or square size out of
+                range.
         """
         match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
         if not match:
@@ -65,6 +78,7 @@ class ChessboardPattern:
 
     @property
     def n_corners(self) -> int:
+        """The number of inner corners, cols * rows."""
         return self.cols * self.rows
 
     def object_points(self) -> np.ndarray:
@@ -109,10 +123,16 @@ class CornerDetection:
 
     @property
     def found(self) -> bool:
+        """Whether the corners were found (``corners_px`` is not None)."""
         return self.corners_px is not None
 
 
 def _as_grey(image: np.ndarray) -> np.ndarray:
+    """A view as contiguous uint8 grey (H, W), at least 16 px each way.
+
+    Raises:
+        ImageError: not a numpy uint8 grey, BGR or BGRA image, or too small for a board.
+    """
     if not isinstance(image, np.ndarray):
         raise ImageError(f"image is a {type(image).__name__}; give a numpy array (cv2.imread)")
     if image.dtype != np.uint8:
@@ -139,13 +159,26 @@ def _canonical(corners: np.ndarray) -> np.ndarray:
 
 
 def _spacings(grid: np.ndarray) -> float:
+    """The smallest distance between neighbouring corners of a (rows, cols, 2) grid, px."""
     along = np.linalg.norm(np.diff(grid, axis=1), axis=2)
     down = np.linalg.norm(np.diff(grid, axis=0), axis=2)
     return float(min(along.min(), down.min()))
 
 
 def worst_bend(grid: np.ndarray) -> float:
-    """Largest departure of a corner from the midpoint of its two neighbours, in spacings."""
+    """How far the corners of a grid are from lying on straight rows and columns.
+
+    Each corner's departure from the midpoint of its two neighbours along a row or a column,
+    over half their distance: 0 for evenly spaced corners on straight lines (a board seen face
+    on; perspective adds a little), 0.5 for a corner half a spacing off the line of its
+    neighbours.
+
+    Args:
+        grid: (rows, cols, 2) float64 corners, px.
+
+    Returns:
+        The largest departure, in spacings; 0 when no row or column has 3 corners.
+    """
     worst = 0.0
     for axis in (0, 1):
         if grid.shape[axis] < 3:

@@ -35,7 +35,16 @@ class ViewVerification:
 
 @dataclass(frozen=True)
 class Verification:
-    """Reconstruction errors over all used views, mm (see :func:`verify`)."""
+    """Reconstruction errors over all used views, mm (see :func:`verify`).
+
+    Attributes:
+        adjacent_rms_mm, adjacent_max_mm: RMS and largest |distance - square| over all pairs of
+            adjacent corners of all views.
+        diagonal_rms_mm, diagonal_max_mm: the same for the two diagonals of every view.
+        plane_rms_mm, plane_max_mm: RMS and largest distance of the corners from their view's
+            fitted plane.
+        views: each used view's errors, in order.
+    """
 
     adjacent_rms_mm: float
     adjacent_max_mm: float
@@ -46,6 +55,11 @@ class Verification:
     views: tuple[ViewVerification, ...]
 
     def to_dict(self) -> dict:
+        """The verification as plain numbers for JSON, with the method in words.
+
+        Returns:
+            The fields by name, each view's as a dict, and "method".
+        """
         return {
             "method": "corners on their undistorted rays at the depth of the extrinsics "
             "(eq. 2.22-2.24)",
@@ -60,10 +74,17 @@ class Verification:
 
 
 def reconstruct_corners(cal: Calibration, view: CalibratedView) -> np.ndarray:
-    """The view's detected corners in 3-D, camera frame, (cols * rows, 3) metres.
+    """The view's detected corners in 3-D, in the camera frame.
 
     Each corner is undistorted and put on its ray at the depth (z) that the view's extrinsics
     give the corresponding board point: X = x Z, Y = y Z with (x, y) normalised (eq. 2.22-2.23).
+
+    Args:
+        cal: the calibration.
+        view: one of its used views.
+
+    Returns:
+        (cols * rows, 3) float64, metres, in the detector's order.
 
     Raises:
         CalibrationError: for a view that was not used.
@@ -76,9 +97,13 @@ def reconstruct_corners(cal: Calibration, view: CalibratedView) -> np.ndarray:
 def verify(cal: Calibration) -> Verification:
     """Reconstruct every used view's board and compare it with the real one.
 
+    Args:
+        cal: the calibration, with at least one used view.
+
     Returns:
         Distances between adjacent corners against the square size, both diagonals against
-        their length, and the residual of a plane fitted to each view's corners, in mm.
+        their length, and the residual of a plane fitted to each view's corners, in mm, over all
+        views and per view.
     """
     p = cal.pattern
     diag_true = math.hypot(p.cols - 1, p.rows - 1) * p.square_m

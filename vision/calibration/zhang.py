@@ -27,7 +27,13 @@ _DIST_NAMES = ("k1", "k2", "p1", "p2", "k3")
 
 @dataclass(frozen=True)
 class IntrinsicsStd:
-    """Standard errors (one standard deviation) of the calibrated parameters, same units."""
+    """Standard errors (one standard deviation) of the calibrated parameters, same units.
+
+    Attributes:
+        fx, fy, cx, cy: of the focal lengths and the principal point, px.
+        skew: 0 (it is not estimated).
+        k1, k2, p1, p2, k3: of the distortion coefficients.
+    """
 
     fx: float
     fy: float
@@ -41,6 +47,11 @@ class IntrinsicsStd:
     k3: float
 
     def to_dict(self) -> dict[str, float]:
+        """The standard errors as plain numbers for JSON, laid out as :meth:`CameraModel.to_dict`.
+
+        Returns:
+            fx, fy, cx, cy, skew, and "dist" as a dict k1 .. k3.
+        """
         return {
             "fx": self.fx,
             "fy": self.fy,
@@ -52,6 +63,7 @@ class IntrinsicsStd:
 
     @property
     def dist(self) -> tuple[float, float, float, float, float]:
+        """The distortion coefficients' standard errors, (k1, k2, p1, p2, k3)."""
         return self.k1, self.k2, self.p1, self.p2, self.k3
 
 
@@ -81,7 +93,11 @@ class CalibratedView:
 
     @property
     def rotation(self) -> np.ndarray:
-        """The board's rotation in the camera frame, 3 x 3."""
+        """The board's rotation in the camera frame, (3, 3) float64 (``cv2.Rodrigues`` of rvec).
+
+        Raises:
+            CalibrationError: for a view that was not used.
+        """
         if self.rvec is None:
             raise CalibrationError(f"{self.name} was not used ({self.reason}); it has no pose")
         return cv2.Rodrigues(self.rvec.reshape(3, 1))[0]
@@ -107,6 +123,7 @@ class Calibration:
 
     @property
     def used_views(self) -> tuple[CalibratedView, ...]:
+        """The views that took part, in input order."""
         return tuple(v for v in self.views if v.used)
 
 

@@ -113,8 +113,17 @@ def _support(p0, p1, sx, sy, params: PlateParams, u: np.ndarray, offsets: np.nda
 
 
 def side_pairs(pts: np.ndarray, params: PlateParams) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs (K, 2) that could be a top or bottom side, i left of j, and that could be a
-    left or right side, i above j: tilt and length plausible."""
+    """The pairs of corners that could be sides of a plate: plausible tilt and length.
+
+    Args:
+        pts: (N, 2) float64 corners, (x, y) px.
+        params: width_range_px, min_height_px, aspect_range and max_tilt_deg.
+
+    Returns:
+        (horizontal, vertical): (K, 2) int64 index pairs into pts each, in the order of
+        ``np.triu_indices(N, 1)``; a horizontal pair (a top or bottom side) with its left corner
+        first, a vertical one (a left or right side) with its upper corner first.
+    """
     i, j = _all_pairs(len(pts))
     x, y = pts[:, 0].copy(), pts[:, 1].copy()
     d = (x.take(j) - x.take(i), y.take(j) - y.take(i))
@@ -338,9 +347,18 @@ def _hypotheses(
 
 
 def quads_ok(q: np.ndarray, params: PlateParams) -> np.ndarray:
-    """For quads (M, 4, 2) TL, TR, BR, BL: convex and clockwise in the image (y down), of
-    plausible aspect and size, opposite sides of similar length (as a plate's are in
-    perspective). Returns (M,) bool."""
+    """Which quads could be a plate's outline.
+
+    Convex and clockwise in the image (y down), of plausible aspect and size, opposite sides of
+    similar length (as a plate's are in perspective).
+
+    Args:
+        q: (M, 4, 2) float64 quads, TL, TR, BR, BL, (x, y) px.
+        params: aspect_range, width_range_px and min_height_px.
+
+    Returns:
+        (M,) bool.
+    """
     e = q[:, _NEXT] - q
     f = e[:, _NEXT]
     convex = (e[..., 0] * f[..., 1] - e[..., 1] * f[..., 0] > 0).all(axis=1)
@@ -361,5 +379,13 @@ def quads_ok(q: np.ndarray, params: PlateParams) -> np.ndarray:
 
 
 def quad_ok(q: np.ndarray, params: PlateParams) -> bool:
-    """:func:`quads_ok` for one (4, 2) quad."""
+    """:func:`quads_ok` for one quad.
+
+    Args:
+        q: (4, 2) float64, TL, TR, BR, BL.
+        params: as :func:`quads_ok`.
+
+    Returns:
+        Whether it could be a plate's outline.
+    """
     return bool(quads_ok(q[None], params)[0])

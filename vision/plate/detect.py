@@ -106,7 +106,12 @@ class NoPlate:
 
 
 def _frame(image: np.ndarray, camera: CameraModel | None) -> np.ndarray:
-    """The image as uint8 grey, checked against the camera."""
+    """The image as uint8 grey (H, W), checked, and checked against the camera.
+
+    Raises:
+        ImageError: not uint8, smaller than 16 x 16, or not of the camera's size.
+        ParameterError: a camera that is not a CameraModel.
+    """
     if isinstance(image, np.ndarray) and image.dtype != np.uint8:
         raise ImageError(
             f"image is {image.dtype}; give uint8 grey or BGR (cv2.imread gives it; or "
@@ -298,10 +303,22 @@ def detect_plates(
 def detect_plate(
     image: np.ndarray, *, camera: CameraModel | None = None, params: PlateParams = DEFAULT_PARAMS
 ) -> PlateDetection | NoPlate:
-    """The best plate in an image, or :class:`NoPlate` with the reason; never raises for a
-    plate that is not there.
+    """The best plate in an image, or :class:`NoPlate` with the reason.
 
-    Args, Raises: as :func:`detect_plates`.
+    Never raises for a plate that is not there.
+
+    Args:
+        image: uint8 grey (H, W) or BGR (H, W, 3), at least 16 x 16 px.
+        camera: the camera that took it, or None (see :func:`detect_plates`).
+        params: see :class:`PlateParams`.
+
+    Returns:
+        The best :class:`PlateDetection` (the first of :func:`detect_plates`), or a
+        :class:`NoPlate` saying at which stage the search ended.
+
+    Raises:
+        ImageError: an image of the wrong type, dtype or shape, or not of the camera's size.
+        ParameterError: a camera that is not a CameraModel, params that are not PlateParams.
     """
     plates, none = _search(image, camera, params)
     return plates[0] if plates else none  # type: ignore[return-value]

@@ -25,12 +25,27 @@ _STEP_PX = 0.5  # between samples of a profile
 
 
 def median(a: np.ndarray) -> float:
-    """The median (the upper one for an even count); np.median is slow on small arrays."""
+    """The median (the upper one for an even count); np.median is slow on small arrays.
+
+    Args:
+        a: (N,) numbers, N >= 1.
+
+    Returns:
+        The element at N // 2 of the sorted array, as a float.
+    """
     return float(np.partition(a, len(a) // 2)[len(a) // 2])
 
 
 def bilinear(grey: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Grey levels (float64) at sub-pixel points of a uint8 (H, W) image, edges clamped."""
+    """Grey levels at sub-pixel points of an image, bilinearly interpolated, edges clamped.
+
+    Args:
+        grey: uint8 (H, W) image.
+        x, y: float64 arrays of one shape, (x, y) px.
+
+    Returns:
+        float64, the shape of x.
+    """
     h, w = grey.shape
     x = np.clip(x, 0.0, w - 1.001)
     y = np.clip(y, 0.0, h - 1.001)
@@ -46,13 +61,19 @@ def bilinear(grey: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def fit_lines(p: np.ndarray, side: np.ndarray, n_sides: int = 4) -> list | None:
-    """Total-least-squares lines (point, unit direction), one per side label, outliers
-    (residuals over 3 robust sigmas) rejected in three rounds; None when a side has fewer
-    than 4 points.
+    """Total-least-squares lines, one per side label, outliers rejected.
+
+    Up to three rounds: each side's line fitted to its points kept, and the points with
+    residuals over 3 robust sigmas (from the median residual) dropped for the next.
 
     Args:
         p: (N, 2) float64 points.
         side: (N,) int labels 0 .. n_sides - 1.
+        n_sides: how many sides.
+
+    Returns:
+        One (point (2,), unit direction (2,)) per side, or None when a side has fewer than 4
+        points.
     """
     keep = np.ones(len(p), bool)
     lines: list = []
@@ -86,16 +107,32 @@ def fit_lines(p: np.ndarray, side: np.ndarray, n_sides: int = 4) -> list | None:
 
 
 def undistort(camera: CameraModel, uv: np.ndarray) -> np.ndarray:
-    """Distorted pixels (N, 2) to ideal ones."""
+    """Distorted pixels to ideal ones, by ten fixed-point steps of the lens model.
+
+    Args:
+        camera: the lens model.
+        uv: (N, 2) pixels of the image as taken.
+
+    Returns:
+        (N, 2) float64 ideal pixels.
+    """
     # ten fixed-point steps converge to far under 0.01 px for lenses like the thesis's
     xy = camera.undistort_normalised(camera.pixels_to_normalised(uv), iterations=10)
     return camera.normalised_to_pixels(xy)
 
 
 def corners_of(lines: list, camera: CameraModel | None) -> np.ndarray | None:
-    """Where the lines of the sides top, right, bottom, left meet: TL, TR, BR, BL (4, 2) in
-    the image's pixels (distorted again when there is a camera); None when two adjacent
-    sides are parallel."""
+    """Where the lines of the sides meet: the corners of the outline.
+
+    Args:
+        lines: the sides top, right, bottom, left, each (point (2,), unit direction (2,)), in
+            ideal pixels when there is a camera.
+        camera: the lens model, or None.
+
+    Returns:
+        (4, 2) float64 TL, TR, BR, BL in the image's pixels (distorted again when there is a
+        camera), or None when two adjacent sides are parallel.
+    """
     c = np.array([p for p, _ in lines])
     d = np.array([u for _, u in lines])
     prev = [3, 0, 1, 2]  # side s-1 ends where side s starts
@@ -108,8 +145,15 @@ def corners_of(lines: list, camera: CameraModel | None) -> np.ndarray | None:
 
 
 def _side_medians(v: np.ndarray, good: np.ndarray, side: np.ndarray, empty: float) -> np.ndarray:
-    """For each of the 4 sides, :func:`median` of v where good on it (``empty`` where there
-    is none); side is sorted."""
+    """For each of the 4 sides, :func:`median` of v where good on it.
+
+    Args:
+        v: (P,) values; good: (P,) bool; side: (P,) sorted side labels 0-3.
+        empty: the value for a side with none good.
+
+    Returns:
+        (4,) float64.
+    """
     count = np.bincount(side, good, 4).astype(np.intp)
     ranked = np.where(good, v, np.inf)
     ranked = ranked[np.lexsort((ranked, side))]

@@ -50,8 +50,18 @@ class Measures:
 def warp(
     grey: np.ndarray, corners: np.ndarray, size: tuple[int, int], camera: CameraModel | None
 ) -> np.ndarray:
-    """The quad mapped onto an upright (width, height) rectangle: its outline on the crop's
-    outer pixel edges. With a camera, sampled through the lens model. uint8 (height, width)."""
+    """A quad mapped onto an upright rectangle, its outline on the crop's outer pixel edges.
+
+    Args:
+        grey: uint8 (H, W) image.
+        corners: (4, 2) float64 TL, TR, BR, BL, (x, y) px of the image.
+        size: (width, height) of the crop, px.
+        camera: the lens model: the crop is then sampled through it, so that the plate's sides
+            come out straight; None for a plain perspective warp.
+
+    Returns:
+        uint8 (height, width), bilinear, borders replicated.
+    """
     w, h = size
     dst = np.array([[0, 0], [w, 0], [w, h], [0, h]], np.float32) - 0.5
     flags = cv2.INTER_LINEAR
@@ -74,8 +84,17 @@ def warp(
 
 
 def percentile(a: np.ndarray, q: float) -> float:
-    """``np.percentile(a, q)`` of a uint8 array, to the last bit, without its overhead
-    (a tenth of a millisecond an array this small)."""
+    """``np.percentile(a, q)`` of a uint8 array, to the last bit, without its overhead.
+
+    A tenth of a millisecond saved on an array this small, once per hypothesis.
+
+    Args:
+        a: uint8 array, any shape, not empty.
+        q: the percentile, 0-100.
+
+    Returns:
+        numpy's linear interpolation between the two order statistics around it.
+    """
     flat = a.reshape(-1)
     n = flat.size
     virtual = (n - 1) * (q / 100)
@@ -90,14 +109,24 @@ def percentile(a: np.ndarray, q: float) -> float:
 
 
 def _bbox(grey: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """The image under a quad's bounding box (a view)."""
+    """The image under a quad's bounding box (a view), clipped at the top and left."""
     x0, y0 = np.maximum(np.floor(q.min(axis=0)).astype(int), 0)
     x1, y1 = np.ceil(q.max(axis=0)).astype(int) + 1
     return grey[y0:y1, x0:x1]
 
 
 def inspect(grey: np.ndarray, q: np.ndarray, sx, sy, params: PlateParams) -> Measures:
-    """A refined outline's support, contrast, writing, glare and cleanness."""
+    """A refined outline's support, contrast, writing, glare and cleanness.
+
+    Args:
+        grey: uint8 (H, W) image.
+        q: (4, 2) float64 outline, TL, TR, BR, BL.
+        sx, sy: int16 (H, W) Sobel sums of the image.
+        params: the edge support parameters, saturation_level and glare_run_frac.
+
+    Returns:
+        The :class:`Measures`, on a crop of :data:`CROP`.
+    """
     support = segment_support(q, q[_NEXT], sx, sy, params, 2, 24)
     crop = warp(grey, q, CROP, None)
     inner = inner_of(crop)
@@ -119,8 +148,17 @@ def inspect(grey: np.ndarray, q: np.ndarray, sx, sy, params: PlateParams) -> Mea
 
 
 def blank(grey: np.ndarray, q: np.ndarray, params: PlateParams) -> bool:
-    """A quick look at a hypothesis before refining it: no writing on it at all, and too
-    little saturation to have hidden any."""
+    """A quick look at a hypothesis before refining it: nothing on it worth refining.
+
+    Args:
+        grey: uint8 (H, W) image.
+        q: (4, 2) float64 hypothesis, TL, TR, BR, BL.
+        params: saturation_level and ink_range.
+
+    Returns:
+        True when no writing is on it at all (under half of ``ink_range``'s least) and too
+        little of it is saturated (under 30 %) to have hidden any.
+    """
     inner = inner_of(warp(grey, q, CROP, None))
     if (inner >= params.saturation_level).mean() >= 0.3:
         return False
@@ -129,7 +167,17 @@ def blank(grey: np.ndarray, q: np.ndarray, params: PlateParams) -> bool:
 
 
 def score(m: Measures, params: PlateParams) -> float:
-    """Mean edge support, times a contrast term (full at twice min_contrast), times the
-    fraction of the inside that is face or writing; 0-1."""
+    """How sure an outline is a plate's, 0-1.
+
+    Mean edge support, times a contrast term (full at twice min_contrast), times the fraction
+    of the inside that is face or writing.
+
+    Args:
+        m: the outline's measures.
+        params: min_contrast.
+
+    Returns:
+        The score, 0-1.
+    """
     contrast = float(np.clip(m.contrast / (2 * params.min_contrast + 1e-9), 0, 1))
     return float(np.clip(m.support, 0, 1).mean()) * (0.5 + 0.5 * contrast) * m.clean

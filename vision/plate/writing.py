@@ -20,17 +20,32 @@ __all__ = ["assess_glare", "glare", "inner_of", "lines_of", "noise_sigma", "writ
 
 
 def inner_of(crop: np.ndarray) -> np.ndarray:
-    """A plate's inside, clear of its outline: 8 % of the height off the top and bottom,
-    4 % of the width off the sides (a view of ``crop``)."""
+    """A plate's inside, clear of its outline.
+
+    Args:
+        crop: uint8 (H, W) upright crop of the plate.
+
+    Returns:
+        A view of ``crop`` with 8 % of its height off the top and bottom and 4 % of its width
+        off the sides (at least 1 px each).
+    """
     h, w = crop.shape
     my, mx = max(1, round(0.08 * h)), max(1, round(0.04 * w))
     return crop[my : h - my, mx : w - mx]
 
 
 def noise_sigma(pixels: np.ndarray) -> float:
-    """Pixel noise of a uint8 (H, W) image, grey levels, robustly: the median absolute
-    difference of horizontal neighbours (the upper median) is 0.954 sigma for white noise;
-    the few edges do not move the median."""
+    """Pixel noise of an image, robustly.
+
+    The median absolute difference of horizontal neighbours (the upper median) is 0.954 sigma
+    for white noise; the few edges do not move the median.
+
+    Args:
+        pixels: uint8 (H, W).
+
+    Returns:
+        Sigma in grey levels; 0 for an image under 2 px wide or empty.
+    """
     if pixels.shape[0] == 0 or pixels.shape[1] < 2:
         return 0.0
     step = cv2.absdiff(pixels[:, 1:], pixels[:, :-1])
@@ -84,10 +99,18 @@ def writing(inner: np.ndarray, noise: float) -> tuple[np.ndarray, float]:
 
 
 def lines_of(marks: np.ndarray) -> list[tuple[int, int, float, float]]:
-    """Lines of writing: runs of rows with writing, joined across gaps of up to a quarter of
-    their height (accents above capitals leave such gaps), runs under 0.4 of the tallest
-    (accents alone) dropped. Each is (first row, last row, and the columns the line would
-    span if centred: its extent mirrored about the plate's centre)."""
+    """Lines of writing on a plate's inside.
+
+    Runs of rows with writing, joined across gaps of up to a quarter of their height (accents
+    above capitals leave such gaps); runs under 0.4 of the tallest (accents alone) dropped.
+
+    Args:
+        marks: uint8 (H, W) 0/1 writing, as :func:`writing` gives it.
+
+    Returns:
+        Per line, top to bottom: (first row, last row, and the first and last column the line
+        would span if centred: its extent mirrored about the plate's centre, px).
+    """
     w = marks.shape[1]
     rows = np.flatnonzero(marks.any(axis=1))
     if len(rows) == 0:
@@ -116,16 +139,21 @@ def lines_of(marks: np.ndarray) -> list[tuple[int, int, float, float]]:
 
 
 def glare(inner: np.ndarray, marks: np.ndarray, params: PlateParams) -> GlareCheck:
-    """Glare (step 6 of :mod:`vision.plate.detect`): on a line of writing, within the columns it
-    would span if centred (so that a blob over one end of a name counts, and the empty
-    margins beside a short line do not), a stretch of columns saturated over the line's
-    height (its middle 80 %) longer than glare_run_frac line heights. With no writing left:
-    glare when over half the plate is saturated.
+    """Glare on a plate's inside (step 6 of the search, ``docs/doorplates.md``).
+
+    On a line of writing, within the columns it would span if centred (so that a blob over one
+    end of a name counts, and the empty margins beside a short line do not), a stretch of
+    columns saturated over the line's height (its middle 80 %) longer than glare_run_frac line
+    heights. With no writing left: glare when over half the plate is saturated.
 
     Args:
         inner: uint8 (H, W), a plate's inside.
         marks: its writing, as :func:`writing` gives it.
         params: saturation_level and glare_run_frac.
+
+    Returns:
+        The :class:`GlareCheck`; its advice is to move when writing is left away from the
+        hidden stretches (a local highlight), else to change the exposure.
     """
     w = inner.shape[1]
     sat = inner >= params.saturation_level

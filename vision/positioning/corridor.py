@@ -75,6 +75,14 @@ class _View:
     problems: list = field(default_factory=list)
 
     def result(self, tolerances: Tolerances) -> CorridorView:
+        """The view put together.
+
+        Args:
+            tolerances: the verdict's.
+
+        Returns:
+            The :class:`CorridorView`; its verdict is unknown without a heading.
+        """
         verdict = Verdict.UNKNOWN
         if self.heading is not None:
             verdict = verdict_for(self.heading.value, self.roll.value, self.pitch.value, tolerances)

@@ -14,6 +14,7 @@ import numpy as np
 
 from vision.camera import CameraModel
 from vision.positioning.lines import Segment
+from vision.positioning.params import CorridorGeometry
 from vision.positioning.planes import PlaneLines
 from vision.positioning.view import DoorCandidate, DoorEdge
 
@@ -28,7 +29,20 @@ _ASIDE_PX = np.tile([-2.0, 0.0, 2.0], 5)[:, None] * np.array([1.0, -1.0])
 def door_edges(
     lines: PlaneLines, vertical: np.ndarray, M: np.ndarray | None, min_edge_px: float
 ) -> list[DoorEdge]:
-    """The vertical lines long enough to be door edges, left to right."""
+    """The vertical lines long enough to be door edges, left to right.
+
+    Each line's ends are put bottom first; of two lines that are the same edge (pieces a few
+    pixels apart that grew into one another) the longer is kept.
+
+    Args:
+        lines: the frame's lines.
+        vertical: (M,) bool, the lines that are vertical.
+        M: (3, 3) the corridor's frame R_cam_C, for the edges' bearings; None without one.
+        min_edge_px: the least undistorted length of a door edge, px.
+
+    Returns:
+        The :class:`DoorEdge` s, by the x of their midpoints in the undistorted image.
+    """
     idx = np.nonzero(vertical & (lines.length >= min_edge_px))[0]
     ideal, image = lines.ideal[idx], lines.image[idx]
     flip = (ideal[:, 1] < ideal[:, 3])[:, None]  # bottom (larger y) first
@@ -59,6 +73,9 @@ def door_edges(
 
 
 def _same_edge(a: DoorEdge, b: DoorEdge, tol_px: float = 2.0) -> bool:
+    """Whether two vertical edges are one: within tol_px of each other where they overlap, over
+    at least half the shorter's length.
+    """
     if abs(a.ideal.midpoint[0] - b.ideal.midpoint[0]) > 60:  # verticals: far apart anyway
         return False
     top, bottom = max(a.ideal.y1, b.ideal.y1), min(a.ideal.y0, b.ideal.y0)
@@ -69,8 +86,14 @@ def _same_edge(a: DoorEdge, b: DoorEdge, tol_px: float = 2.0) -> bool:
 
 @dataclass(frozen=True)
 class EdgePlace:
-    """Where a vertical edge could be: bearing (rad), elevations of its bottom and top (rad)
-    from the camera in C, and whether its ends touch the image border (cut off)."""
+    """Where a vertical edge could be, seen from the camera in the corridor frame C.
+
+    Attributes:
+        bearing: its direction in the horizontal plane from the corridor axis, rad, left
+            positive.
+        el_bottom, el_top: the elevations of its bottom and top, rad, up positive.
+        cut_bottom, cut_top: whether that end touches the image border (cut off).
+    """
 
     bearing: float
     el_bottom: float
@@ -82,11 +105,21 @@ class EdgePlace:
 def edge_places(
     edges: list[DoorEdge], M: np.ndarray, camera: CameraModel, near: np.ndarray
 ) -> tuple[list[EdgePlace], np.ndarray]:
-    """Where each edge could be, and (K, 3) rays (camera frame) through the edges' feet: their
-    lower ends, where these lie inside the image and the Canny pixels (``near``: dilated) do
-    not go on below them. An edge traced short, its pixels going on a pixel or two aside (a
-    lens-bent edge, a staircase the trace lost), ends in the middle of a wall, not on the
-    floor."""
+    """Where each door edge could stand, and the rays through the edges' feet.
+
+    An edge's foot is its lower end where that lies inside the image and the Canny pixels do
+    not go on below it: an edge traced short, its pixels going on a pixel or two aside (a
+    lens-bent edge, a staircase the trace lost), ends in the middle of a wall, not on the floor.
+
+    Args:
+        edges: the door edges (not empty).
+        M: (3, 3) the corridor's frame R_cam_C.
+        camera: the camera model.
+        near: uint8 (H, W) Canny map dilated by a 3 x 3 square (:func:`near_edges`).
+
+    Returns:
+        (one :class:`EdgePlace` per edge, (K, 3) float64 rays through the feet, camera frame).
+    """
     ends = np.array(
         [
             (a.x0, a.y0, a.x1, a.y1, b.x0, b.y0, b.x1, b.y1)
@@ -125,10 +158,23 @@ def _shared_height(za, zb) -> float:
     return min(za[1], zb[1]) - max(za[0], zb[0])
 
 
-def _door_pair(pa: EdgePlace, pb: EdgePlace, walls, corridor, h: float):
-    """(wall, width_m, shared height) when two vertical edges can be the two sides of one door:
-    on the same side wall, or on a wall facing the camera (both bottoms on the floor in view);
-    None otherwise."""
+def _door_pair(
+    pa: EdgePlace,
+    pb: EdgePlace,
+    walls: tuple[float, float],
+    corridor: CorridorGeometry,
+    h: float,
+) -> tuple[str, float, float] | None:
+    """Whether two vertical edges can be the two sides of one door.
+
+    On the same side wall (at its distance in ``walls``), both fitting between floor and
+    ceiling; or on a wall facing the camera, both bottoms on the floor in view at about the same
+    distance. Either way they share at least _SHARED_M of their heights and stand a door's width
+    apart.
+
+    Returns:
+        (wall: "left", "right" or "facing", width m, shared height m), or None.
+    """
     lo, hi = corridor.door_width_m
     ceiling = corridor.height_m - h
     if pa.bearing * pb.bearing > 0 and min(abs(pa.bearing), abs(pb.bearing)) > math.radians(5):
@@ -155,9 +201,27 @@ def _door_pair(pa: EdgePlace, pb: EdgePlace, walls, corridor, h: float):
     return None
 
 
-def door_candidates(edges, places, walls, corridor, h) -> list[DoorCandidate]:
-    """Pairs of edges (at their places) that make doors, those sharing the most height first,
-    each edge used once and no door inside another."""
+def door_candidates(
+    edges: list[DoorEdge],
+    places: list[EdgePlace],
+    walls: tuple[float, float],
+    corridor: CorridorGeometry,
+    h: float,
+) -> list[DoorCandidate]:
+    """The pairs of door edges that make doors, at their places.
+
+    Those sharing the most height first; each edge used once and no door inside another.
+
+    Args:
+        edges: the door edges, left to right.
+        places: their :class:`EdgePlace` s, one each.
+        walls: (left, right) distances from the camera to the side walls, m.
+        corridor: the corridor's height and the plausible door widths.
+        h: the camera's height above the floor, m.
+
+    Returns:
+        The :class:`DoorCandidate` s, left to right.
+    """
     if len(edges) < 2:
         return []
     pairs = []
@@ -185,6 +249,7 @@ def door_candidates(edges, places, walls, corridor, h) -> list[DoorCandidate]:
 
 
 def _x_at(seg: Segment, y: float) -> float:
+    """The x (px) of a segment's line at the height y (px); its x0 for a horizontal segment."""
     if abs(seg.y1 - seg.y0) < 1e-9:
         return seg.x0
     return seg.x0 + (y - seg.y0) / (seg.y1 - seg.y0) * (seg.x1 - seg.x0)

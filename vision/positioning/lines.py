@@ -62,7 +62,12 @@ class EdgeMap:
 
 @dataclass(frozen=True)
 class Segment:
-    """A straight segment between two image points (x, y) in pixels."""
+    """A straight segment between two image points (x, y) in pixels.
+
+    Attributes:
+        x0, y0: one end, px.
+        x1, y1: the other, px.
+    """
 
     x0: float
     y0: float
@@ -71,6 +76,7 @@ class Segment:
 
     @property
     def length_px(self) -> float:
+        """The segment's length, px."""
         return math.hypot(self.x1 - self.x0, self.y1 - self.y0)
 
     @property
@@ -80,6 +86,7 @@ class Segment:
 
     @property
     def midpoint(self) -> tuple[float, float]:
+        """The segment's midpoint (x, y), px."""
         return (self.x0 + self.x1) / 2, (self.y0 + self.y1) / 2
 
 
@@ -111,6 +118,9 @@ def as_rows(raw: np.ndarray | None, columns: int) -> np.ndarray:
             (N, 1, columns).
         columns: 2 (rho, theta), 3 (rho, theta, votes) or 4 (x0, y0, x1, y1).
 
+    Returns:
+        (N, columns) float64; (0, columns) for nothing found.
+
     Raises:
         ParameterError: for an array that does not have ``columns`` values per row.
     """
@@ -127,10 +137,17 @@ def as_rows(raw: np.ndarray | None, columns: int) -> np.ndarray:
 
 
 def to_grey(image: np.ndarray) -> np.ndarray:
-    """A uint8 grey (H, W) image from grey, grey (H, W, 1), BGR or BGRA uint8.
+    """A uint8 grey image from grey (H, W) or (H, W, 1), BGR or BGRA uint8.
+
+    Args:
+        image: the image.
+
+    Returns:
+        uint8 (H, W); grey input as it is (a view for (H, W, 1)), colour converted.
 
     Raises:
-        ImageError: for anything else, saying what to pass.
+        ImageError: not a numpy uint8 array of one of those shapes, or a grey image under
+            3 x 3 px.
     """
     if not isinstance(image, np.ndarray):
         raise ImageError(f"image is a {type(image).__name__}; pass a numpy array (H, W) uint8")
@@ -151,11 +168,13 @@ def to_grey(image: np.ndarray) -> np.ndarray:
 
 
 def _check_sigma(sigma: float) -> None:
+    """Raise ParameterError unless sigma is a Gaussian width from 0 to 20 px."""
     if not (math.isfinite(sigma) and 0 <= sigma <= 20):
         raise ParameterError(f"sigma = {sigma}: use a Gaussian width from 0 to 20 px")
 
 
 def _gradients(grey: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """The 3 x 3 Sobel pair (int16 (H, W) each) of the image smoothed by a Gaussian of sigma."""
     smooth = cv2.GaussianBlur(grey, (0, 0), sigma) if sigma > 0 else grey
     # the 3 x 3 Sobel pair as int16, both in one pass (cv2.Sobel twice gives the same)
     gx, gy = cv2.spatialGradient(smooth)
@@ -165,6 +184,9 @@ def _gradients(grey: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
 def _auto(
     gx: np.ndarray, gy: np.ndarray, high_quantile: float, low_ratio: float, min_high: float
 ) -> tuple[float, float]:
+    """The automatic (T1, T2) from the Sobel pair: the high_quantile of the gradient magnitude
+    over every third row and column (at least min_high), and low_ratio times it.
+    """
     sx = gx[::3, ::3].astype(np.float32)
     sy = gy[::3, ::3].astype(np.float32)
     magnitude = cv2.magnitude(sx, sy).ravel()
@@ -174,6 +196,7 @@ def _auto(
 
 
 def _check_auto(high_quantile: float, low_ratio: float, min_high: float) -> None:
+    """Raise ParameterError unless the automatic rule's parameters are in range."""
     if not 0 < high_quantile < 1:
         raise ParameterError(f"high_quantile = {high_quantile}: use a share between 0 and 1")
     if not 0 < low_ratio < 1:
@@ -268,6 +291,11 @@ def canny(
 
 
 def _edges(edges: np.ndarray | EdgeMap) -> np.ndarray:
+    """The uint8 (H, W) map of an edge map or an :class:`EdgeMap`.
+
+    Raises:
+        ImageError: anything else.
+    """
     e = edges.edges if isinstance(edges, EdgeMap) else edges
     if not isinstance(e, np.ndarray) or e.dtype != np.uint8 or e.ndim != 2:
         raise ImageError(
@@ -278,6 +306,7 @@ def _edges(edges: np.ndarray | EdgeMap) -> np.ndarray:
 
 
 def _check_hough(rho_px: float, theta_deg: float, threshold: int) -> None:
+    """Raise ParameterError unless the Hough steps and threshold are in range."""
     if not (rho_px > 0 and 0 < theta_deg <= 90):
         raise ParameterError(
             f"rho_px = {rho_px}, theta_deg = {theta_deg}: use a rho step > 0 px and a theta "
@@ -343,7 +372,7 @@ def hough_segments_array(
     rho_px: float = 1.0,
     theta_deg: float = 1.0,
 ) -> np.ndarray:
-    """The probabilistic Hough transform: segments as a float64 array (N, 4) of x0, y0, x1, y1.
+    """The probabilistic Hough transform: segments with end points.
 
     Args:
         edges: uint8 edge map (H, W) or an :class:`EdgeMap`.
@@ -351,6 +380,9 @@ def hough_segments_array(
         min_length_px: shortest segment kept.
         max_gap_px: longest gap bridged along a segment.
         rho_px, theta_deg: the accumulator's steps.
+
+    Returns:
+        (N, 4) float64 x0, y0, x1, y1 in the edge map's pixels, in OpenCV's order.
 
     Raises:
         ImageError: an edge map that is not uint8 (H, W).
@@ -374,12 +406,30 @@ def hough_segments_array(
 
 
 def hough_segments(edges: np.ndarray | EdgeMap, **kwargs) -> tuple[Segment, ...]:
-    """:func:`hough_segments_array` as :class:`Segment` objects (the same keyword arguments)."""
+    """:func:`hough_segments_array` as :class:`Segment` objects.
+
+    Args:
+        edges: uint8 edge map (H, W) or an :class:`EdgeMap`.
+        **kwargs: :func:`hough_segments_array`'s other arguments.
+
+    Returns:
+        The segments, in OpenCV's order.
+
+    Raises:
+        ImageError, ParameterError: as :func:`hough_segments_array`.
+    """
     return tuple(Segment(*map(float, row)) for row in hough_segments_array(edges, **kwargs))
 
 
 def segments_array(segments) -> np.ndarray:
-    """Segments -> float64 array (N, 4) of x0, y0, x1, y1."""
+    """Segments as an array.
+
+    Args:
+        segments: a sequence of :class:`Segment`.
+
+    Returns:
+        (N, 4) float64 x0, y0, x1, y1.
+    """
     if len(segments) == 0:
         return np.zeros((0, 4))
     return np.array([(s.x0, s.y0, s.x1, s.y1) for s in segments], dtype=np.float64)

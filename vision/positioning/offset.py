@@ -51,7 +51,14 @@ class Corner:
 
 @dataclass(frozen=True)
 class OffsetFit:
-    """The offset (m, left positive) and its standard deviation, or None and why."""
+    """The result of :func:`estimate_offset`.
+
+    Attributes:
+        offset_m: the camera's offset from the centre line, m, left positive; None when none.
+        sd_m: its standard deviation, m; None with it.
+        corners: the corners the fit rests on.
+        problem: why there is no offset, in words; None with one.
+    """
 
     offset_m: float | None
     sd_m: float | None
@@ -84,7 +91,19 @@ def _corner_angles(W: float, H: float, h: float, o) -> np.ndarray:
 
 
 def along_angles(lines: PlaneLines, M: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Angle about the corridor axis, atan2(z, y) in C, of the lines idx along the corridor."""
+    """The angles about the corridor axis of lines along the corridor.
+
+    A line along the corridor at (y, z) in the corridor frame C is seen at atan2(z, y), whatever
+    its distance; the sign of its plane's normal is settled by the side its midpoint lies on.
+
+    Args:
+        lines: the image's lines.
+        M: (3, 3) the corridor's frame R_cam_C.
+        idx: (L,) indices of the lines along the corridor.
+
+    Returns:
+        (L,) float64 angles, rad, in (-pi, pi]; negative below the horizon.
+    """
     nC = lines.normal[idx] @ M
     mC = lines.mid[idx] @ M
     yz = np.stack([nC[:, 2], -nC[:, 1]], axis=1)  # the line's (y, z) up to sign
@@ -104,7 +123,19 @@ def _ties(score: np.ndarray, best: int) -> np.ndarray:
 
 
 def _fit(W, H, h, ks, a_meas, sg, o, sd_rot):
-    """Step 3 for the corners ks: (o, sd of o, chi^2, normalised residuals)."""
+    """Step 3 for the corners ks: Gauss-Newton on (offset, rotation about the axis).
+
+    Args:
+        W, H, h: the corridor's width and height and the camera's height, m.
+        ks: (K,) the corners (indices into CORNERS); a_meas, sg: (K,) their lines' angles and
+            standard deviations, rad.
+        o: the offset to start from, m.
+        sd_rot: the prior standard deviation of the rotation about the axis, rad.
+
+    Returns:
+        (offset m, its standard deviation m, chi^2, (K,) residuals over their standard
+        deviations).
+    """
     z = np.array([-h, -h, H - h, H - h])[ks]
     side = np.array([W / 2, -W / 2, W / 2, -W / 2])[ks]
     wt = 1.0 / (sg * sg)
@@ -188,6 +219,11 @@ def estimate_offset(
             inside the image, or None.
         foot_sd_rad: how far a foot may be off along its edge, as an angle from the camera
             (rad): a few pixels over the focal length.
+
+    Returns:
+        The offset (m, left positive) and its standard deviation with the corners it rests on,
+        or no offset and the problem in words (no lines along the corridor, rival offsets
+        that fit about as well, no corner found, a fit outside the corridor).
     """
     W, H, h = width_m, height_m, camera_height_m
     idx = np.nonzero(fit.family == ALONG)[0]

@@ -12,7 +12,11 @@ __all__ = ["CorridorGeometry", "PositioningParams", "Tolerances"]
 
 @dataclass(frozen=True)
 class Tolerances:
-    """How far the camera may be off straight and still be "well positioned", degrees."""
+    """How far the camera may be off straight and still be "well positioned".
+
+    Attributes:
+        heading_deg, roll_deg, pitch_deg: each angle's tolerance, degrees, > 0.
+    """
 
     heading_deg: float = 2.0
     roll_deg: float = 2.0

@@ -35,8 +35,17 @@ _SQUARE = np.ones((3, 3), np.uint8)
 
 
 def near_edges(edges: np.ndarray) -> np.ndarray:
-    """The Canny map dilated by a 3 x 3 square: where a line may run on an edge that wanders
-    by a pixel. :func:`plane_lines` and :func:`grow` take it to share the work."""
+    """The Canny map dilated by a 3 x 3 square: where a line may run on an edge that wanders by a
+    pixel.
+
+    :func:`plane_lines` and :func:`grow` take it to share the work.
+
+    Args:
+        edges: uint8 (H, W) Canny map.
+
+    Returns:
+        uint8 (H, W).
+    """
     return cv2.dilate(edges, _SQUARE)
 
 
@@ -64,6 +73,14 @@ class PlaneLines:
         return len(self.length)
 
     def take(self, idx: np.ndarray) -> "PlaneLines":
+        """Some of the lines.
+
+        Args:
+            idx: an index array or a (M,) bool mask.
+
+        Returns:
+            A new :class:`PlaneLines` of those lines.
+        """
         return PlaneLines(
             self.normal[idx],
             self.mid[idx],
@@ -92,9 +109,18 @@ def _ideal_px(camera: CameraModel, uv: np.ndarray) -> np.ndarray:
 
 
 def interpretation_planes(camera: CameraModel, ideal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit normals of the interpretation planes and unit rays through the midpoints of lines
-    with end points ``ideal`` (M, 4) in the undistorted image: for the rays p = (x, y, 1)
-    through the two ends, n = p0 x p1 and the mid ray p0 / |p0| + p1 / |p1|, normalised."""
+    """The interpretation planes of lines, and the rays through their midpoints.
+
+    For the rays p = (x, y, 1) through a line's two ends (normalised), n = p0 x p1 and the mid
+    ray p0 / |p0| + p1 / |p1|, both normalised.
+
+    Args:
+        camera: the camera model (its intrinsics).
+        ideal: (M, 4) float64 end points x0, y0, x1, y1 in the undistorted image, px.
+
+    Returns:
+        (unit normals (M, 3), unit mid rays (M, 3)), float64, camera frame.
+    """
     x0, y0, x1, y1 = camera.pixels_to_normalised(ideal.reshape(-1, 2)).reshape(-1, 4).T
     normal = unit(columns(y0 - y1, x1 - x0, x0 * y1 - y0 * x1))
     r0 = np.sqrt(x0 * x0 + y0 * y0 + 1.0)
@@ -104,9 +130,18 @@ def interpretation_planes(camera: CameraModel, ideal: np.ndarray) -> tuple[np.nd
 
 
 def distort_xy(camera: CameraModel, x, y):
-    """camera.distort_points for ideal pixels given as coordinates x, y (arrays of one shape):
-    the same arithmetic, without stacking the coordinates into (N, 2) and out again, which
-    takes most of the time on the few hundred points of a line."""
+    """``camera.distort_points`` for ideal pixels given as coordinates x, y.
+
+    The same arithmetic, to the bit, without stacking the coordinates into (N, 2) and out
+    again, which takes most of the time on the few hundred points of a line.
+
+    Args:
+        camera: the camera model.
+        x, y: float64 arrays of one shape (or two floats), ideal pixels.
+
+    Returns:
+        (u, v), the pixels of the image as taken, of the same shape.
+    """
     yn = (y - camera.cy) / camera.fy
     xn = (x - camera.cx) / camera.fx - camera.skew * yn
     k1, k2, p1, p2, k3 = camera.dist
@@ -220,17 +255,21 @@ def plane_lines(
     steep_deg: float = 20.0,
     near: np.ndarray | None = None,
 ) -> PlaneLines:
-    """Hough segments -> merged, refitted lines as interpretation planes.
+    """Hough segments to merged, refitted lines as interpretation planes.
 
     Args:
-        segments: (N, 4) x0, y0, x1, y1 in the image as taken (distorted px).
+        segments: (N, 4) float64 x0, y0, x1, y1 in the image as taken (distorted px).
         edges: the uint8 Canny map (H, W) the segments came from.
         camera: the camera model (size H x W).
         merge_px, gap_px: a piece whose ends lie within merge_px of a longer piece's line
             (undistorted px), and no further from it along the line than gap_px or the longer
-            piece's length, is part of the same line; pieces within steep_deg of vertical
-            merge across any gap along which the Canny pixels go on.
+            piece's length, is part of the same line.
+        steep_deg: pieces within this of vertical merge across any gap along which the Canny
+            pixels go on.
         near: :func:`near_edges` of ``edges``, when the caller has it already.
+
+    Returns:
+        The lines, one per group of merged pieces, in the order of each group's first piece.
     """
     n = len(segments)
     ideal = _ideal_px(camera, segments.reshape(-1, 2)).reshape(n, 2, 2)
@@ -284,9 +323,22 @@ def refit_lines(segments, label, groups, edges, camera, g_ideal, g_len):
     Of the Canny pixels within 3 px of the line's Hough pieces, the first fit takes those
     within 1.5 px of the line through the extreme Hough end points, the second those within
     1 px of the first fit (so that the pieces' quantised angles do not pull the fit); a fit
-    that turns the line further than those pixels allow keeps the Hough ends. Returns the
-    lines' direction variances (rad^2): the pixels' scatter over their spread along the line,
-    plus a floor for edges that are not perfectly straight; and their end points (M, 4)."""
+    that turns the line further than those pixels allow keeps the Hough ends.
+
+    Args:
+        segments: (N, 4) float64 Hough pieces in the image as taken, px.
+        label: (N,) int64 the line (group) of each piece.
+        groups: the number of lines.
+        edges: uint8 (H, W) Canny map.
+        camera: the camera model (its cached per-pixel map undistorts the pixels).
+        g_ideal: (groups, 4) float64 each line's extreme Hough end points, ideal px.
+        g_len: (groups,) float64 their distance apart, px.
+
+    Returns:
+        (variances (groups,) float64 of the lines' directions, rad^2: the pixels' scatter over
+        their spread along the line, plus a floor for edges that are not perfectly straight;
+        end points (groups, 4) float64, ideal px, on the fitted lines).
+    """
     h, w = edges.shape
     # each piece's band, 7 px wide, holds its group + 1 (0: no piece)
     wide = np.zeros((h, w), np.uint8 if groups < 255 else np.int32)
@@ -346,10 +398,22 @@ def grow(
     max_gap_px: int = 6,
     near: np.ndarray | None = None,
 ) -> PlaneLines:
-    """The lines idx extended along themselves over the Canny pixels that continue them (gaps
-    up to max_gap_px): the probabilistic Hough transform leaves long edges in pieces, and a
-    door edge's extent says where it stands. ``near``: :func:`near_edges` of ``edges``, when
-    the caller has it already."""
+    """Lines extended along themselves over the Canny pixels that continue them.
+
+    The probabilistic Hough transform leaves long edges in pieces, and a door edge's extent
+    says where it stands. Only lengths, ends and mid rays change: a line's plane is kept.
+
+    Args:
+        lines: the image's lines.
+        idx: indices of the lines to grow.
+        edges: uint8 (H, W) Canny map.
+        camera: the camera model.
+        max_gap_px: the longest gap in the Canny pixels bridged, px.
+        near: :func:`near_edges` of ``edges``, when the caller has it already.
+
+    Returns:
+        The lines, those ``idx`` grown (a new :class:`PlaneLines`; ``lines`` is not changed).
+    """
     idx = np.asarray(idx, dtype=np.int64)
     p0, p1 = lines.ideal[idx, :2], lines.ideal[idx, 2:]
     L = norm(p1 - p0)

@@ -46,8 +46,17 @@ _PEAK_KERNEL = np.exp(-0.5 * (np.arange(-8, 9) / 2.0) ** 2)  # sd 0.5 degrees in
 
 
 def rodrigues(w) -> np.ndarray:
-    """Rotation matrix of a rotation vector (axis times angle, rad):
-    R = I + sin(theta) K + (1 - cos(theta)) K^2, K the cross-product matrix of the unit axis."""
+    """Rotation matrix of a rotation vector (axis times angle, rad).
+
+    R = I + sin(theta) K + (1 - cos(theta)) K^2, K the cross-product matrix of the unit axis;
+    ``cv2.Rodrigues`` without its overhead.
+
+    Args:
+        w: three numbers, the axis times the angle, rad.
+
+    Returns:
+        (3, 3) float64; the identity for an angle under 1e-12 rad.
+    """
     w0, w1, w2 = map(float, w)
     theta = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     if theta < 1e-12:
@@ -65,15 +74,29 @@ def rodrigues(w) -> np.ndarray:
 
 
 def frame_of(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """The rotation M whose columns are forward, up x forward (left) and up (camera frame)."""
+    """The rotation M whose columns are forward, left (up x forward) and up.
+
+    Args:
+        forward, up: (3,) float64 orthogonal unit vectors, camera frame.
+
+    Returns:
+        (3, 3) float64 R_cam_C.
+    """
     return columns(forward, cross(up, forward), up)
 
 
 def vanishing_point(d: np.ndarray, camera: CameraModel):
-    """Where the lines along direction d (camera frame) meet: (x, y) in the undistorted image,
-    px, and the same in the image as taken, or None there when it lies more than half an image
-    outside it (where the lens model no longer holds); (None, None) for a direction that does
-    not point ahead of the camera."""
+    """Where the lines along a direction meet in the image.
+
+    Args:
+        d: (3,) the direction, camera frame.
+        camera: the camera model.
+
+    Returns:
+        ((x, y) in the undistorted image, px; the same in the image as taken, or None when it
+        lies more than half an image outside it, where the lens model no longer holds); (None,
+        None) for a direction that does not point ahead of the camera.
+    """
     dx, dy, dz = map(float, d)
     if dz <= 1e-6:
         return None, None
@@ -86,17 +109,35 @@ def vanishing_point(d: np.ndarray, camera: CameraModel):
 
 
 def residual(lines: PlaneLines, d: np.ndarray) -> np.ndarray:
-    """Angle (rad, signed) between each line and the great circle from its midpoint to the
-    vanishing point of direction d (unit, camera frame); d may also be (3, k) for k directions,
-    giving (M, k)."""
+    """How far each line is from pointing at a direction's vanishing point.
+
+    Args:
+        lines: the image's lines.
+        d: (3,) a unit direction, camera frame, or (3, k) for k directions.
+
+    Returns:
+        (M,) float64, or (M, k): the signed angle (rad) between each line and the great circle
+        from its midpoint to the vanishing point.
+    """
     cos = lines.mid @ d  # |mid x d| = sqrt(1 - (mid . d)^2) for unit vectors
     return (lines.normal @ d) / np.sqrt(np.maximum(1.0 - cos * cos, 1e-6))
 
 
 def vertical_direction(lines: PlaneLines, candidates: np.ndarray, inlier_rad: float):
-    """The vertical (camera frame, up in the image) from near-vertical lines: the pair of
-    lines whose vanishing point the most line length points at, then least squares over those
-    lines. None with fewer than two candidates."""
+    """The vertical from near-vertical lines.
+
+    The pair of lines (of the 16 longest) whose vanishing point the most line length points at,
+    then least squares over the lines that point at it, weighted by their direction variances.
+
+    Args:
+        lines: the image's lines.
+        candidates: (M,) bool, the near-vertical lines.
+        inlier_rad: a line points at the vanishing point when its residual is below this, rad.
+
+    Returns:
+        (3,) float64 unit vector, camera frame, pointing up in the image; None with fewer than
+        two candidates or none that meet.
+    """
     idx = np.nonzero(candidates)[0]
     if len(idx) < 2:
         return None
@@ -121,16 +162,34 @@ def vertical_direction(lines: PlaneLines, candidates: np.ndarray, inlier_rad: fl
 
 
 def level_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Forward (the optical axis made horizontal) and left, camera frame, for an up vector."""
+    """Forward (the optical axis made horizontal) and left, for an up vector.
+
+    Args:
+        up: (3,) float64 unit vector, camera frame.
+
+    Returns:
+        (forward, left), (3,) float64 unit vectors, camera frame.
+    """
     forward = np.array([0.0, 0.0, 1.0]) - up[2] * up
     forward /= norm(forward)
     return forward, cross(up, forward)
 
 
 def corridor_direction(lines: PlaneLines, use: np.ndarray, up: np.ndarray):
-    """The direction along the corridor (camera frame): the peak of the lines' directions in
-    the horizontal plane, folded modulo 90 degrees so that lines across the corridor vote too,
-    taken within 45 degrees of straight ahead. None without usable lines."""
+    """The direction along the corridor from the lines' directions in the horizontal plane.
+
+    The peak of their histogram (weighted by length, and less for lines near the horizon),
+    folded modulo 90 degrees so that lines across the corridor vote too, taken within 45
+    degrees of straight ahead.
+
+    Args:
+        lines: the image's lines.
+        use: (M,) bool, the lines that may vote (not the near-vertical ones).
+        up: (3,) float64 the vertical, camera frame.
+
+    Returns:
+        (3,) float64 unit vector, camera frame; None without usable lines.
+    """
     idx = np.nonzero(use)[0]
     if len(idx) == 0:
         return None
@@ -178,21 +237,26 @@ def _residuals(lines: PlaneLines, M: np.ndarray):
 
 
 def _assign(res: np.ndarray, inlier_rad: float, barred: np.ndarray):
-    """Each line's direction: the one it points at within inlier_rad, among those not barred;
-    none for a line that points at two (it runs through both vanishing points, and says
-    nothing about either)."""
+    """Each line's direction: the one it points at within inlier_rad, among those not barred.
+
+    None (NONE) for a line that points at two: it runs through both vanishing points and says
+    nothing about either.
+
+    Returns:
+        (M,) int family per line.
+    """
     res = np.abs(res)
     ambiguous = np.sort(res, axis=1)[:, 1] < inlier_rad
     res[barred] = np.inf
-    fam = res.argmin(axis=1)
-    fam[(res[np.arange(len(fam)), fam] > inlier_rad) | ambiguous] = NONE
-    return fam
+    family = res.argmin(axis=1)
+    family[(res[np.arange(len(family)), family] > inlier_rad) | ambiguous] = NONE
+    return family
 
 
-def _system(res, nC, s, var: np.ndarray, fam: np.ndarray, use: np.ndarray):
+def _system(res, nC, s, var: np.ndarray, family: np.ndarray, use: np.ndarray):
     """Residuals r, Jacobian J (rows (e_k x n.M) / s for a line of direction k) and weights of
     the lines ``use``, those assigned to a direction."""
-    k = fam[use]
+    k = family[use]
     r = res[use, k]
     J = (nC[:, _PERP] * _SIGN)[use, k] / s[use, k][:, None]  # all three rows, then each line's
     var = var[use]
@@ -201,10 +265,18 @@ def _system(res, nC, s, var: np.ndarray, fam: np.ndarray, use: np.ndarray):
 
 
 def inverse_normal(A: np.ndarray) -> np.ndarray | None:
-    """The inverse of a normal matrix A = J^T W J (3 x 3, symmetric, positive semi-definite)
-    from its Cholesky factor, or None when A is singular or its condition number exceeds
-    _MAX_COND: a rotation the lines do not observe. The condition number is the Frobenius
-    one, |A| |A^-1|, within a factor 3 of np.linalg.cond's (the 2-norm) for 3 x 3."""
+    """The inverse of a normal matrix A = J^T W J, or None for a rotation the lines do not observe.
+
+    From A's Cholesky factor; None when A is singular or its condition number exceeds
+    _MAX_COND. The condition number is the Frobenius one, |A| |A^-1|, within a factor 3 of
+    ``np.linalg.cond``'s (the 2-norm) for 3 x 3.
+
+    Args:
+        A: (3, 3) float64, symmetric, positive semi-definite.
+
+    Returns:
+        (3, 3) float64, or None.
+    """
     (a00, a01, a02), (_, a11, a12), (_, _, a22) = A.tolist()
     if not a00 > 0:
         return None
@@ -234,25 +306,37 @@ def inverse_normal(A: np.ndarray) -> np.ndarray | None:
 
 
 def fit_frame(
-    lines: PlaneLines, M0: np.ndarray, inlier_rad: float, allow: np.ndarray, iterations: int = 5
+    lines: PlaneLines,
+    first_guess: np.ndarray,
+    inlier_rad: float,
+    allow: np.ndarray,
+    iterations: int = 5,
 ) -> FrameFit:
-    """Refine the Manhattan frame M0 over all lines of its three directions.
+    """Refine a Manhattan frame over all lines of its three directions (Gauss-Newton).
+
+    Lines are reassigned to directions between iterations; the covariance is s^2 (J^T W J)^-1
+    with s^2 the weighted residual variance, at least 1.
 
     Args:
         lines: the image's lines.
-        M0: first estimate of R_cam_C.
-        inlier_rad: a line belongs to a direction when its residual is below this.
+        first_guess: (3, 3) first estimate of R_cam_C.
+        inlier_rad: a line belongs to a direction when its residual is below this, rad.
         allow: (M, 3) bool, which directions each line may belong to.
+        iterations: the most Gauss-Newton steps.
+
+    Returns:
+        The :class:`FrameFit`; its covariance is None with 3 lines or fewer assigned, or when
+        they leave a rotation unobserved.
     """
-    M = M0
+    M = first_guess
     barred = ~np.asarray(allow, dtype=bool)
     res, nC, s = _residuals(lines, M)
-    fam = _assign(res, inlier_rad, barred)
+    family = _assign(res, inlier_rad, barred)
     for _ in range(iterations):
-        use = np.nonzero(fam >= 0)[0]
+        use = np.nonzero(family >= 0)[0]
         if len(use) < 3:
             break
-        r, J, w = _system(res, nC, s, lines.var, fam, use)
+        r, J, w = _system(res, nC, s, lines.var, family, use)
         Jw = J * w[:, None]
         A_inv = inverse_normal(J.T @ Jw)
         if A_inv is None:
@@ -260,34 +344,50 @@ def fit_frame(
         step = (-(A_inv @ (Jw.T @ r))).tolist()  # Gauss-Newton: -(J^T W J)^-1 J^T W r
         M = M @ rodrigues(step)
         res, nC, s = _residuals(lines, M)
-        fam = _assign(res, inlier_rad, barred)
+        family = _assign(res, inlier_rad, barred)
         if math.hypot(*step) < 1e-6:
             break
     cov, scale = None, float("nan")
-    use = np.nonzero(fam >= 0)[0]
+    use = np.nonzero(family >= 0)[0]
     if len(use) > 3:
-        r, J, w = _system(res, nC, s, lines.var, fam, use)
+        r, J, w = _system(res, nC, s, lines.var, family, use)
         m = len(r)
         scale = math.sqrt(float((w * r * r).sum()) / max(m - 3, 1))
         A_inv = inverse_normal(J.T @ (J * w[:, None]))
         if A_inv is not None:
             cov = max(scale, 1.0) ** 2 * A_inv
-    return FrameFit(M, fam, cov, scale)
+    return FrameFit(M, family, cov, scale)
 
 
 def euler(M: np.ndarray) -> np.ndarray:
-    """(roll, pitch, heading), rad, of the camera body in C for M = R_cam_C."""
+    """Roll, pitch and heading of the camera body in the corridor frame.
+
+    R_C_body = R_z(heading) R_y(pitch) R_x(roll), as in :mod:`vision.mount`.
+
+    Args:
+        M: (3, 3) R_cam_C.
+
+    Returns:
+        (3,) float64 (roll, pitch, heading), rad.
+    """
     R = M.T @ OPTICAL_FROM_BODY  # R_C_body
     pitch = math.atan2(-R[2, 0], math.hypot(R[2, 1], R[2, 2]))
     return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
 
 
 def euler_cov(M: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """Covariance of :func:`euler` (rad^2) for a covariance of small rotations about C's axes.
+    """Covariance of :func:`euler` for a covariance of small rotations about C's axes.
 
     M R(w) turns R_C_body into R(-w) R_C_body, a rotation -w about C's axes, which moves
     (roll, pitch, heading) of R_z(heading) R_y(pitch) R_x(roll) by J w with
     J = -[[c_h / c_p, s_h / c_p, 0], [-s_h, c_h, 0], [c_h t_p, s_h t_p, 1]].
+
+    Args:
+        M: (3, 3) R_cam_C.
+        cov: (3, 3) covariance of the rotation, rad^2.
+
+    Returns:
+        (3, 3) float64 covariance of (roll, pitch, heading), rad^2.
     """
     _, pitch, heading = euler(M)
     cp, tp = math.cos(pitch), math.tan(pitch)

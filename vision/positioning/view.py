@@ -29,7 +29,12 @@ class Verdict(Enum):
 
 @dataclass(frozen=True)
 class Estimate:
-    """A measured value and its standard deviation, in the unit its name gives."""
+    """A measured value and its standard deviation, in the unit its name gives.
+
+    Attributes:
+        value: the estimate.
+        sd: its standard deviation, same unit.
+    """
 
     value: float
     sd: float
@@ -132,10 +137,14 @@ def verdict_for(
     The first rule that applies: down- or up-tilted when |pitch| exceeds its tolerance (pitch
     positive: down), then left- or right-tilted when |heading| does (heading positive: turned
     left), then right- or left-tilted when |roll| does (roll positive: right side down); else
-    well positioned.
+    well positioned. The same rules judge estimates and ground truth.
 
-    The same rules judge estimates and ground truth. An angle that is None is not judged; with
-    all three None the verdict is unknown.
+    Args:
+        heading_deg, roll_deg, pitch_deg: the attitude, degrees; None for an angle not judged.
+        tolerances: how far each angle may be off.
+
+    Returns:
+        The verdict; unknown with all three None.
 
     Example::
 
