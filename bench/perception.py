@@ -28,8 +28,8 @@ import numpy as np
 from navigation.sim.render import Renderer, pose_facing
 from navigation.world import default_world
 from vision.ocr.engines import PytesseractEngine, TesserocrEngine
-from vision.plate.detect import detect_plate, rectify_plate
-from vision.positioning.corridor import corridor_view
+from vision.plate import detect_plate, rectify_plate
+from vision.positioning import corridor_view
 
 
 def timed(fn, *args) -> float:

@@ -15,10 +15,10 @@ from vision.corners import (
     harris_corners,
     harris_response,
     image_gradients,
-    non_max_suppression,
     sobel_sums,
 )
 from vision.errors import ImageError, ParameterError, VisionError
+from vision.peaks import non_max_suppression
 
 
 def rectangle(x0, y0, x1, y1, size=(100, 120), lo=60, hi=200, blur=0.8, s=8) -> np.ndarray:
