@@ -1,4 +1,4 @@
-"""Tests of writing and glare on upright plate crops (vision.plate_writing): the noise
+"""Tests of writing and glare on upright plate crops (vision.plate.writing): the noise
 estimate, the marks found (and the shortcut that spares the median where there can be
 none), lines of writing, and glare on crops drawn by hand."""
 
@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_doorplate import plate_image
 
-from vision.plate.params import Advice, PlateParams
+from vision.plate import Advice, PlateParams
 from vision.plate.writing import glare, inner_of, lines_of, noise_sigma, writing
 
 

@@ -1,44 +1,15 @@
 """Harris corners: the response det(C) - k trace(C)^2, a threshold and non-maximum suppression.
 
-The thesis's detector (section 3.6.1, eq. 3.7-3.11), step by step::
+The thesis's detector (section 3.6.1, eq. 3.7-3.11): Sobel derivatives (or their int16 sums,
+:func:`sobel_sums`, the same response to the last bit), a Gaussian or box window, the response
+in (grey levels / px)^4, and peaks suppressed as ``skimage.feature.corner_peaks`` does
+(:mod:`vision.peaks`). Its
+relation to ``cv2.cornerHarris`` and the stride-2 evaluation are described in
+``docs/doorplates.md``.
 
-    1. optionally smooth the image with a Gaussian (``derivative_sigma``);
-    2. derivatives Ix, Iy by the 3 x 3 Sobel kernels divided by 8, so that they are the
-       slope in grey levels per pixel of the (Sobel-smoothed) image (or the int16 Sobel
-       sums themselves, :func:`sobel_sums`, which give the same response to the last bit);
-    3. the structure matrix C = [<Ix^2> <IxIy>; <IxIy> <Iy^2>], where <.> is a Gaussian
-       window of ``sigma`` px (weights summing to 1), or a box of ``box_px`` x ``box_px``;
-    4. R = det(C) - k trace(C)^2, k in 0.04-0.15 (the thesis's range);
-    5. corners: local maxima of R within a (2 nms_px + 1)^2 window, above a threshold
-       (relative to the largest response, or absolute), optionally refined to sub-pixel by a
-       parabola through each peak and its neighbours.
-
-R is in (grey levels / px)^4: positive at corners, negative along edges, near zero where the
-image is flat. With ``box_px = b`` the response is OpenCV's up to a constant:
-``cv2.cornerHarris(grey, b, 3, k) == 16 / 255**4 * harris_response(grey, k, box_px=b)``
-(OpenCV scales its 3 x 3 Sobel derivatives by 1 / (4 b 255) -- twice the slope, over b, in
-units of the full grey range -- and sums the b x b window without normalising it; the b^2
-cancel, leaving C times (2 / 255)^2 and R times (2 / 255)^4). A Gaussian window, the thesis's,
-has no OpenCV counterpart. Borders are reflected (OpenCV's BORDER_REFLECT_101) in both.
-
-Non-maximum suppression follows ``skimage.feature.corner_peaks``: candidates are the pixels
-equal to the maximum of their window and above the threshold; they are visited from the
-strongest down, and each kept corner suppresses the others within ``nms_px`` (Chebyshev
-distance), so plateaus give one corner. Corners within ``border_px`` of the image's edge are
-dropped.
-
-Images are numpy arrays as OpenCV gives them: uint8 grey (H, W) or BGR (H, W, 3), or float32 /
-float64 grey in grey levels. Points are (x, y) = (column, row) in pixels.
-
-Example::
-
-    corners = harris_corners(grey, k=0.04, sigma=1.5, threshold_rel=0.01, nms_px=3)
-    for (x, y), r in zip(corners.points_px, corners.responses):
-        ...
-
-Errors: :class:`vision.errors.ImageError` for an image of the wrong type, dtype or shape,
-:class:`vision.errors.ParameterError` for a parameter out of its range; both messages say what
-to pass instead.
+Images: uint8 grey (H, W) or BGR (H, W, 3), or float32 / float64 grey in grey levels; points
+are (x, y) = (column, row) pixels. Bad images raise :class:`vision.errors.ImageError`, bad
+parameters :class:`vision.errors.ParameterError`.
 """
 
 import math
@@ -47,7 +18,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from vision._validate import is_number, px_at_least
 from vision.errors import ImageError, ParameterError
+from vision.peaks import subpixel_peaks, suppress
 
 __all__ = [
     "HARRIS_K_RANGE",
@@ -56,7 +29,6 @@ __all__ = [
     "harris_corners",
     "harris_response",
     "image_gradients",
-    "non_max_suppression",
     "sobel_sums",
 ]
 
@@ -95,6 +67,9 @@ def as_grey(image: np.ndarray, name: str = "image") -> np.ndarray:
             grey (H, W) in grey levels; at least 3 x 3 px.
         name: what to call the image in an error message.
 
+    Returns:
+        C-contiguous uint8 (H, W) or float32 (H, W).
+
     Raises:
         ImageError: another type, dtype or shape, NaN or infinite values; the message says
             what to pass instead.
@@ -131,15 +106,17 @@ def as_grey(image: np.ndarray, name: str = "image") -> np.ndarray:
     return np.ascontiguousarray(image)
 
 
-def _check_k(k: float) -> float:
+def _harris_k(k: float) -> float:
+    """Harris's k as a float, in the thesis's range (eq. 3.11)."""
     lo, hi = HARRIS_K_RANGE
-    if isinstance(k, bool) or not isinstance(k, int | float | np.floating) or not lo <= k <= hi:
+    if not is_number(k) or not lo <= k <= hi:
         raise ParameterError(f"k = {k!r}; give a number in {lo}-{hi} (the thesis's eq. 3.11)")
     return float(k)
 
 
-def _check_sigma(name: str, sigma: float, allow_zero: bool) -> float:
-    ok = isinstance(sigma, int | float | np.floating) and not isinstance(sigma, bool)
+def _sigma_px(name: str, sigma: float, allow_zero: bool) -> float:
+    """A Gaussian width as a float: finite, above 0 (or 0 with allow_zero), up to 32 px."""
+    ok = is_number(sigma)
     if ok:
         ok = math.isfinite(sigma) and (sigma >= 0 if allow_zero else sigma > 0)
         ok = ok and sigma <= _MAX_SIGMA_PX
@@ -151,13 +128,8 @@ def _check_sigma(name: str, sigma: float, allow_zero: bool) -> float:
     return float(sigma)
 
 
-def _check_int(name: str, value: int, lowest: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lowest:
-        raise ParameterError(f"{name} = {value!r}; give a whole number of pixels >= {lowest}")
-    return int(value)
-
-
 def _gaussian(img: np.ndarray, sigma: float) -> np.ndarray:
+    """A Gaussian blur of sigma px (kernel 2 ceil(3 sigma) + 1), borders reflected."""
     ksize = 2 * math.ceil(3 * sigma) + 1
     return cv2.GaussianBlur(img, (ksize, ksize), sigma, borderType=cv2.BORDER_REFLECT_101)
 
@@ -179,7 +151,7 @@ def image_gradients(
         ParameterError: derivative_sigma out of range.
     """
     grey = as_grey(image)
-    derivative_sigma = _check_sigma("derivative_sigma", derivative_sigma, allow_zero=True)
+    derivative_sigma = _sigma_px("derivative_sigma", derivative_sigma, allow_zero=True)
     if derivative_sigma > 0:
         grey = _gaussian(grey.astype(np.float32), derivative_sigma)
     border = cv2.BORDER_REFLECT_101
@@ -208,7 +180,12 @@ def sobel_sums(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cv2.spatialGradient(grey, ksize=3, borderType=cv2.BORDER_REFLECT_101)
 
 
-def _check_gradients(gradients, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _gradients_of(gradients, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The (Ix, Iy) a caller passes, checked against the image's shape.
+
+    Raises:
+        ImageError: not two float32 or two int16 arrays of the image's (H, W).
+    """
     ok = isinstance(gradients, tuple | list) and len(gradients) == 2
     ok = ok and all(
         isinstance(g, np.ndarray) and g.dtype in (np.float32, np.int16) and g.shape == shape[:2]
@@ -257,59 +234,20 @@ def harris_response(
             match it.
         ParameterError: k, sigma, box_px, derivative_sigma or stride out of range.
     """
-    k = _check_k(k)
-    if box_px is None:
-        sigma = _check_sigma("sigma", sigma, allow_zero=False)
-    else:
-        box_px = _check_int("box_px", box_px, 1)
-    if stride not in (1, 2) or isinstance(stride, bool):
-        raise ParameterError(f"stride = {stride!r}; give 1 (every pixel) or 2 (every second)")
-    if stride == 2 and (box_px is not None or sigma < 1.0):
-        raise ParameterError(
-            f"stride 2 needs a Gaussian window of sigma >= 1 px (got sigma = {sigma}, "
-            f"box_px = {box_px}); use stride 1"
-        )
+    k, sigma, box_px = _window(k, sigma, box_px, stride)
     if gradients is None:
         ix, iy = image_gradients(image, derivative_sigma)
         own = True  # ours to overwrite
     else:
-        ix, iy = _check_gradients(gradients, as_grey(image).shape)
+        ix, iy = _gradients_of(gradients, as_grey(image).shape)
         own = False
-    border = cv2.BORDER_REFLECT_101
     # Sobel sums s are 8 slopes: s s' / 64 is the slopes' product, exactly (|s s'| < 2^24).
     scale = 1.0 / 64 if ix.dtype == np.int16 else 1.0
     if stride == 2:
-        # One allocation for a full-size product and the four half-size planes: the products
-        # are shrunk one at a time (pyrDown's binomial has variance 1 px^2; the rest of the
-        # window, sigma^2 - 1, is applied at half size, where a pixel is two). Few and large:
-        # on some machines every fresh full-frame temporary costs page faults worth more than
-        # its arithmetic, and glibc keeps memory freed in one piece this large for the next
-        # frame rather than giving it back.
-        h, w = ix.shape
-        half = ((h + 1) // 2, (w + 1) // 2)
-        work = np.empty(h * w + 4 * half[0] * half[1], np.float32)
-        full = work[: h * w].reshape(h, w)
-        a, b, c, trace = work[h * w :].reshape(4, *half)  # each plane contiguous
-        for (p, q), out in zip(((ix, ix), (ix, iy), (iy, iy)), (a, b, c), strict=True):
-            cv2.multiply(p, q, dst=full, scale=scale, dtype=cv2.CV_32F)
-            cv2.pyrDown(full, dst=out, borderType=border)
-        rest = math.sqrt(sigma * sigma - 1.0) / 2
-        if rest > 0.05:
-            ksize = 2 * math.ceil(3 * rest) + 1
-            for p in (a, b, c):
-                cv2.GaussianBlur(p, (ksize, ksize), rest, dst=p, borderType=border)
+        a, b, c, trace = _structure_halved(ix, iy, scale, sigma)
     else:
-        # in place where we may (see above)
+        a, b, c = _structure(ix, iy, scale, sigma, box_px, own)
         trace = None
-        b = cv2.multiply(ix, iy, scale=scale, dtype=cv2.CV_32F)
-        a = cv2.multiply(ix, ix, dst=ix if own else None, scale=scale, dtype=cv2.CV_32F)
-        c = cv2.multiply(iy, iy, dst=iy if own else None, scale=scale, dtype=cv2.CV_32F)
-        for p in (a, b, c):
-            if box_px is None:
-                ksize = 2 * math.ceil(3 * sigma) + 1
-                cv2.GaussianBlur(p, (ksize, ksize), sigma, dst=p, borderType=border)
-            else:
-                cv2.blur(p, (box_px, box_px), dst=p, borderType=border)
     trace = cv2.add(a, c, dst=trace)
     cv2.multiply(trace, trace, dst=trace, scale=k)
     cv2.multiply(b, b, dst=b)
@@ -319,115 +257,85 @@ def harris_response(
     return response if stride == 1 else response.copy()  # not a view of the work space
 
 
-def non_max_suppression(
-    response: np.ndarray,
-    nms_px: int = 3,
-    *,
-    threshold_rel: float | None = 0.01,
-    threshold_abs: float | None = None,
-    border_px: int | None = None,
-) -> tuple[np.ndarray, float]:
-    """Local maxima of a response map, as ``skimage.feature.corner_peaks`` finds them.
+def _window(k, sigma, box_px, stride) -> tuple[float, float, int | None]:
+    """:func:`harris_response`'s k and window checked: (k, sigma, box_px), as float, float
+    (sigma as given when there is a box) and int or None."""
+    k = _harris_k(k)
+    if box_px is None:
+        sigma = _sigma_px("sigma", sigma, allow_zero=False)
+    else:
+        box_px = px_at_least(box_px, "box_px", 1)
+    if stride not in (1, 2) or isinstance(stride, bool):
+        raise ParameterError(f"stride = {stride!r}; give 1 (every pixel) or 2 (every second)")
+    if stride == 2 and (box_px is not None or sigma < 1.0):
+        raise ParameterError(
+            f"stride 2 needs a Gaussian window of sigma >= 1 px (got sigma = {sigma}, "
+            f"box_px = {box_px}); use stride 1"
+        )
+    return k, sigma, box_px
+
+
+def _structure(
+    ix: np.ndarray, iy: np.ndarray, scale: float, sigma: float, box_px: int | None, own: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The structure matrix's <Ix^2>, <IxIy>, <Iy^2> at every pixel: float32 (H, W) each.
 
     Args:
-        response: float (H, W) map, e.g. from :func:`harris_response`.
-        nms_px: suppression radius: a kept peak suppresses every other within this Chebyshev
-            distance, px, >= 1.
-        threshold_rel: a peak must exceed this fraction (0-1) of the largest response.
-        threshold_abs: and this absolute value (default 0: only positive responses, i.e.
-            corners rather than edges).
-        border_px: peaks closer than this to the image's edge are dropped (default nms_px).
+        ix, iy: float32 slopes or int16 Sobel sums, (H, W).
+        scale: what turns their products into the slopes' (1/64 for Sobel sums, else 1).
+        sigma: the Gaussian window, px (unused with a box).
+        box_px: a box window's side, px, or None for the Gaussian.
+        own: whether ix and iy may be overwritten (they are when the caller made them).
+    """
+    border = cv2.BORDER_REFLECT_101
+    # in place where we may (see _structure_halved)
+    b = cv2.multiply(ix, iy, scale=scale, dtype=cv2.CV_32F)
+    a = cv2.multiply(ix, ix, dst=ix if own else None, scale=scale, dtype=cv2.CV_32F)
+    c = cv2.multiply(iy, iy, dst=iy if own else None, scale=scale, dtype=cv2.CV_32F)
+    for p in (a, b, c):
+        if box_px is None:
+            ksize = 2 * math.ceil(3 * sigma) + 1
+            cv2.GaussianBlur(p, (ksize, ksize), sigma, dst=p, borderType=border)
+        else:
+            cv2.blur(p, (box_px, box_px), dst=p, borderType=border)
+    return a, b, c
+
+
+def _structure_halved(
+    ix: np.ndarray, iy: np.ndarray, scale: float, sigma: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The structure matrix at every second pixel of every second row, and room for the trace.
+
+    Args:
+        ix, iy: float32 slopes or int16 Sobel sums, (H, W).
+        scale: what turns their products into the slopes' (1/64 for Sobel sums, else 1).
+        sigma: the Gaussian window, px, >= 1.
 
     Returns:
-        ((N, 2) int64 (x, y) of the peaks, strongest first; the threshold used).
-
-    Raises:
-        ImageError: a response that is not a finite 2-D float array.
-        ParameterError: a radius or threshold out of range.
+        <Ix^2>, <IxIy>, <Iy^2> and an uninitialised plane for the trace, float32
+        ((H + 1) // 2, (W + 1) // 2) each, views of one work space.
     """
-    if (
-        not isinstance(response, np.ndarray)
-        or response.ndim != 2
-        or response.dtype.kind != "f"
-        or not np.isfinite(response).all()
-    ):
-        raise ImageError("response must be a finite 2-D float array; pass harris_response(...)")
-    return _nms(response, nms_px, threshold_rel, threshold_abs, border_px)
-
-
-def _nms(
-    response: np.ndarray,
-    nms_px: int,
-    threshold_rel: float | None,
-    threshold_abs: float | None,
-    border_px: int | None,
-) -> tuple[np.ndarray, float]:
-    nms_px = _check_int("nms_px", nms_px, 1)
-    border_px = nms_px if border_px is None else _check_int("border_px", border_px, 0)
-    if threshold_rel is not None and not (
-        isinstance(threshold_rel, int | float | np.floating) and 0 <= threshold_rel < 1
-    ):
-        raise ParameterError(f"threshold_rel = {threshold_rel!r}; give a fraction in [0, 1)")
-    if threshold_abs is not None and not (
-        isinstance(threshold_abs, int | float | np.floating) and math.isfinite(threshold_abs)
-    ):
-        raise ParameterError(f"threshold_abs = {threshold_abs!r}; give a finite number")
-    threshold = 0.0 if threshold_abs is None else float(threshold_abs)
-    if threshold_rel is not None:
-        threshold = max(threshold, float(threshold_rel) * float(response.max()))
-    size = 2 * nms_px + 1
-    response = response.astype(np.float32, copy=False)
-    local_max = cv2.dilate(response, np.ones((size, size), np.uint8))
-    peak = cv2.compare(response, local_max, cv2.CMP_GE)  # uint8 masks: fewer page faults
-    cv2.bitwise_and(peak, cv2.compare(response, threshold, cv2.CMP_GT), dst=peak)
-    h, w = response.shape
-    if border_px > 0:
-        peak[:border_px] = peak[h - border_px :] = 0
-        peak[:, :border_px] = peak[:, w - border_px :] = 0
-    found = cv2.findNonZero(peak)  # row-major, as np.nonzero, and many times faster
-    if found is None:
-        return np.zeros((0, 2), np.int64), threshold
-    found = found.reshape(-1, 2).astype(np.intp)  # (N, 1, 2) in OpenCV 4, (N, 2) in 5
-    xs, ys = found[:, 0], found[:, 1]
-    value = response[ys, xs]
-    order = np.argsort(-value, kind="stable")
-    xs, ys, value = xs[order], ys[order], value[order]
-    keep = np.ones(len(xs), bool)
-    # Two candidates within nms_px of each other are each the maximum of a window holding
-    # the other: they are equal, on a plateau. Only those sharing their value with another
-    # can suppress or be suppressed; among them, suppress greedily, strongest first (stably),
-    # as corner_peaks does.
-    shared = np.zeros(len(xs), bool)
-    same = value[1:] == value[:-1]
-    shared[1:] |= same
-    shared[:-1] |= same
-    tied = np.flatnonzero(shared)
-    tx, ty = xs[tied], ys[tied]
-    alive = np.ones(len(tied), bool)
-    for i in range(len(tied)):
-        if alive[i]:
-            near = (np.abs(tx[i + 1 :] - tx[i]) <= nms_px) & (np.abs(ty[i + 1 :] - ty[i]) <= nms_px)
-            alive[i + 1 :] &= ~near
-    keep[tied] = alive
-    return np.stack([xs[keep], ys[keep]], axis=1).astype(np.int64), threshold
-
-
-def _subpixel(response: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """A parabola through each peak and its two neighbours, per axis; offsets within +-0.5."""
-    h, w = response.shape
-    x, y = xy[:, 0], xy[:, 1]
-    flat = response.reshape(-1)
-    at = y * w + x
-    # (N, 2): the neighbours before and after, along x and along y (clamped at the edges)
-    before = np.stack([np.where(x > 0, at - 1, at), np.where(y > 0, at - w, at)], axis=1)
-    after = np.stack([np.where(x < w - 1, at + 1, at), np.where(y < h - 1, at + w, at)], axis=1)
-    lo = flat.take(before).astype(np.float64)
-    hi = flat.take(after).astype(np.float64)
-    c = flat.take(at).astype(np.float64)[:, None]
-    curv = lo - 2 * c + hi
-    with np.errstate(divide="ignore", invalid="ignore"):
-        off = np.where(curv < 0, 0.5 * (lo - hi) / curv, 0.0)
-    return xy + np.minimum(np.maximum(off, -0.5), 0.5)
+    border = cv2.BORDER_REFLECT_101
+    # One allocation for a full-size product and the four half-size planes: the products
+    # are shrunk one at a time (pyrDown's binomial has variance 1 px^2; the rest of the
+    # window, sigma^2 - 1, is applied at half size, where a pixel is two). Few and large:
+    # on some machines every fresh full-frame temporary costs page faults worth more than
+    # its arithmetic, and glibc keeps memory freed in one piece this large for the next
+    # frame rather than giving it back.
+    h, w = ix.shape
+    half = ((h + 1) // 2, (w + 1) // 2)
+    work = np.empty(h * w + 4 * half[0] * half[1], np.float32)
+    full = work[: h * w].reshape(h, w)
+    a, b, c, trace = work[h * w :].reshape(4, *half)  # each plane contiguous
+    for (p, q), out in zip(((ix, ix), (ix, iy), (iy, iy)), (a, b, c), strict=True):
+        cv2.multiply(p, q, dst=full, scale=scale, dtype=cv2.CV_32F)
+        cv2.pyrDown(full, dst=out, borderType=border)
+    rest = math.sqrt(sigma * sigma - 1.0) / 2
+    if rest > 0.05:
+        ksize = 2 * math.ceil(3 * rest) + 1
+        for p in (a, b, c):
+            cv2.GaussianBlur(p, (ksize, ksize), rest, dst=p, borderType=border)
+    return a, b, c, trace
 
 
 def harris_corners(
@@ -475,17 +383,17 @@ def harris_corners(
         ParameterError: a parameter out of range.
     """
     if max_corners is not None:
-        max_corners = _check_int("max_corners", max_corners, 1)
+        max_corners = px_at_least(max_corners, "max_corners", 1)
     response = harris_response(
         image, k, sigma, derivative_sigma=derivative_sigma, gradients=gradients, stride=stride
     )
-    nms_px = _check_int("nms_px", nms_px, 1)
-    border_px = nms_px if border_px is None else _check_int("border_px", border_px, 0)
+    nms_px = px_at_least(nms_px, "nms_px", 1)
+    border_px = nms_px if border_px is None else px_at_least(border_px, "border_px", 0)
     if stride == 2:
         nms_px, border_px = max(1, round(nms_px / 2)), -(-border_px // 2)
-    xy, threshold = _nms(response, nms_px, threshold_rel, threshold_abs, border_px)
+    xy, threshold = suppress(response, nms_px, threshold_rel, threshold_abs, border_px)
     if max_corners is not None:
         xy = xy[:max_corners]
     responses = response[xy[:, 1], xy[:, 0]].astype(np.float64)
-    points = _subpixel(response, xy) if subpixel and len(xy) else xy.astype(np.float64)
+    points = subpixel_peaks(response, xy) if subpixel and len(xy) else xy.astype(np.float64)
     return Corners(points.reshape(-1, 2) * stride, responses, threshold)

@@ -1,30 +1,9 @@
 """Contextual processing: what OCR read, matched against the directory of occupants.
 
-OCR is not perfect (the thesis's own reader could not tell I from 1, lost dots and spaces, and
-could not read Ñ), but the robot knows who works in the building. A read is matched against every
-occupant's name, with and without the title, and the plate text:
-
-1. **Canonical form**, on both sides: accents and tildes removed (Unicode NFKD, combining marks
-   dropped), upper case, ``|``, ``!`` and ``¡`` read as I (and ``l`` as I in a mostly upper-case
-   read), everything that is not a letter or a digit (dots, commas, hyphens) turned into a
-   space, runs of spaces collapsed. "Dr. Álvaro Muñoz" and "DR.ALVARO MUNOZ" are both
-   "DR ALVARO MUNOZ".
-2. **Titles are optional.** If the read begins with a title (DR, DRA, ING, PROF, LIC, SR, SRA,
-   ..., or a title from the directory, within one cheap confusion), it is compared with the
-   names and the plate texts without their titles; otherwise with names, title + name and
-   plate texts alike. A missing, extra or
-   different title costs nothing, and a shared title lends no likeness to different names.
-3. **Weighted edit distance.** Inserting or deleting a letter or substituting another costs 1; the
-   confusions OCR makes cost little: 0.25 for I/1, O/0, S/5, B/8, Z/2, G/6, T/7, A/4 and for
-   inserting or deleting a space; 0.5 for D/O, D/0, Q/O, C/G, U/V, E/F, M/N, H/N, P/R.
-4. **Score** = 1 - distance / length of the longer canonical form: 1 for an exact read.
-5. **Decision.** The best occupant is a ``match`` if its score is at least ``accept`` (0.75) and
-   no other occupant is within ``margin`` (0.5) edit units of its distance; if another is, the
-   result is ``ambiguous``; below ``accept`` it is ``unknown``. Either way the candidates come
-   with the result, best first.
-
-Pure: no I/O, no OCR, no ``navigation`` (the caller turns its map into :class:`Occupant`
-records). Example::
+A read and every occupant's name (with and without the title) and plate text are put in a
+canonical form, compared by an edit distance that charges little for the confusions OCR makes
+(I/1, O/0, ...), scored 0-1, and the best occupant is a match, ambiguous or unknown. Pure: no
+I/O, no OCR, no ``navigation``. The rules are described in ``docs/vision.md``::
 
     directory = Directory([Occupant("Álvaro Muñoz", "Dr.", "2.01", "DR. ÁLVARO MUÑOZ")])
     directory.match("DR ÁLVAR0 MUÑ0Z")   # Match(kind='match', room='2.01', score=0.97, ...)
@@ -81,12 +60,20 @@ _AS_I = {"|": "I", "!": "I", "¡": "I"}
 
 
 def canonical(text: str) -> str:
-    """The canonical form of a name or a read (see the module docstring).
+    """The canonical form of a name or a read (the rule in ``docs/vision.md``).
 
-    >>> canonical("Dr. Álvaro  Muñoz")
-    'DR ALVARO MUNOZ'
-    >>> canonical("PROF. lÑIGO |BAÑEZ")
-    'PROF INIGO IBANEZ'
+    Args:
+        text: any text.
+
+    Returns:
+        Upper case A-Z, digits and single spaces; "" when nothing is left.
+
+    Example::
+
+        >>> canonical("Dr. Álvaro  Muñoz")
+        'DR ALVARO MUNOZ'
+        >>> canonical("PROF. lÑIGO |BAÑEZ")
+        'PROF INIGO IBANEZ'
     """
     decomposed = unicodedata.normalize("NFKD", text)
     letters = "".join(c for c in decomposed if not unicodedata.combining(c))
@@ -123,12 +110,29 @@ class _Costs:
         self.indel[space] = _SPACE_COST
 
     def encode(self, text: str) -> np.ndarray:
+        """A text as indices into the cost tables.
+
+        Args:
+            text: a canonical text.
+
+        Returns:
+            (len(text),) intp; characters not in the alphabet get the last index.
+        """
         return np.array([self.index.get(c, self.unknown) for c in text], np.intp)
 
     def distances(self, query: str, forms: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-        """Weighted edit distances from ``query`` to each row of ``forms`` (F, L) (encoded,
-        padded), whose true lengths are ``lengths``; one DP row per query character, all forms
-        at once."""
+        """Weighted edit distances from a query to many encoded forms at once.
+
+        One dynamic-programming row per query character, for all forms together.
+
+        Args:
+            query: the canonical read.
+            forms: (F, L) intp encoded forms, padded.
+            lengths: (F,) their true lengths.
+
+        Returns:
+            (F,) float64 distances.
+        """
         q = self.encode(query)
         f_count, width = forms.shape
         ins = self.indel[forms]  # (F, L): inserting each form character
@@ -149,8 +153,16 @@ class _Costs:
 def distance(a: str, b: str) -> float:
     """The weighted edit distance between the canonical forms of two texts.
 
-    >>> distance("ALVARO", "ALVAR0")
-    0.25
+    Args:
+        a, b: any texts.
+
+    Returns:
+        The distance in edit units (1 a letter, less for the confusions OCR makes).
+
+    Example::
+
+        >>> distance("ALVARO", "ALVAR0")
+        0.25
     """
     ca, cb = canonical(a), canonical(b)
     costs = _Costs(ca + cb)
@@ -176,6 +188,8 @@ class Occupant:
 
 
 class MatchKind(StrEnum):
+    """What a read matched: one occupant, several too close to call, or none."""
+
     MATCH = "match"
     AMBIGUOUS = "ambiguous"
     UNKNOWN = "unknown"
@@ -183,7 +197,13 @@ class MatchKind(StrEnum):
 
 @dataclass(frozen=True)
 class Candidate:
-    """An occupant the read might be, with its score (0..1) and weighted edit distance."""
+    """An occupant the read might be.
+
+    Attributes:
+        occupant: the occupant.
+        score: 1 - distance / the longer canonical form's length, 0..1.
+        distance: the weighted edit distance of the read from the occupant's nearest form.
+    """
 
     occupant: Occupant
     score: float
@@ -300,7 +320,14 @@ class Directory:
         return None
 
     def scores(self, text: str) -> list[Candidate]:
-        """Every occupant with its score for the read ``text``, best first."""
+        """Every occupant with its score for a read, best first.
+
+        Args:
+            text: what OCR read.
+
+        Returns:
+            One :class:`Candidate` per occupant, by score (highest first), then by distance.
+        """
         query = canonical(text)
         stripped = self._strip_title(query)
         if stripped is not None:
@@ -319,7 +346,7 @@ class Directory:
         return out
 
     def match(self, text: str, top: int = 5) -> Match:
-        """Match a read against the directory (see the module docstring for the rule).
+        """Match a read against the directory (the rule in ``docs/vision.md``).
 
         Args:
             text: what OCR read.

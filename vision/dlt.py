@@ -1,27 +1,9 @@
 """The thesis's explicit calibration: the projection matrix by DLT and its RQ decomposition.
 
-A world point (X, Y, Z) projects to the pixel (x, y) through the 3 x 4 matrix A (eq. 2.7-2.9)::
-
-    x = (a11 X + a12 Y + a13 Z + a14) / (a31 X + a32 Y + a33 Z + a34)
-    y = (a21 X + a22 Y + a23 Z + a24) / (a31 X + a32 Y + a33 Z + a34)
-
-Each correspondence gives two equations linear in the twelve a_ij (eq. 2.10); N of them stack into
-W a = 0 (eq. 2.11-2.12), which fixes A up to scale from N >= 6 points not all on one plane.
-
-The scale is fixed by a31^2 + a32^2 + a33^2 = 1 (Faugeras and Toscani), not by a34 = 1: a34 is
-the depth of the world origin, and when the origin lies near the camera's principal plane
-(a34 close to 0) the a34 = 1 normalisation blows up. The rotation part of the third row of a real
-camera K [R | t] is r3, a unit vector, so the constraint is always satisfiable and never
-singular, and it makes a31 X + a32 Y + a33 Z + a34 the point's depth. :func:`dlt` minimises the
-algebraic error |W a| under exactly that constraint (eliminating the nine other unknowns in
-closed form, then an eigenvector of a 3 x 3 matrix), after Hartley's normalisation of both point
-sets (a similarity, under which the constraint only changes by a known factor), and picks the
-sign that puts the points in front of the camera.
-
-:func:`decompose_projection` splits A = lambda K [R | t] (eq. 2.13) by an RQ decomposition of its
-left 3 x 3 block: K upper triangular with a positive diagonal and K[2, 2] = 1 (the thesis's
-V^-1 B^-1 F, principal point, axis skew/aspect and focal length in one matrix), R a rotation
-(det +1, world to camera, eq. 2.13's R) and t the translation (its T).
+:func:`dlt` finds the 3 x 4 matrix A of eq. 2.7-2.12 from N >= 6 correspondences not on one
+plane, with the scale fixed by a31^2 + a32^2 + a33^2 = 1 (Faugeras and Toscani) after Hartley's
+normalisation; :func:`decompose_projection` splits A = lambda K [R | t] (eq. 2.13) by an RQ
+decomposition. The method is described in ``docs/vision.md``.
 
 Arrays: world points (N, 3) in any unit (t comes out in the same unit), pixels (N, 2) (x, y).
 """
@@ -64,6 +46,12 @@ class DLTResult:
 
 
 def _check_points(points_3d, points_2d) -> tuple[np.ndarray, np.ndarray]:
+    """The correspondences as float64 arrays (N, 3) and (N, 2).
+
+    Raises:
+        CalibrationError: wrong shapes, different counts, fewer than MIN_POINTS, or NaN or
+            infinity.
+    """
     X = np.asarray(points_3d, dtype=np.float64)
     x = np.asarray(points_2d, dtype=np.float64)
     if X.ndim != 2 or X.shape[1] != 3 or x.ndim != 2 or x.shape[1] != 2:
@@ -109,7 +97,15 @@ def _design_matrix(X: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def project(P: np.ndarray, points_3d: np.ndarray) -> np.ndarray:
-    """Pixels of world points through a 3 x 4 projection matrix (eq. 2.9), (N, 3) -> (N, 2)."""
+    """Pixels of world points through a 3 x 4 projection matrix (eq. 2.9).
+
+    Args:
+        P: (3, 4) projection matrix.
+        points_3d: (N, 3) world points (or anything that reshapes to it).
+
+    Returns:
+        (N, 2) float64 pixels (x, y).
+    """
     X = np.asarray(points_3d, dtype=np.float64).reshape(-1, 3)
     h = np.column_stack([X, np.ones(len(X))]) @ np.asarray(P, dtype=np.float64).T
     return h[:, :2] / h[:, 2:3]
@@ -171,6 +167,12 @@ def dlt(points_3d: np.ndarray, points_2d: np.ndarray) -> DLTResult:
 def rq(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """RQ decomposition M = U Q of a 3 x 3 matrix: U upper triangular, diag(U) >= 0, Q orthogonal.
 
+    Args:
+        M: (3, 3) finite matrix.
+
+    Returns:
+        (U, Q), (3, 3) float64 each.
+
     Raises:
         CalibrationError: for an array that is not 3 x 3 and finite.
     """
@@ -203,18 +205,22 @@ class CameraDecomposition:
 
     @property
     def fx(self) -> float:
+        """The focal length along x, px: K[0, 0]."""
         return float(self.K[0, 0])
 
     @property
     def fy(self) -> float:
+        """The focal length along y, px: K[1, 1]."""
         return float(self.K[1, 1])
 
     @property
     def cx(self) -> float:
+        """The principal point's x, px: K[0, 2]."""
         return float(self.K[0, 2])
 
     @property
     def cy(self) -> float:
+        """The principal point's y, px: K[1, 2]."""
         return float(self.K[1, 2])
 
     @property
@@ -229,7 +235,16 @@ class CameraDecomposition:
 
 
 def compose_projection(K: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """P = K [R | t], (3, 4)."""
+    """The projection matrix P = K [R | t].
+
+    Args:
+        K: (3, 3) intrinsics.
+        R: (3, 3) rotation world -> camera.
+        t: (3,) translation world -> camera.
+
+    Returns:
+        (3, 4) float64.
+    """
     return np.asarray(K, float) @ np.column_stack([np.asarray(R, float), np.ravel(t)])
 
 

@@ -1,37 +1,21 @@
 """Unit conversions and object sizes from images (the thesis's eq. 2.19-2.24, Table 5.2).
 
 Pure functions on scalars. Lengths are metres unless a name says otherwise (``_mm``, ``_px``);
-pixel counts and focal lengths from calibration are in pixels (``_px``).
+pixel counts and focal lengths from calibration are in pixels (``_px``). The thesis's sizing
+on the image plane (:func:`object_size_from_sensor_m`) and the pinhole form in pixels
+(:func:`object_size_m`) agree when the depth is taken from the optical centre; how they relate
+is described in ``docs/vision.md``::
 
-The two ways to size an object, and how they relate:
-
-- The thesis's eq. 2.22-2.24 (similar triangles of Fig. 2.4) work on the image plane in a
-  length unit: ``Delta_X = Delta_x (Z + f) / f``, with ``Delta_x`` the size of the image on the
-  image plane and ``f`` the focal length in the same unit, and ``Z`` the distance from the
-  (frontal) image plane to the object, so that ``Z + f`` is the object's depth from the optical
-  centre. See :func:`object_size_from_sensor_m`.
-- The pinhole form works in pixels: ``Delta_X = Delta_px * Z_c / f_px``, with ``Z_c`` the depth
-  of the object from the optical centre. See :func:`object_size_m`.
-
-With ``Delta_x = Delta_px * pixel_size`` and ``f = f_px * pixel_size`` the pixel size cancels and
-the two agree when ``Z_c = Z + f``. The ``+ f`` is physical only when the pixel size is the
-sensor's: Table 5.2 used the camera display's (0.08 mm), which makes f 55 mm where the lens's is a
-few millimetres, and its result at Z = 80 cm 6.9 % larger than the pinhole form's with Z_c = Z.
-
-Example::
-
-    >>> pitch = pixel_size_from_dpi(312.5)
-    >>> round(focal_length_mm(677.852, 680.841, pitch).fx_mm, 3)
-    55.096
     >>> round(object_size_m(100.0, 2.0, 677.852), 4)
     0.295
 """
 
-import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
+from vision._validate import measure
 from vision.camera import CameraModel
 from vision.errors import CameraModelError
 
@@ -67,7 +51,12 @@ class PixelSize:
 
 @dataclass(frozen=True)
 class FocalLengthMm:
-    """Focal lengths in millimetres with their standard errors (Table 5.2)."""
+    """Focal lengths in millimetres with their standard errors (Table 5.2).
+
+    Attributes:
+        fx_mm, fy_mm: the focal lengths, mm.
+        fx_err_mm, fy_err_mm: their standard errors, mm.
+    """
 
     fx_mm: float
     fy_mm: float
@@ -75,16 +64,8 @@ class FocalLengthMm:
     fy_err_mm: float
 
 
-def _check(name: str, value: float, remedy: str, *, allow_zero: bool = False) -> float:
-    """``value`` as a float, or CameraModelError unless it is finite and > 0 (>= 0)."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise CameraModelError(f"{name} = {value!r} is not a number; {remedy}") from err
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise CameraModelError(f"{name} = {value!r} must be finite and {bound}; {remedy}")
-    return v
+# a bad size, distance or focal length is a bad camera model's number
+_measure = partial(measure, error=CameraModelError)
 
 
 def pixel_size(width_m: float, height_m: float, width_px: int, height_px: int) -> PixelSize:
@@ -103,10 +84,10 @@ def pixel_size(width_m: float, height_m: float, width_px: int, height_px: int) -
     Raises:
         CameraModelError: when a dimension is not finite and > 0.
     """
-    w = _check("width_m", width_m, "give the sensor or display width in metres")
-    h = _check("height_m", height_m, "give the sensor or display height in metres")
-    n = _check("width_px", width_px, "give the number of pixels across the image, e.g. 640")
-    m = _check("height_px", height_px, "give the number of pixels down the image, e.g. 480")
+    w = _measure(width_m, "width_m", "give the sensor or display width in metres")
+    h = _measure(height_m, "height_m", "give the sensor or display height in metres")
+    n = _measure(width_px, "width_px", "give the number of pixels across the image, e.g. 640")
+    m = _measure(height_px, "height_px", "give the number of pixels down the image, e.g. 480")
     return PixelSize(w / n, h / m)
 
 
@@ -117,11 +98,14 @@ def pixel_size_from_dpi(dpi_x: float, dpi_y: float | None = None) -> PixelSize:
         dpi_x: pixels per inch along a row.
         dpi_y: pixels per inch along a column; the same as ``dpi_x`` when omitted.
 
+    Returns:
+        The pixel's width and height, metres.
+
     Raises:
         CameraModelError: when a resolution is not finite and > 0.
     """
-    dx = _check("dpi_x", dpi_x, "give the resolution in pixels per inch, e.g. 312")
-    dy = dx if dpi_y is None else _check("dpi_y", dpi_y, "give pixels per inch, e.g. 312")
+    dx = _measure(dpi_x, "dpi_x", "give the resolution in pixels per inch, e.g. 312")
+    dy = dx if dpi_y is None else _measure(dpi_y, "dpi_y", "give pixels per inch, e.g. 312")
     return PixelSize(MM_PER_INCH / dx / 1000.0, MM_PER_INCH / dy / 1000.0)
 
 
@@ -130,11 +114,18 @@ def pixels_to_mm(length_px: float, dpi: float) -> float:
 
     ``mm = px * 25.4 / dpi``.
 
+    Args:
+        length_px: the length, px, >= 0.
+        dpi: the resolution, pixels per inch.
+
+    Returns:
+        The length, mm.
+
     Raises:
         CameraModelError: when the length is negative or not finite, or dpi is not > 0.
     """
-    px = _check("length_px", length_px, "give a length in pixels", allow_zero=True)
-    d = _check("dpi", dpi, "give the resolution in pixels per inch, e.g. 312")
+    px = _measure(length_px, "length_px", "give a length in pixels", allow_zero=True)
+    d = _measure(dpi, "dpi", "give the resolution in pixels per inch, e.g. 312")
     return px * MM_PER_INCH / d
 
 
@@ -155,15 +146,18 @@ def focal_length_mm(
         pixel: the pixel size, from :func:`pixel_size` or :func:`pixel_size_from_dpi`.
         fx_err_px, fy_err_px: their standard errors, px (Table 5.1: 2.896, 2.825).
 
+    Returns:
+        The focal lengths and their standard errors, mm.
+
     Raises:
         CameraModelError: when a focal length is not > 0 or an error is negative.
     """
-    fx = _check("fx_px", fx_px, "give the calibrated focal length in pixels")
-    fy = _check("fy_px", fy_px, "give the calibrated focal length in pixels")
-    ex = _check("fx_err_px", fx_err_px, "give a standard error >= 0 px", allow_zero=True)
-    ey = _check("fy_err_px", fy_err_px, "give a standard error >= 0 px", allow_zero=True)
-    aw = _check("pixel.width_m", pixel.width_m, "give the pixel size in metres") * 1000.0
-    ah = _check("pixel.height_m", pixel.height_m, "give the pixel size in metres") * 1000.0
+    fx = _measure(fx_px, "fx_px", "give the calibrated focal length in pixels")
+    fy = _measure(fy_px, "fy_px", "give the calibrated focal length in pixels")
+    ex = _measure(fx_err_px, "fx_err_px", "give a standard error >= 0 px", allow_zero=True)
+    ey = _measure(fy_err_px, "fy_err_px", "give a standard error >= 0 px", allow_zero=True)
+    aw = _measure(pixel.width_m, "pixel.width_m", "give the pixel size in metres") * 1000.0
+    ah = _measure(pixel.height_m, "pixel.height_m", "give the pixel size in metres") * 1000.0
     return FocalLengthMm(fx * aw, fy * ah, ex * aw, ey * ah)
 
 
@@ -178,7 +172,7 @@ def object_size_from_sensor_m(
         size_on_sensor_m: Delta_x, the image's size on the image plane (pixels times the pixel
             size), metres.
         distance_m: Z, the distance from the image plane to the object, metres; the object's
-            depth from the optical centre is Z + f (see the module docstring).
+            depth from the optical centre is Z + f (see ``docs/vision.md``).
         focal_length_m: f, metres.
 
     Returns:
@@ -187,9 +181,9 @@ def object_size_from_sensor_m(
     Raises:
         CameraModelError: when a size is negative or a distance or focal length is not > 0.
     """
-    dx = _check("size_on_sensor_m", size_on_sensor_m, "give a size >= 0 m", allow_zero=True)
-    z = _check("distance_m", distance_m, "give the distance to the object in metres")
-    f = _check("focal_length_m", focal_length_m, "give the focal length in metres")
+    dx = _measure(size_on_sensor_m, "size_on_sensor_m", "give a size >= 0 m", allow_zero=True)
+    z = _measure(distance_m, "distance_m", "give the distance to the object in metres")
+    f = _measure(focal_length_m, "focal_length_m", "give the focal length in metres")
     return dx * (z + f) / f
 
 
@@ -197,7 +191,7 @@ def object_size_m(size_px: float, distance_m: float, focal_px: float) -> float:
     """The size of an object from the size of its image in pixels (pinhole model).
 
     ``Delta_X = Delta_px * Z / f_px``, for an object lying in a plane parallel to the image at
-    depth Z; the pixel form of eq. 2.23 (see the module docstring). The pixels are distortion-free
+    depth Z; the pixel form of eq. 2.23 (see ``docs/vision.md``). The pixels are distortion-free
     (undistort the image or the points first).
 
     Args:
@@ -211,9 +205,9 @@ def object_size_m(size_px: float, distance_m: float, focal_px: float) -> float:
     Raises:
         CameraModelError: when the size is negative or the distance or focal length is not > 0.
     """
-    s = _check("size_px", size_px, "give the image's size in pixels", allow_zero=True)
-    z = _check("distance_m", distance_m, "give the depth of the object in metres")
-    f = _check("focal_px", focal_px, "give the calibrated focal length in pixels")
+    s = _measure(size_px, "size_px", "give the image's size in pixels", allow_zero=True)
+    z = _measure(distance_m, "distance_m", "give the depth of the object in metres")
+    f = _measure(focal_px, "focal_px", "give the calibrated focal length in pixels")
     return s * z / f
 
 
@@ -228,12 +222,15 @@ def object_distance_m(size_m: float, size_px: float, focal_px: float) -> float:
         size_px: its (distortion-free) image's size along the same axis as ``focal_px``, px.
         focal_px: focal length, px.
 
+    Returns:
+        The depth Z, metres.
+
     Raises:
         CameraModelError: when a size or the focal length is not > 0.
     """
-    s = _check("size_m", size_m, "give the object's real size in metres")
-    p = _check("size_px", size_px, "measure a nonzero image size in pixels")
-    f = _check("focal_px", focal_px, "give the calibrated focal length in pixels")
+    s = _measure(size_m, "size_m", "give the object's real size in metres")
+    p = _measure(size_px, "size_px", "measure a nonzero image size in pixels")
+    f = _measure(focal_px, "focal_px", "give the calibrated focal length in pixels")
     return f * s / p
 
 
@@ -262,7 +259,7 @@ def measure_between(
         CameraModelError: when a point is not two finite numbers inside the image, or the distance
             is not finite and > 0.
     """
-    z = _check("distance_m", distance_m, "give the depth of the measured plane in metres")
+    z = _measure(distance_m, "distance_m", "give the depth of the measured plane in metres")
     points = []
     for name, p in (("p1_px", p1_px), ("p2_px", p2_px)):
         try:

@@ -1,4 +1,4 @@
-"""Doorplates, steps 2 and 3 of :mod:`vision.doorplate`: Harris corners to rectangle hypotheses.
+"""Doorplates, steps 2 and 3 of :mod:`vision.plate.detect`: Harris corners to rectangle hypotheses.
 
 Pairs of corners that could be sides of a plate (plausible tilt and length) and that edges
 support; each corner keeps a few partners each way (:func:`fan`); four corners joined by four
@@ -113,8 +113,17 @@ def _support(p0, p1, sx, sy, params: PlateParams, u: np.ndarray, offsets: np.nda
 
 
 def side_pairs(pts: np.ndarray, params: PlateParams) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs (K, 2) that could be a top or bottom side, i left of j, and that could be a
-    left or right side, i above j: tilt and length plausible."""
+    """The pairs of corners that could be sides of a plate: plausible tilt and length.
+
+    Args:
+        pts: (N, 2) float64 corners, (x, y) px.
+        params: width_range_px, min_height_px, aspect_range and max_tilt_deg.
+
+    Returns:
+        (horizontal, vertical): (K, 2) int64 index pairs into pts each, in the order of
+        ``np.triu_indices(N, 1)``; a horizontal pair (a top or bottom side) with its left corner
+        first, a vertical one (a left or right side) with its upper corner first.
+    """
     i, j = _all_pairs(len(pts))
     x, y = pts[:, 0].copy(), pts[:, 1].copy()
     d = (x.take(j) - x.take(i), y.take(j) - y.take(i))
@@ -252,51 +261,21 @@ def candidates(pts: np.ndarray, sx, sy, params: PlateParams) -> tuple[np.ndarray
     sup_v[vp[:, 0], vp[:, 1]] = vs
     right, left = _links(n, hp, hs, pts)
     down, up = _links(n, vp, vs, pts)
-    # four corners, four sides: TL -> TR, TL -> BL, TR -> BR, BL -> BR; and TL, TR, BL
-    # with BR missing
-    ra, rb = right.nonzero()
-    t, d1 = down[ra].nonzero()
-    a1, b1 = ra[t], rb[t]
-    t, c0 = (down[b1] & right[d1]).nonzero()
-    a0, b0, d0 = a1[t], b1[t], d1[t]
-    # three corners, two sides: the fourth corner completes the parallelogram
-    t, c2 = down[rb].nonzero()  # TL, TR, BR: BL missing
-    a2, b2 = ra[t], rb[t]
-    lc, ld = left.nonzero()
-    t, a3 = up[ld].nonzero()  # TL, BR, BL: TR missing
-    c3, d3 = lc[t], ld[t]
-    t, b4 = up[lc].nonzero()  # TR, BR, BL: TL missing
-    c4, d4 = lc[t], ld[t]
-    m = np.repeat(_MISSING, [len(a0), len(a1), len(a2), len(a3), len(b4)])
-    if len(m) == 0:
+    missing, corners, known = _hypotheses(right, left, down, up, sup_h, sup_v)
+    if len(missing) == 0:
         return none
-    corners = (
-        np.concatenate([a0, a1, a2, a3, b4]),
-        np.concatenate([b0, b1, b2, a3, b4]),
-        np.concatenate([c0, b1, c2, c3, c4]),
-        np.concatenate([d0, d1, c2, d3, d4]),
-    )
-    q = np.empty((len(m), 4, 2))
+    q = np.empty((len(missing), 4, 2))
     for k, at in enumerate(corners):
         q[:, k] = pts[at]
-    known = np.concatenate(
-        [
-            sup_h[a0, b0] + sup_v[b0, c0] + sup_h[d0, c0] + sup_v[a0, d0],
-            sup_h[a1, b1] + sup_v[a1, d1],
-            sup_h[a2, b2] + sup_v[b2, c2],
-            sup_h[d3, c3] + sup_v[a3, d3],
-            sup_h[d4, c4] + sup_v[b4, c4],
-        ]
-    )
-    part = (m >= 0).nonzero()[0]
-    mm = m[part]
+    part = (missing >= 0).nonzero()[0]
+    mm = missing[part]
     q[part, mm] = q[part, (mm - 1) % 4] + q[part, (mm + 1) % 4] - q[part, (mm + 2) % 4]
     ok = quads_ok(q, params)
     score = known / 4
     # the missing corner's two sides, checked for all such hypotheses at once
     part = part[ok[part]]
     if len(part):
-        mm = m[part]
+        mm = missing[part]
         p0 = np.concatenate([q[part, (mm - 1) % 4], q[part, mm]])
         p1 = np.concatenate([q[part, mm], q[part, (mm + 1) % 4]])
         s = segment_support(p0, p1, sx, sy, params, 2, 10).reshape(2, -1)
@@ -312,10 +291,74 @@ def candidates(pts: np.ndarray, sx, sy, params: PlateParams) -> tuple[np.ndarray
     return score[order], q[order]
 
 
+def _hypotheses(
+    right: np.ndarray,
+    left: np.ndarray,
+    down: np.ndarray,
+    up: np.ndarray,
+    sup_h: np.ndarray,
+    sup_v: np.ndarray,
+) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
+    """The corner quadruples the links join: four corners by four sides, and three corners by
+    two sides with the fourth missing.
+
+    Args:
+        right, left, down, up: (N, N) bool links kept each way (see :func:`fan`).
+        sup_h, sup_v: (N, N) the support of each horizontal (left to right) and vertical (top
+            to bottom) pair, 0 where there is none.
+
+    Returns:
+        (missing (M,): the corner each hypothesis lacks, -1 for none; the corners TL, TR, BR,
+        BL as four (M,) index arrays (a missing corner's is a placeholder); (M,) the summed
+        support of the sides it has).
+    """
+    # four corners, four sides: TL -> TR, TL -> BL, TR -> BR, BL -> BR; and TL, TR, BL
+    # with BR missing
+    ra, rb = right.nonzero()
+    t, d1 = down[ra].nonzero()
+    a1, b1 = ra[t], rb[t]
+    t, c0 = (down[b1] & right[d1]).nonzero()
+    a0, b0, d0 = a1[t], b1[t], d1[t]
+    # three corners, two sides: the fourth corner completes the parallelogram
+    t, c2 = down[rb].nonzero()  # TL, TR, BR: BL missing
+    a2, b2 = ra[t], rb[t]
+    lc, ld = left.nonzero()
+    t, a3 = up[ld].nonzero()  # TL, BR, BL: TR missing
+    c3, d3 = lc[t], ld[t]
+    t, b4 = up[lc].nonzero()  # TR, BR, BL: TL missing
+    c4, d4 = lc[t], ld[t]
+    missing = np.repeat(_MISSING, [len(a0), len(a1), len(a2), len(a3), len(b4)])
+    corners = (
+        np.concatenate([a0, a1, a2, a3, b4]),
+        np.concatenate([b0, b1, b2, a3, b4]),
+        np.concatenate([c0, b1, c2, c3, c4]),
+        np.concatenate([d0, d1, c2, d3, d4]),
+    )
+    known = np.concatenate(
+        [
+            sup_h[a0, b0] + sup_v[b0, c0] + sup_h[d0, c0] + sup_v[a0, d0],
+            sup_h[a1, b1] + sup_v[a1, d1],
+            sup_h[a2, b2] + sup_v[b2, c2],
+            sup_h[d3, c3] + sup_v[a3, d3],
+            sup_h[d4, c4] + sup_v[b4, c4],
+        ]
+    )
+    return missing, corners, known
+
+
 def quads_ok(q: np.ndarray, params: PlateParams) -> np.ndarray:
-    """For quads (M, 4, 2) TL, TR, BR, BL: convex and clockwise in the image (y down), of
-    plausible aspect and size, opposite sides of similar length (as a plate's are in
-    perspective). Returns (M,) bool."""
+    """Which quads could be a plate's outline.
+
+    Convex and clockwise in the image (y down), of plausible aspect and size, opposite sides of
+    similar length (as a plate's are in perspective).
+
+    Args:
+        q: (M, 4, 2) float64 quads, TL, TR, BR, BL, (x, y) px.
+        params: aspect_range, width_range_px and min_height_px.
+
+    Returns:
+        (M,) bool.
+    """
     e = q[:, _NEXT] - q
     f = e[:, _NEXT]
     convex = (e[..., 0] * f[..., 1] - e[..., 1] * f[..., 0] > 0).all(axis=1)
@@ -336,5 +379,13 @@ def quads_ok(q: np.ndarray, params: PlateParams) -> np.ndarray:
 
 
 def quad_ok(q: np.ndarray, params: PlateParams) -> bool:
-    """:func:`quads_ok` for one (4, 2) quad."""
+    """:func:`quads_ok` for one quad.
+
+    Args:
+        q: (4, 2) float64, TL, TR, BR, BL.
+        params: as :func:`quads_ok`.
+
+    Returns:
+        Whether it could be a plate's outline.
+    """
     return bool(quads_ok(q[None], params)[0])

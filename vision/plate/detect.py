@@ -1,77 +1,13 @@
 """Doorplates: find the plate in a frame, rectify it for OCR, and say when glare spoils it.
 
-The thesis (section 3.6.1, Example 3) found the rectangle of a doorplate among Harris corners.
-This module does that, precisely and safely::
+The search (the thesis's section 3.6.1, Example 3): Harris corners, rectangle hypotheses
+supported by edges, sub-pixel refinement, verification of the light face and its writing, and
+the glare check; each step lives in a module of its own, this one is the public face (the
+search, its results and the checks of what callers pass). The method is described in
+``docs/doorplates.md``.
 
-    found = detect_plate(frame, camera=THESIS_CAMERA)          # PlateDetection or NoPlate
-    if found.found and found.readable:
-        crop = rectify_plate(frame, found.corners_px, camera=THESIS_CAMERA)  # 300 x 120 grey
-    elif found.found:
-        ...  # glare: found.advice is Advice.MOVE or Advice.CHANGE_EXPOSURE
-    else:
-        ...  # found.reason says why there is none
-
-1. **Corners**: Harris corners (:mod:`vision.corners`) above an absolute and a relative
-   threshold, the strongest 200; by default the response is evaluated at every second pixel
-   from full-resolution derivatives (``harris_stride``), twice as fast and as good here,
-   since step 4 makes up the last pixel (``corner_scale`` shrinks the image itself too).
-2. **Sides**: pairs of corners whose segment could be a side of a plate (near-horizontal for
-   the top and bottom, near-vertical for the left and right, of a plausible length) and is
-   *supported by edges*: along most of its length the gradient is strong and perpendicular
-   to it, within a pixel or two. Each corner keeps a few partners each way, and of several
-   along one edge line the nearest and the farthest, so that tiles or an edge dotted with
-   corners do not swamp the search.
-3. **Rectangles**: four corners joined by four supported sides, convex, of a plausible
-   aspect ratio (mean width over mean height, 1.5-4 by default: a 0.30 x 0.12 m plate is
-   2.5 face on, about 2.2 at 30 deg yaw and more when seen from below) and size; also three
-   corners with two supported sides, the fourth corner completing the parallelogram when
-   its two sides are supported too (a corner that Harris missed, in glare or low contrast).
-   The best supported (then the largest) are refined first; a hypothesis overlapping a
-   plate already found, or repeating one turned down, is skipped; one with no writing on
-   it at all (a door handle) is turned down before refining.
-4. **Refinement**: grey-level profiles across each side; on each, the outline is the
-   outermost strong edge within a border's width beyond the strongest (so a plate with a
-   dark border is measured to the border's outside, one without to its face), unless that
-   makes the side's border much wider than the others' (a door frame or a poster next to
-   the plate); a line fitted to these points per side, with outliers rejected; adjacent
-   lines intersected, for sub-pixel corners. A fitted side less supported by edges than the
-   hypothesis's own keeps the latter. With a camera model, the points are undistorted first
-   and the lines fitted where the plate's sides are straight.
-5. **Verification and score**: every side of the outline supported by edges along most of
-   its length; the light face against the outline's dark side (a dark border, or what lies
-   beyond); writing on it (dark marks of letter height inside, clear of the outline: a door
-   handle or a blank panel has none). Score: mean support, times a contrast term, times the
-   fraction of the inside that is face or writing. The best is returned, or all of them
-   that do not overlap.
-6. **Glare** (the thesis's failure case): a stretch of a line of writing saturated over the
-   line's height and longer than a letter or two -- letters should be there and none are --
-   or, with no writing left, a plate (twice min_height_px or more) over half saturated.
-   Advice: *move* when writing is left beside it (a specular highlight moves with the
-   viewpoint), *change exposure* when all of it is washed out. A glared plate is returned
-   with ``glare=True`` and is never to be read; an over-exposed plate whose writing is
-   intact is readable and not glare.
-
-The steps live in modules of one job each; this one is the public face (the search, the
-results and the checks of what callers pass):
-
-* :mod:`vision.corners`: step 1, from the image's Sobel sums (int16, half the memory of
-  float slopes; the edge support of later steps reads them too);
-* :mod:`vision.plate_candidates`: steps 2 and 3, corners to rectangle hypotheses;
-* :mod:`vision.plate_refine`: step 4, a hypothesis to a sub-pixel outline;
-* :mod:`vision.plate_verify`: step 5, the upright crop, its measures and score, and the
-  quick look that turns blank hypotheses down;
-* :mod:`vision.plate_writing`: the writing on a crop and the glare of step 6;
-* :mod:`vision.plate_params`: :class:`PlateParams`, :class:`Advice` and
-  :class:`GlareCheck`, which all of them share (re-exported here).
-
-Only geometry and contrast are used -- no colours, no fonts, nothing of the renderer's look.
-The detector assumes a plate lighter than its border or surroundings, with dark writing, as
-in the design; it works on grey levels, so a plate of the same grey as its wall is not seen.
-
-Images: uint8 grey (H, W) or BGR (H, W, 3). Points are (x, y) pixels of the input image
-(distorted pixels for a camera frame). A plate that is not there is a :class:`NoPlate`
-result, not an exception; bad input raises :class:`vision.errors.ImageError`, bad parameters
-:class:`vision.errors.ParameterError`.
+Images: uint8 grey (H, W) or BGR (H, W, 3); points are (x, y) pixels of the input image. A plate
+that is not there is a :class:`NoPlate`, not an exception.
 """
 
 from dataclasses import dataclass, field, replace
@@ -80,6 +16,7 @@ from enum import Enum
 import cv2
 import numpy as np
 
+from vision._validate import is_whole
 from vision.camera import CameraModel
 from vision.corners import as_grey, harris_corners, sobel_sums
 from vision.errors import ImageError, ParameterError
@@ -99,11 +36,12 @@ __all__ = [
     "assess_glare",
     "detect_plate",
     "detect_plates",
+    "inside_quads",
     "rectify_plate",
 ]
 
 _NEXT = [1, 2, 3, 0]  # each corner's successor around a quad
-_EDGE_PX = 1e-3  # see _inside
+_EDGE_PX = 1e-3  # see inside_quads
 
 
 class NoPlateReason(Enum):
@@ -168,7 +106,12 @@ class NoPlate:
 
 
 def _frame(image: np.ndarray, camera: CameraModel | None) -> np.ndarray:
-    """The image as uint8 grey, checked against the camera."""
+    """The image as uint8 grey (H, W), checked, and checked against the camera.
+
+    Raises:
+        ImageError: not uint8, smaller than 16 x 16, or not of the camera's size.
+        ParameterError: a camera that is not a CameraModel.
+    """
     if isinstance(image, np.ndarray) and image.dtype != np.uint8:
         raise ImageError(
             f"image is {image.dtype}; give uint8 grey or BGR (cv2.imread gives it; or "
@@ -199,10 +142,20 @@ def _same_as(quads: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.hypot(d[..., 0], d[..., 1]).max(axis=1) <= max(3.0, 0.2 * height)
 
 
-def _inside(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Whether each point (M, 2) lies inside or on its convex, clockwise quad (M, 4, 2), as
-    ``cv2.pointPolygonTest`` says, which is asked only about points within _EDGE_PX of a
-    side (it works in float32)."""
+def inside_quads(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Whether each point lies inside or on its quad, as ``cv2.pointPolygonTest`` says.
+
+    A vectorised test of which side of each edge a point lies on; only points within 1e-3 px
+    of a side are left to ``cv2.pointPolygonTest`` itself (it works in float32, so its
+    verdict there is its own).
+
+    Args:
+        points: (M, 2) float64 (x, y) px.
+        quads: (M, 4, 2) float64 convex quads, clockwise in the image (y down), one per point.
+
+    Returns:
+        (M,) bool.
+    """
     e = quads[:, _NEXT] - quads
     v = points[:, None, :] - quads
     cross = e[..., 0] * v[..., 1] - e[..., 1] * v[..., 0]  # |e| times the distance inside
@@ -220,7 +173,7 @@ def _overlapping(quads: np.ndarray, k: np.ndarray) -> np.ndarray:
     """Which hypotheses (M, 4, 2) overlap the plate k: the centre of either inside the other."""
     many = np.broadcast_to(k, quads.shape)
     centre = np.broadcast_to(k.mean(axis=0), (len(quads), 2))
-    return _inside(quads.mean(axis=1), many) | _inside(centre, quads)
+    return inside_quads(quads.mean(axis=1), many) | inside_quads(centre, quads)
 
 
 def _corners(grey: np.ndarray, sums, params: PlateParams, scale: float = 1.0):
@@ -259,7 +212,8 @@ def _coarse_candidates(grey: np.ndarray, params: PlateParams) -> tuple[int, np.n
 
 
 def _search(image, camera, params: PlateParams) -> tuple[list[PlateDetection], NoPlate | None]:
-    """Steps 1-6 of the module: the plates found, best first, or why there is none."""
+    """Steps 1-6 of the search (``docs/doorplates.md``): the plates found, best first, or why
+    there is none."""
     if not isinstance(params, PlateParams):
         raise ParameterError(f"params is a {type(params).__name__}; give PlateParams(...)")
     grey = _frame(image, camera)
@@ -349,10 +303,22 @@ def detect_plates(
 def detect_plate(
     image: np.ndarray, *, camera: CameraModel | None = None, params: PlateParams = DEFAULT_PARAMS
 ) -> PlateDetection | NoPlate:
-    """The best plate in an image, or :class:`NoPlate` with the reason; never raises for a
-    plate that is not there.
+    """The best plate in an image, or :class:`NoPlate` with the reason.
 
-    Args, Raises: as :func:`detect_plates`.
+    Never raises for a plate that is not there.
+
+    Args:
+        image: uint8 grey (H, W) or BGR (H, W, 3), at least 16 x 16 px.
+        camera: the camera that took it, or None (see :func:`detect_plates`).
+        params: see :class:`PlateParams`.
+
+    Returns:
+        The best :class:`PlateDetection` (the first of :func:`detect_plates`), or a
+        :class:`NoPlate` saying at which stage the search ended.
+
+    Raises:
+        ImageError: an image of the wrong type, dtype or shape, or not of the camera's size.
+        ParameterError: a camera that is not a CameraModel, params that are not PlateParams.
     """
     plates, none = _search(image, camera, params)
     return plates[0] if plates else none  # type: ignore[return-value]
@@ -393,7 +359,7 @@ def rectify_plate(
             f"corners_px has shape {q.shape}; give 4 finite (x, y) points TL, TR, BR, BL"
         )
     ok = isinstance(size, tuple | list) and len(size) == 2
-    ok = ok and all(isinstance(s, int | np.integer) and not isinstance(s, bool) for s in size)
+    ok = ok and all(is_whole(s) for s in size)
     if not ok or not 8 <= min(size) <= max(size) <= 4000:
         raise ParameterError(f"size = {size!r}; give (width, height) in whole px, 8-4000")
     return warp(grey, q, (int(size[0]), int(size[1])), camera)

@@ -1,4 +1,4 @@
-"""Doorplates, step 4 of :mod:`vision.doorplate`: a rectangle hypothesis to a sub-pixel outline.
+"""Doorplates, step 4 of :mod:`vision.plate.detect`: a rectangle hypothesis to a sub-pixel outline.
 
 Grey-level profiles across each side of the hypothesis; on each, the outermost strong edge
 within a border's width beyond the strongest, unless that makes the side's border much wider
@@ -25,12 +25,27 @@ _STEP_PX = 0.5  # between samples of a profile
 
 
 def median(a: np.ndarray) -> float:
-    """The median (the upper one for an even count); np.median is slow on small arrays."""
+    """The median (the upper one for an even count); np.median is slow on small arrays.
+
+    Args:
+        a: (N,) numbers, N >= 1.
+
+    Returns:
+        The element at N // 2 of the sorted array, as a float.
+    """
     return float(np.partition(a, len(a) // 2)[len(a) // 2])
 
 
 def bilinear(grey: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Grey levels (float64) at sub-pixel points of a uint8 (H, W) image, edges clamped."""
+    """Grey levels at sub-pixel points of an image, bilinearly interpolated, edges clamped.
+
+    Args:
+        grey: uint8 (H, W) image.
+        x, y: float64 arrays of one shape, (x, y) px.
+
+    Returns:
+        float64, the shape of x.
+    """
     h, w = grey.shape
     x = np.clip(x, 0.0, w - 1.001)
     y = np.clip(y, 0.0, h - 1.001)
@@ -46,13 +61,19 @@ def bilinear(grey: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def fit_lines(p: np.ndarray, side: np.ndarray, n_sides: int = 4) -> list | None:
-    """Total-least-squares lines (point, unit direction), one per side label, outliers
-    (residuals over 3 robust sigmas) rejected in three rounds; None when a side has fewer
-    than 4 points.
+    """Total-least-squares lines, one per side label, outliers rejected.
+
+    Up to three rounds: each side's line fitted to its points kept, and the points with
+    residuals over 3 robust sigmas (from the median residual) dropped for the next.
 
     Args:
         p: (N, 2) float64 points.
         side: (N,) int labels 0 .. n_sides - 1.
+        n_sides: how many sides.
+
+    Returns:
+        One (point (2,), unit direction (2,)) per side, or None when a side has fewer than 4
+        points.
     """
     keep = np.ones(len(p), bool)
     lines: list = []
@@ -86,16 +107,32 @@ def fit_lines(p: np.ndarray, side: np.ndarray, n_sides: int = 4) -> list | None:
 
 
 def undistort(camera: CameraModel, uv: np.ndarray) -> np.ndarray:
-    """Distorted pixels (N, 2) to ideal ones."""
+    """Distorted pixels to ideal ones, by ten fixed-point steps of the lens model.
+
+    Args:
+        camera: the lens model.
+        uv: (N, 2) pixels of the image as taken.
+
+    Returns:
+        (N, 2) float64 ideal pixels.
+    """
     # ten fixed-point steps converge to far under 0.01 px for lenses like the thesis's
     xy = camera.undistort_normalised(camera.pixels_to_normalised(uv), iterations=10)
     return camera.normalised_to_pixels(xy)
 
 
 def corners_of(lines: list, camera: CameraModel | None) -> np.ndarray | None:
-    """Where the lines of the sides top, right, bottom, left meet: TL, TR, BR, BL (4, 2) in
-    the image's pixels (distorted again when there is a camera); None when two adjacent
-    sides are parallel."""
+    """Where the lines of the sides meet: the corners of the outline.
+
+    Args:
+        lines: the sides top, right, bottom, left, each (point (2,), unit direction (2,)), in
+            ideal pixels when there is a camera.
+        camera: the lens model, or None.
+
+    Returns:
+        (4, 2) float64 TL, TR, BR, BL in the image's pixels (distorted again when there is a
+        camera), or None when two adjacent sides are parallel.
+    """
     c = np.array([p for p, _ in lines])
     d = np.array([u for _, u in lines])
     prev = [3, 0, 1, 2]  # side s-1 ends where side s starts
@@ -108,8 +145,15 @@ def corners_of(lines: list, camera: CameraModel | None) -> np.ndarray | None:
 
 
 def _side_medians(v: np.ndarray, good: np.ndarray, side: np.ndarray, empty: float) -> np.ndarray:
-    """For each of the 4 sides, :func:`median` of v where good on it (``empty`` where there
-    is none); side is sorted."""
+    """For each of the 4 sides, :func:`median` of v where good on it.
+
+    Args:
+        v: (P,) values; good: (P,) bool; side: (P,) sorted side labels 0-3.
+        empty: the value for a side with none good.
+
+    Returns:
+        (4,) float64.
+    """
     count = np.bincount(side, good, 4).astype(np.intp)
     ranked = np.where(good, v, np.inf)
     ranked = ranked[np.lexsort((ranked, side))]
@@ -144,7 +188,7 @@ def _profiles(grey: np.ndarray, q: np.ndarray, lengths: np.ndarray, t: np.ndarra
 def refine(
     grey: np.ndarray, q: np.ndarray, sx, sy, params: PlateParams, camera: CameraModel | None
 ) -> np.ndarray | None:
-    """The sub-pixel outline of a hypothesis (step 4 of :mod:`vision.doorplate`).
+    """The sub-pixel outline of a hypothesis (step 4 of :mod:`vision.plate.detect`).
 
     Args:
         grey: uint8 (H, W) image.
@@ -161,8 +205,49 @@ def refine(
     height = (lengths[1] + lengths[3]) / 2
     reach = min(max(0.25 * height, 3.0), 20.0)
     border = max(2.0, params.border_frac * height)
+    t = np.arange(-reach, reach + _STEP_PX / 2, _STEP_PX)  # along the outward normal
+    pts, side = _outline_points(grey, q, lengths, t, border, params)
+    if camera is not None:
+        pts = undistort(camera, pts)
+    lines = fit_lines(pts, side)
+    if lines is None:
+        return None
+    refined = corners_of(lines, camera)
+    if refined is None:
+        return None
+    refined = _keep_supported_sides(refined, q, lines, sx, sy, params, camera)
+    if refined is None or not np.isfinite(refined).all():
+        return None
+    if np.abs(refined - q).max() > reach + border + 3:
+        return None
+    return refined
+
+
+def _outline_points(
+    grey: np.ndarray,
+    q: np.ndarray,
+    lengths: np.ndarray,
+    t: np.ndarray,
+    border: float,
+    params: PlateParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where each profile across the sides crosses the outline, sub-pixel.
+
+    On each profile, the outermost strong edge within ``border`` beyond the strongest; on a
+    side whose border comes out much wider than the others', the edge nearest the others'
+    width instead (or that width itself, with no edge near it).
+
+    Args:
+        grey: uint8 (H, W) image.
+        q: (4, 2) the hypothesis; lengths: (4,) its sides' lengths, px.
+        t: (T,) where the profiles are sampled along the outward normal, px, _STEP_PX apart.
+        border: the widest border between face and outline, px.
+        params: edge_min.
+
+    Returns:
+        (points (P, 2) float64 in the image's pixels, their side labels (P,) 0-3, sorted).
+    """
     step = _STEP_PX
-    t = np.arange(-reach, reach + step / 2, step)  # along the outward normal
     last = len(t) - 1
     prof, side, base, out = _profiles(grey, q, lengths, t)
     deriv = np.zeros_like(prof)
@@ -206,27 +291,39 @@ def refine(
     te = t[i] + np.clip(sub, -0.5, 0.5) * step
     ex = extrapolate[rows]
     te[ex] = t[strongest[rows][ex]] + width
-    pts = base[rows] + te[:, None] * out[rows]
-    if camera is not None:
-        pts = undistort(camera, pts)
-    lines = fit_lines(pts, side[rows])
-    if lines is None:
-        return None
-    refined = corners_of(lines, camera)
-    if refined is None:
-        return None
-    # a fitted side less supported by edges than the hypothesis's own keeps the latter
+    return base[rows] + te[:, None] * out[rows], side[rows]
+
+
+def _keep_supported_sides(
+    refined: np.ndarray,
+    q: np.ndarray,
+    lines: list,
+    sx: np.ndarray,
+    sy: np.ndarray,
+    params: PlateParams,
+    camera: CameraModel | None,
+) -> np.ndarray | None:
+    """The refined corners, with a fitted side less supported by edges than the hypothesis's
+    own put back where the hypothesis had it.
+
+    Args:
+        refined, q: (4, 2) the refined outline and the hypothesis.
+        lines: the fitted sides (point, unit direction), top, right, bottom, left; the sides
+            put back are replaced in it.
+        sx, sy: int16 (H, W) Sobel sums.
+        params: the edge support parameters.
+        camera: the lens model, or None.
+
+    Returns:
+        (4, 2) corners, or None when two adjacent sides come out parallel.
+    """
     both = np.concatenate([refined, q])
     support = segment_support(both, both[[1, 2, 3, 0, 5, 6, 7, 4]], sx, sy, params, 1, 24)
     worse = np.flatnonzero(support[4:] > support[:4] + 0.1)
-    if len(worse):
-        ideal = q if camera is None else undistort(camera, q)
-        for k in worse:
-            d = ideal[(k + 1) % 4] - ideal[k]
-            lines[k] = (ideal[k], d / max(float(np.hypot(*d)), 1e-9))
-        refined = corners_of(lines, camera)
-    if refined is None or not np.isfinite(refined).all():
-        return None
-    if np.abs(refined - q).max() > reach + border + 3:
-        return None
-    return refined
+    if not len(worse):
+        return refined
+    ideal = q if camera is None else undistort(camera, q)
+    for k in worse:
+        d = ideal[(k + 1) % 4] - ideal[k]
+        lines[k] = (ideal[k], d / max(float(np.hypot(*d)), 1e-9))
+    return corners_of(lines, camera)

@@ -1,50 +1,11 @@
 """The camera's lateral offset from the corridor's centre line, from its four long corners.
 
-In the corridor frame C (x along the corridor, y left, z up, origin at the camera), a line along
-the corridor at (y, z) is seen at the angle alpha = atan2(z, y) about the corridor axis,
-whatever its distance: the plane through it and the camera contains the x axis. The corridor's
-four long corners, where the floor and the ceiling meet the left and right walls, lie at::
-
-    floor-left (W/2 - o, -h)      floor-right (-W/2 - o, -h)
-    ceiling-left (W/2 - o, H - h) ceiling-right (-W/2 - o, H - h)
-
-for a camera at offset o (left positive) and height h, in a corridor W wide and H high. With the
-two floor corners alone this is the rule "each floor-wall line's slope gives the distance to its
-wall": d = h / tan(-alpha), and o = (d_right - d_left) / 2.
-
-:func:`estimate_offset`:
-
-1. Search: for offsets o on a 2 cm grid, the four predicted corner angles collect evidence from
-   the lines along the corridor within a 0.5-degree kernel. Each corner counts its best line
-   only (the two edges of a seam are one piece of evidence), a line counts its length up to
-   60 px (a line is evidence of a corner or it is not), and the floor's corners count twice as
-   much as the ceiling's: the camera height above the floor is known exactly, and ceilings carry
-   long lines parallel to the corridor (tile seams, light strips).
-
-   Lines along the corridor alone cannot tell a corner from a line parallel to it on the wall:
-   a skirting board's top is the floor corner of a corridor 8 cm less deep, a door's top the
-   ceiling corner of a lower one. Two more kinds of evidence help:
-
-   - The feet of the vertical edges, as half a line each (the best one per floor corner),
-     within the kernel widened by how far the foot's angle moves when the foot is traced a
-     few pixels short or long: door edges stand on the floor, so the foot of one on a side
-     wall lies on that wall's floor corner, below its skirting board.
-   - A line on the floor beside a wall (less than 15 cm from it) takes a third of its evidence
-     off that wall's floor corner: a line there is more likely the floor corner itself, with
-     the skirting board's top the line above it. A preference, not a proof: the line above
-     stays a rival (step 4).
-2. Each corner's line is the longest within 0.8 degrees of where that corner should be.
-3. Least squares of alpha_k = corner_k(o) + delta, with delta a rotation about the corridor axis
-   that the frame fit left, its prior N(0, sd^2) from that fit; Gauss-Newton from the search's
-   offset. Corners that disagree beyond 3 standard deviations are dropped, the least trusted
-   first (ceiling before floor), and the fit repeated.
-4. The standard deviation is the fit's, scaled by sqrt(chi^2 / dof) when that exceeds 1, and
-   at least half the distance to any other offset the search scored nearly as well (one corner
-   line alone cannot tell a corner from a seam or a skirting board parallel to it, so it needs
-   a clear lead over its rivals: twice their score, against 1.25 times for several corners;
-   two ceiling corners count as one floor corner, as in the search).
-   When another peak of the search, more than 8 cm away, scores at least 0.8 times the best,
-   the lines cannot tell which is the corridor's corner: no offset, and the problem says so.
+A line along the corridor at (y, z) in the corridor frame is seen at the angle atan2(z, y) about
+the corridor axis, whatever its distance; the four corners where floor and ceiling meet the
+walls give four such angles for each offset. :func:`estimate_offset` searches a grid of offsets
+for the one the lines (and the door edges' feet) support, fits it by least squares with a
+rotation about the axis, and says when rival offsets fit about as well. The method is described
+in ``docs/positioning.md``.
 """
 
 import math
@@ -53,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from vision.positioning.lines import Segment
-from vision.positioning.vanishing import ALONG, FrameFit, PlaneLines
+from vision.positioning.planes import PlaneLines
+from vision.positioning.vanishing import ALONG, FrameFit
 
 __all__ = ["CORNERS", "Corner", "OffsetFit", "estimate_offset"]
 
@@ -89,7 +51,14 @@ class Corner:
 
 @dataclass(frozen=True)
 class OffsetFit:
-    """The offset (m, left positive) and its standard deviation, or None and why."""
+    """The result of :func:`estimate_offset`.
+
+    Attributes:
+        offset_m: the camera's offset from the centre line, m, left positive; None when none.
+        sd_m: its standard deviation, m; None with it.
+        corners: the corners the fit rests on.
+        problem: why there is no offset, in words; None with one.
+    """
 
     offset_m: float | None
     sd_m: float | None
@@ -98,6 +67,18 @@ class OffsetFit:
 
 
 def _wrap(a):
+    """Angles wrapped into [-pi, pi): ``(a + pi) % (2 pi) - pi``, so pi itself becomes -pi.
+
+    ``navigation.geometry.wrap_angle`` wraps into (-pi, pi] instead; vision may not import
+    navigation, so this one stays, with its own convention (the offset's results depend on it
+    only for differences of exactly pi).
+
+    Args:
+        a: a float or a float64 array of angles, rad.
+
+    Returns:
+        The same shape, each angle in [-pi, pi).
+    """
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
@@ -110,7 +91,19 @@ def _corner_angles(W: float, H: float, h: float, o) -> np.ndarray:
 
 
 def along_angles(lines: PlaneLines, M: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Angle about the corridor axis, atan2(z, y) in C, of the lines idx along the corridor."""
+    """The angles about the corridor axis of lines along the corridor.
+
+    A line along the corridor at (y, z) in the corridor frame C is seen at atan2(z, y), whatever
+    its distance; the sign of its plane's normal is settled by the side its midpoint lies on.
+
+    Args:
+        lines: the image's lines.
+        M: (3, 3) the corridor's frame R_cam_C.
+        idx: (L,) indices of the lines along the corridor.
+
+    Returns:
+        (L,) float64 angles, rad, in (-pi, pi]; negative below the horizon.
+    """
     nC = lines.normal[idx] @ M
     mC = lines.mid[idx] @ M
     yz = np.stack([nC[:, 2], -nC[:, 1]], axis=1)  # the line's (y, z) up to sign
@@ -130,7 +123,19 @@ def _ties(score: np.ndarray, best: int) -> np.ndarray:
 
 
 def _fit(W, H, h, ks, a_meas, sg, o, sd_rot):
-    """Step 3 for the corners ks: (o, sd of o, chi^2, normalised residuals)."""
+    """Step 3 for the corners ks: Gauss-Newton on (offset, rotation about the axis).
+
+    Args:
+        W, H, h: the corridor's width and height and the camera's height, m.
+        ks: (K,) the corners (indices into CORNERS); a_meas, sg: (K,) their lines' angles and
+            standard deviations, rad.
+        o: the offset to start from, m.
+        sd_rot: the prior standard deviation of the rotation about the axis, rad.
+
+    Returns:
+        (offset m, its standard deviation m, chi^2, (K,) residuals over their standard
+        deviations).
+    """
     z = np.array([-h, -h, H - h, H - h])[ks]
     side = np.array([W / 2, -W / 2, W / 2, -W / 2])[ks]
     wt = 1.0 / (sg * sg)
@@ -203,7 +208,7 @@ def estimate_offset(
     feet: np.ndarray | None = None,
     foot_sd_rad: float = 0.005,
 ) -> OffsetFit:
-    """The camera's offset from the centre line (the method in the module docstring).
+    """The camera's offset from the centre line (the method in ``docs/positioning.md``).
 
     Args:
         lines: the image's lines.
@@ -214,6 +219,11 @@ def estimate_offset(
             inside the image, or None.
         foot_sd_rad: how far a foot may be off along its edge, as an angle from the camera
             (rad): a few pixels over the focal length.
+
+    Returns:
+        The offset (m, left positive) and its standard deviation with the corners it rests on,
+        or no offset and the problem in words (no lines along the corridor, rival offsets
+        that fit about as well, no corner found, a fit outside the corridor).
     """
     W, H, h = width_m, height_m, camera_height_m
     idx = np.nonzero(fit.family == ALONG)[0]
@@ -224,6 +234,67 @@ def estimate_offset(
     alpha = along_angles(lines, fit.M, idx)
     w = lines.length[idx]
     grid = np.arange(-W / 2 + 0.05, W / 2 - 0.05 + 1e-9, _GRID_M)
+    score = _search(alpha, w, grid, (W, H, h), fit.M, feet, foot_sd_rad)
+    best_g = int(np.argmax(score))
+    o = float(grid[best_g])
+    ties = _ties(score, best_g)
+    if len(ties):
+        others = ", ".join(f"{grid[t]:+.2f}" for t in ties)
+        return OffsetFit(
+            None,
+            None,
+            (),
+            f"lines parallel to the corridor's corners fit offsets {o:+.2f} m and {others} m "
+            "about as well: cannot tell which are its corners, no offset",
+        )
+    picked = _corner_lines(lines, fit, idx, alpha, _corner_angles(W, H, h, o)[0])
+    if not picked:
+        return OffsetFit(None, None, (), "no floor or ceiling corner of the corridor: no offset")
+    which = np.array([p[0] for p in picked])
+    measured = np.array([p[2] for p in picked])
+    sd = np.array([p[3] for p in picked])
+    sd_rot = max(math.sqrt(fit.cov[0, 0]) if fit.cov is not None else 0.01, 3e-4)
+    o, sd_o, keep = _robust_fit((W, H, h), which, measured, sd, o, sd_rot)
+    if not abs(o) < W / 2:
+        return OffsetFit(None, None, (), f"the offset fit left the corridor ({o:.2f} m)")
+    lead = 0.5 if _WEIGHT[which[keep]].sum() <= 1.0 else 0.8  # one floor corner's worth, or more
+    rivals = (np.abs(grid - grid[best_g]) > _RIVAL_M) & (score > lead * score[best_g])
+    if rivals.any():
+        sd_o = max(sd_o, float(np.abs(grid[rivals] - o).max()) / 2)
+    y = np.array([W / 2, -W / 2, W / 2, -W / 2]) - o
+    z = np.array([-h, -h, H - h, H - h])
+    corners = []
+    for i in keep:
+        k, line = picked[i][0], picked[i][1]
+        segment = Segment(*map(float, lines.image[line]))
+        corners.append(Corner(CORNERS[k], float(y[k]), float(z[k]), segment))
+    return OffsetFit(float(o), float(sd_o), tuple(corners), None)
+
+
+def _search(
+    alpha: np.ndarray,
+    w: np.ndarray,
+    grid: np.ndarray,
+    corridor: tuple[float, float, float],
+    M: np.ndarray,
+    feet: np.ndarray | None,
+    foot_sd_rad: float,
+) -> np.ndarray:
+    """Step 1: the evidence for each offset of the grid.
+
+    Args:
+        alpha: (L,) the angles about the corridor axis of the lines along the corridor, rad.
+        w: (L,) their lengths, px.
+        grid: (G,) the offsets looked at, m.
+        corridor: (W, H, h), the corridor's width and height and the camera's height, m.
+        M: (3, 3) the corridor's frame R_cam_C.
+        feet: (K, 3) rays through the door edges' feet (camera frame), or None.
+        foot_sd_rad: how far a foot may be off along its edge, rad.
+
+    Returns:
+        (G,) float64 scores.
+    """
+    W, H, h = corridor
     predicted = _corner_angles(W, H, h, grid)  # (G, 4)
     score = np.zeros(len(grid))
     # a line below the horizon can only be a floor corner, one above it a ceiling corner
@@ -239,22 +310,28 @@ def estimate_offset(
         if floor:
             score -= _BESIDE_SHARE * _beside(a, wk, W, h, grid, kernel) @ _WEIGHT[ks]
     if feet is not None and len(feet):
-        foot = _foot_evidence(feet, fit.M, predicted[:, :2], foot_sd_rad)
+        foot = _foot_evidence(feet, M, predicted[:, :2], foot_sd_rad)
         score += _FOOT_PX * (foot @ _WEIGHT[:2])
-    best_g = int(np.argmax(score))
-    o = float(grid[best_g])
-    ties = _ties(score, best_g)
-    if len(ties):
-        others = ", ".join(f"{grid[t]:+.2f}" for t in ties)
-        return OffsetFit(
-            None,
-            None,
-            (),
-            f"lines parallel to the corridor's corners fit offsets {o:+.2f} m and {others} m "
-            "about as well: cannot tell which are its corners, no offset",
-        )
-    near_corner = np.abs(_wrap(alpha[None, :] - _corner_angles(W, H, h, o)[0][:, None]))
-    picked = []  # (corner, line index, alpha, sd)
+    return score
+
+
+def _corner_lines(
+    lines: PlaneLines, fit: FrameFit, idx: np.ndarray, alpha: np.ndarray, corner_rad: np.ndarray
+) -> list[tuple[int, int, float, float]]:
+    """Step 2: each corner's line, the longest within _CORNER_RAD of where the corner should be.
+
+    Args:
+        lines: the image's lines.
+        fit: their frame (its scale widens the lines' standard deviations).
+        idx: (L,) indices of the lines along the corridor; alpha: (L,) their angles, rad.
+        corner_rad: (4,) the corners' angles at the search's offset, rad.
+
+    Returns:
+        (corner, line index, its angle (rad), its standard deviation (rad)) per corner found.
+    """
+    w = lines.length[idx]
+    near_corner = np.abs(_wrap(alpha[None, :] - corner_rad[:, None]))
+    picked = []
     for k in range(len(CORNERS)):
         near = np.nonzero(near_corner[k] < _CORNER_RAD)[0]
         if len(near):
@@ -262,30 +339,36 @@ def estimate_offset(
             # a line's angle about the corridor axis is about as good as its direction
             sd = math.sqrt(float(lines.var[idx[best]])) * max(fit.scale, 1.0)
             picked.append((k, int(idx[best]), float(alpha[best]), sd))
-    if not picked:
-        return OffsetFit(None, None, (), "no floor or ceiling corner of the corridor: no offset")
-    ks = np.array([p[0] for p in picked])
-    a_meas = np.array([p[2] for p in picked])
-    sg = np.array([p[3] for p in picked])
-    sd_rot = max(math.sqrt(fit.cov[0, 0]) if fit.cov is not None else 0.01, 3e-4)
-    keep = np.arange(len(picked))
+    return picked
+
+
+def _robust_fit(
+    corridor: tuple[float, float, float],
+    which: np.ndarray,
+    measured: np.ndarray,
+    sd: np.ndarray,
+    o: float,
+    sd_rot: float,
+) -> tuple[float, float, np.ndarray]:
+    """Step 3: the least-squares offset, dropping corners that disagree beyond 3 standard
+    deviations, the least trusted first (ceiling before floor, then the furthest off).
+
+    Args:
+        corridor: (W, H, h), m.
+        which: (K,) the corners found (indices into CORNERS); measured, sd: (K,) their lines'
+            angles and standard deviations, rad.
+        o: the search's offset, m, where the fit starts.
+        sd_rot: the standard deviation of the frame's rotation about the corridor axis, rad.
+
+    Returns:
+        (offset m, its standard deviation m, the indices into ``which`` of the corners kept).
+    """
+    W, H, h = corridor
+    keep = np.arange(len(which))
     while True:
-        o, sd_o, chi2, res = _fit(W, H, h, ks[keep], a_meas[keep], sg[keep], o, sd_rot)
+        o, sd_o, chi2, res = _fit(W, H, h, which[keep], measured[keep], sd[keep], o, sd_rot)
         if len(keep) < 2 or chi2 <= 9.0 * (len(keep) - 1):
             break
-        trust = _WEIGHT[ks[keep]] - 1e-3 * np.abs(res)  # ceiling first, then the furthest off
+        trust = _WEIGHT[which[keep]] - 1e-3 * np.abs(res)  # ceiling first, then the furthest off
         keep = np.delete(keep, int(np.argmin(trust)))
-    if not abs(o) < W / 2:
-        return OffsetFit(None, None, (), f"the offset fit left the corridor ({o:.2f} m)")
-    lead = 0.5 if _WEIGHT[ks[keep]].sum() <= 1.0 else 0.8  # one floor corner's worth, or more
-    rivals = (np.abs(grid - grid[best_g]) > _RIVAL_M) & (score > lead * score[best_g])
-    if rivals.any():
-        sd_o = max(sd_o, float(np.abs(grid[rivals] - o).max()) / 2)
-    y = np.array([W / 2, -W / 2, W / 2, -W / 2]) - o
-    z = np.array([-h, -h, H - h, H - h])
-    corners = []
-    for i in keep:
-        k, line = picked[i][0], picked[i][1]
-        segment = Segment(*map(float, lines.image[line]))
-        corners.append(Corner(CORNERS[k], float(y[k]), float(z[k]), segment))
-    return OffsetFit(float(o), float(sd_o), tuple(corners), None)
+    return o, sd_o, keep
