@@ -1,4 +1,10 @@
-"""What the command-line modules share: argument types, progress bars, JSON output.
+"""What the command-line modules share: argument types, progress bars, output, camera files.
+
+Every command module imports only the standard library, this module and
+:mod:`navigation.errors` at module level, so that ``mailbot --help`` starts at once; the
+library (NumPy, OpenCV, SciPy, ...) is imported inside the handler that needs it. This module
+keeps that rule too: :func:`progress_bar` and :func:`load_camera` import their heavy parts when
+they are called.
 
 Argument types turn a bad value into argparse's usage error (exit code 2) at parse time, naming
 the value, instead of a library error later::
@@ -6,6 +12,10 @@ the value, instead of a library error later::
     parser.add_argument("--frames", type=whole(1, "give at least 1 frame"))
     parser.add_argument("--workers", type=WORKERS, default=None)
     parser.add_argument("--distance-m", type=positive)
+
+A handler ends with :func:`emit`: the result as JSON with ``--json``, else a line for people::
+
+    emit(result, json=args.json, line=f"wrote {result['images']} images to {args.out}")
 """
 
 import argparse
@@ -13,13 +23,36 @@ import json
 import math
 import sys
 from collections.abc import Callable, Iterable
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["SEED", "WORKERS", "positive", "print_json", "progress_bar", "whole"]
+if TYPE_CHECKING:
+    from vision.camera import CameraModel
+
+__all__ = [
+    "SEED",
+    "WORKERS",
+    "emit",
+    "load_camera",
+    "positive",
+    "print_json",
+    "progress_bar",
+    "whole",
+]
 
 
 def whole(least: int, words: str) -> Callable[[str], int]:
-    """An argparse type: a whole number of at least ``least``, else ``words`` in the error."""
+    """An argparse type: a whole number of at least ``least``.
+
+    Args:
+        least: the smallest value accepted.
+        words: what to do instead, shown after the offending value (``"0: use at least 1
+            worker"``).
+
+    Returns:
+        A function str -> int that raises :class:`argparse.ArgumentTypeError`, which argparse
+        turns into a usage error (exit code 2).
+    """
 
     def parse(text: str) -> int:
         try:
@@ -34,7 +67,11 @@ def whole(least: int, words: str) -> Callable[[str], int]:
 
 
 def positive(text: str) -> float:
-    """An argparse type: a positive finite number."""
+    """An argparse type: a positive finite number.
+
+    Raises:
+        argparse.ArgumentTypeError: not a number, or zero, negative, infinite or NaN.
+    """
     try:
         value = float(text)
     except ValueError:
@@ -62,3 +99,33 @@ def progress_bar(desc: str, unit: str = "img"):
 def print_json(data: Any) -> None:
     """Write one JSON document to stdout."""
     sys.stdout.write(json.dumps(data, indent=2) + "\n")
+
+
+def emit(result: Any, *, json: bool, line: str | Callable[[], str]) -> None:
+    """A command's output: ``result`` as one JSON document, or its text for people.
+
+    Args:
+        result: what ``--json`` prints (JSON-serialisable), or a function that makes it (JSON
+            data is never callable), so that nothing is read or formatted for nobody.
+        json: print ``result`` as JSON (the command's ``--json`` flag).
+        line: the text printed without ``--json`` (one line or several), or a function that
+            makes it.
+    """
+    if json:
+        print_json(result() if callable(result) else result)
+    else:
+        print(line() if callable(line) else line)
+
+
+def load_camera(path: Path) -> "CameraModel":
+    """A camera file: JSON (``mailbot calibrate``'s camera.json) or OpenCV YAML/XML.
+
+    Raises:
+        CameraModelError: for a missing or unusable file.
+    """
+    from vision.camera import CameraModel  # OpenCV: only for the commands that read a camera
+
+    path = Path(path)
+    if path.suffix.lower() in (".yml", ".yaml", ".xml"):
+        return CameraModel.load_opencv_yaml(path)
+    return CameraModel.load_json(path)
