@@ -1,12 +1,25 @@
 """The ``mailbot`` command: one subcommand group per capability.
 
-Each group lives in its own module (``cli_texture``, ``cli_sim``) that adds its parsers and
-handlers; this module parses, loads the configuration, dispatches, and turns the packages' errors
-into one ``error: ...`` line on stderr and a non-zero exit code (a traceback only with
-``--debug``).
+Which module holds which command (each adds its parsers and handlers with ``add_parsers``):
 
-Exit codes: 0 success, 1 an error in the input or the environment, 2 a usage error, 130
-interrupted.
+* :mod:`navigation.cli.texture`: ``texture report``, ``texture train``, ``texture classify``.
+* :mod:`navigation.cli.datasets`: ``sim dataset``.
+* :mod:`navigation.cli.base`: ``base sim``, ``base status``, ``base drive``, ``base replay``.
+* :mod:`navigation.cli.camera`: ``calibrate``, ``measure``.
+* :mod:`navigation.cli.evaluate`: ``eval positioning``, ``eval doorplates``.
+* :mod:`navigation.cli.read`: ``read``.
+* :mod:`navigation.cli.simulate`: ``mission diagram``, ``simulate``.
+* this module: ``config``; and what every command shares: it parses, loads the configuration,
+  dispatches, and turns the packages' errors into one ``error: ...`` line on stderr and a
+  non-zero exit code (a traceback only with ``--debug``).
+* :mod:`navigation.cli._common`: the argument types, :func:`~navigation.cli._common.emit`,
+  progress bars and camera files the commands share.
+
+The command starts at once: no module of :mod:`navigation.cli` imports the library at module
+level, and the configuration is loaded only once argparse is done (``--help`` exits there).
+
+Exit codes: 0 success, 1 an error in the input or the environment, 2 a usage error, 3 a
+simulated mission that did not deliver (``simulate``), 130 interrupted.
 """
 
 import argparse
@@ -16,43 +29,56 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from mbase_driver.errors import MBaseError
 from navigation.cli import base, camera, datasets, evaluate, read, simulate
 from navigation.cli import texture as texture_cmd
-from navigation.config import default_toml, load_config
 from navigation.errors import NavigationError
-from texture.errors import TextureError
-from vision.errors import VisionError
 
 __all__ = ["build_parser", "main"]
 
-_HANDLED = (TextureError, VisionError, NavigationError, MBaseError, OSError, ValueError)
+# The packages' base errors, by module: looked up in sys.modules when an error arrives, since
+# importing them up front would import the packages (OpenCV, SciPy, pyserial) for every
+# command, and an error of a package can only be raised once that package is imported.
+_PACKAGE_ERRORS = (
+    ("texture.errors", "TextureError"),
+    ("vision.errors", "VisionError"),
+    ("mbase_driver.errors", "MBaseError"),
+)
+
+_PLAIN_OS_ERRORS = (
+    OSError,
+    FileNotFoundError,
+    PermissionError,
+    IsADirectoryError,
+    NotADirectoryError,
+)
+
+
+def _handled() -> tuple[type[BaseException], ...]:
+    """The errors that end in an ``error: ...`` line: the packages' (those imported so far),
+    and the standard ones a bad input raises."""
+    loaded = tuple(
+        getattr(sys.modules[module], name)
+        for module, name in _PACKAGE_ERRORS
+        if module in sys.modules
+    )
+    return (*loaded, NavigationError, OSError, ValueError)
 
 
 def _message(err: BaseException) -> str:
-    if (
-        isinstance(err, OSError)
-        and err.filename
-        and err.strerror
-        and type(err)
-        in (
-            OSError,
-            FileNotFoundError,
-            PermissionError,
-            IsADirectoryError,
-            NotADirectoryError,
-        )
-    ):
+    if isinstance(err, OSError) and err.filename and err.strerror and type(err) in _PLAIN_OS_ERRORS:
         return f"{err.filename}: {err.strerror.lower()}; check the path and its permissions"
     return str(err)
 
 
 def _config_show(args: argparse.Namespace) -> int:
+    from navigation.config import default_toml
+
     sys.stdout.write(default_toml())
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command (building it imports no library)."""
     parser = argparse.ArgumentParser(
         prog="mailbot",
         description="Autonomous office mail-delivery robot: texture, vision, driver, mission.",
@@ -90,12 +116,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     level = logging.DEBUG if args.debug else logging.INFO if args.verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
+        # after parsing: the configuration imports the mission's parameters
+        from navigation.config import load_config
+
         args.config_data = load_config(args.config)
         return int(args.handler(args) or 0)
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
-    except _HANDLED as err:
+    except _handled() as err:  # evaluated when an error arrives, with the packages loaded by then
         if args.debug:
             raise
         print(f"error: {_message(err)}", file=sys.stderr)
