@@ -207,7 +207,7 @@ def test_square_size_must_be_positive(capsys, tmp_path, boards):
     with pytest.raises(SystemExit) as stop:
         main(["calibrate", str(boards[0]), "--square-mm", "-25", "--out", str(tmp_path)])
     assert stop.value.code == 2
-    assert "must be a positive number" in capsys.readouterr().err
+    assert "use a positive number" in capsys.readouterr().err
 
 
 # --- measure ------------------------------------------------------------------------------
@@ -334,7 +334,7 @@ def test_measure_image_that_does_not_open(capsys, scene):
     [
         ("--points", ["1;2", "3,4"], "write it as X,Y in pixels"),
         ("--points", ["nan,2", "3,4"], "coordinates must be finite"),
-        ("--distance-m", ["-1"], "must be a positive number"),
+        ("--distance-m", ["-1"], "use a positive number"),
         ("--distance-m", ["far"], "is not a number"),
     ],
 )

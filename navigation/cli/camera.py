@@ -2,7 +2,7 @@
 
 ``calibrate IMAGES... --pattern 9x6 --square-mm 25 --out DIR`` finds the chessboard in every
 image, calibrates (Zhang), verifies on the board and writes DIR/camera.json, camera.yml,
-report.md and the figures (:mod:`navigation.calibration_report`). A view without a usable board is
+report.md and the figures (:mod:`navigation.report.calibration`). A view without a usable board is
 left out with the reason; an image that does not open is an error.
 
 ``measure IMAGE --camera FILE --distance-m Z --points X1,Y1 X2,Y2`` prints the real distance
@@ -14,33 +14,22 @@ between the two taken.
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from navigation.cli._common import emit, load_camera, positive, progress_bar
 
-from navigation.cli._common import print_json, progress_bar
-from navigation.io import read_image
-from navigation.report.calibration import write_calibration_report
-from vision.calibration import ChessboardPattern, calibrate, detect_corners, verify
-from vision.camera import CameraModel
-from vision.errors import CameraModelError, ImageError
-from vision.units import measure_between
+if TYPE_CHECKING:
+    from vision.calibration import Calibration, Verification
 
-__all__ = ["add_parsers", "load_camera"]
-
-
-def load_camera(path: Path) -> CameraModel:
-    """A camera file: JSON (``mailbot calibrate``'s camera.json) or OpenCV YAML/XML.
-
-    Raises:
-        CameraModelError: for a missing or unusable file.
-    """
-    path = Path(path)
-    if path.suffix.lower() in (".yml", ".yaml", ".xml"):
-        return CameraModel.load_opencv_yaml(path)
-    return CameraModel.load_json(path)
+__all__ = ["add_parsers"]
 
 
 def _calibrate(args: argparse.Namespace) -> int:
+    from navigation.io import read_image
+    from navigation.report.calibration import write_calibration_report
+    from vision.calibration import ChessboardPattern, calibrate, detect_corners, verify
+    from vision.errors import ImageError
+
     pattern = ChessboardPattern.parse(args.pattern, args.square_mm / 1000.0)
     detections = []
     for path in progress_bar("corners")(args.images, len(args.images)):
@@ -52,47 +41,60 @@ def _calibrate(args: argparse.Namespace) -> int:
     cal = calibrate(detections, pattern, [str(p) for p in args.images], fix_k3=args.fix_k3)
     check = verify(cal)
     written = write_calibration_report(args.out, cal, check)
-    cam, std = cal.camera, cal.std
-    if args.json:
-        print_json(
-            {
-                "out": str(args.out),
-                "camera": str(Path(args.out) / "camera.json"),
-                "views_used": len(cal.used_views),
-                "views_total": len(cal.views),
-                **{k: getattr(cam, k) for k in ("fx", "fy", "cx", "cy", "skew")},
-                "dist": dict(zip(("k1", "k2", "p1", "p2", "k3"), cam.dist, strict=True)),
-                "std": std.to_dict(),
-                "rms_px": cal.rms_px,
-                "rejected": {v.name: v.reason for v in cal.views if not v.used},
-                "verification": {
-                    k: v for k, v in check.to_dict().items() if k not in ("views", "method")
-                },
-                "files": [p.name for p in written],
-            }
-        )
-    else:
-        k1, k2, p1, p2, k3 = cam.dist
-        print(
-            f"calibrated from {len(cal.used_views)} of {len(cal.views)} views: "
-            f"fx {cam.fx:.2f} ± {std.fx:.2f}, fy {cam.fy:.2f} ± {std.fy:.2f}, "
-            f"cx {cam.cx:.2f} ± {std.cx:.2f}, cy {cam.cy:.2f} ± {std.cy:.2f} px; "
-            f"k1 {k1:.5f}, k2 {k2:.5f}, p1 {p1:.5f}, p2 {p2:.5f}, k3 {k3:.5f}; "
-            f"RMS {cal.rms_px:.3f} px"
-        )
-        print(
-            f"board check: adjacent corners {check.adjacent_rms_mm:.3f} mm RMS "
-            f"(max {check.adjacent_max_mm:.3f}), diagonals max {check.diagonal_max_mm:.3f} mm, "
-            f"plane residual {check.plane_rms_mm:.3f} mm RMS"
-        )
-        for v in cal.views:
-            if not v.used:
-                print(f"not used: {v.name}: {v.reason}")
-        print(f"report: {Path(args.out) / 'report.md'}")
+    emit(
+        lambda: _calibration_summary(cal, check, written, args.out),
+        json=args.json,
+        line=lambda: _calibration_text(cal, check, args.out),
+    )
     return 0
 
 
+def _calibration_summary(
+    cal: "Calibration", check: "Verification", written: list[Path], out: Path
+) -> dict:
+    """``calibrate --json``: the camera, its standard errors, the board check, the files."""
+    cam, std = cal.camera, cal.std
+    return {
+        "out": str(out),
+        "camera": str(Path(out) / "camera.json"),
+        "views_used": len(cal.used_views),
+        "views_total": len(cal.views),
+        **{k: getattr(cam, k) for k in ("fx", "fy", "cx", "cy", "skew")},
+        "dist": dict(zip(("k1", "k2", "p1", "p2", "k3"), cam.dist, strict=True)),
+        "std": std.to_dict(),
+        "rms_px": cal.rms_px,
+        "rejected": {v.name: v.reason for v in cal.views if not v.used},
+        "verification": {k: v for k, v in check.to_dict().items() if k not in ("views", "method")},
+        "files": [p.name for p in written],
+    }
+
+
+def _calibration_text(cal: "Calibration", check: "Verification", out: Path) -> str:
+    """``calibrate``'s lines: the camera, the board check, the views left out, the report."""
+    cam, std = cal.camera, cal.std
+    k1, k2, p1, p2, k3 = cam.dist
+    lines = [
+        f"calibrated from {len(cal.used_views)} of {len(cal.views)} views: "
+        f"fx {cam.fx:.2f} ± {std.fx:.2f}, fy {cam.fy:.2f} ± {std.fy:.2f}, "
+        f"cx {cam.cx:.2f} ± {std.cx:.2f}, cy {cam.cy:.2f} ± {std.cy:.2f} px; "
+        f"k1 {k1:.5f}, k2 {k2:.5f}, p1 {p1:.5f}, p2 {p2:.5f}, k3 {k3:.5f}; "
+        f"RMS {cal.rms_px:.3f} px",
+        f"board check: adjacent corners {check.adjacent_rms_mm:.3f} mm RMS "
+        f"(max {check.adjacent_max_mm:.3f}), diagonals max {check.diagonal_max_mm:.3f} mm, "
+        f"plane residual {check.plane_rms_mm:.3f} mm RMS",
+    ]
+    lines += [f"not used: {v.name}: {v.reason}" for v in cal.views if not v.used]
+    lines.append(f"report: {Path(out) / 'report.md'}")
+    return "\n".join(lines)
+
+
 def _measure(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from navigation.io import read_image
+    from vision.errors import CameraModelError
+    from vision.units import measure_between
+
     camera = load_camera(args.camera)
     image = read_image(args.image, colour="grey")
     height, width = image.shape[:2]
@@ -122,15 +124,14 @@ def _measure(args: argparse.Namespace) -> int:
         "size_m": size_m,
         "size_mm": size_m * 1000.0,
     }
-    if args.json:
-        print_json(result)
-    else:
-        (x1, y1), (x2, y2) = uv
-        print(
-            f"{size_m:.4f} m ({size_m * 1000:.1f} mm) between ({x1:g}, {y1:g}) and "
-            f"({x2:g}, {y2:g}) at Z = {args.distance_m:g} m "
-            f"(dx {abs(delta[0]) * 1000:.1f} mm, dy {abs(delta[1]) * 1000:.1f} mm)"
-        )
+    (x1, y1), (x2, y2) = uv
+    emit(
+        result,
+        json=args.json,
+        line=f"{size_m:.4f} m ({size_m * 1000:.1f} mm) between ({x1:g}, {y1:g}) and "
+        f"({x2:g}, {y2:g}) at Z = {args.distance_m:g} m "
+        f"(dx {abs(delta[0]) * 1000:.1f} mm, dy {abs(delta[1]) * 1000:.1f} mm)",
+    )
     return 0
 
 
@@ -145,16 +146,6 @@ def _point(text: str) -> tuple[float, float]:
     if not (math.isfinite(x) and math.isfinite(y)):
         raise argparse.ArgumentTypeError(f"point {text!r}: coordinates must be finite")
     return x, y
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"{text}: must be a positive number")
-    return value
 
 
 def add_parsers(groups: argparse._SubParsersAction) -> None:
@@ -173,7 +164,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="inner corners COLSxROWS (a board of 10 x 7 squares is 9x6; default 9x6)",
     )
     cal.add_argument(
-        "--square-mm", type=_positive, default=25.0, help="side of a square in mm (default 25)"
+        "--square-mm", type=positive, default=25.0, help="side of a square in mm (default 25)"
     )
     cal.add_argument("--out", type=Path, required=True, help="output folder")
     cal.add_argument(
@@ -197,7 +188,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="camera file: camera.json of `mailbot calibrate`, or OpenCV YAML",
     )
     mea.add_argument(
-        "--distance-m", type=_positive, required=True, help="depth Z of the object, metres"
+        "--distance-m", type=positive, required=True, help="depth Z of the object, metres"
     )
     mea.add_argument(
         "--points",
