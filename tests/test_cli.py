@@ -1,10 +1,15 @@
-"""End-to-end tests of the `mailbot` command: texture report, train, classify, sim, errors.
+"""End-to-end tests of the `mailbot` command: texture report, train, classify, sim, errors;
+its start-up (which modules it imports before a handler runs), the shared argument types and
+output.
 
 The command runs in-process through navigation.cli.main (the console script calls the same
-function); one test runs the installed console script itself.
+function); one test runs the installed console script itself, and the start-up tests run in a
+fresh interpreter each (this one has imported everything already). The seconds are measured by
+bench/cli_startup.py.
 """
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -14,7 +19,10 @@ import cv2
 import numpy as np
 import pytest
 
+from navigation.cli import _common
 from navigation.cli.main import build_parser, main
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -49,6 +57,225 @@ def test_every_subcommand_has_help(capsys, command):
         main([*command, "--help"])
     assert stop.value.code == 0
     assert "usage: mailbot" in capsys.readouterr().out
+
+
+# --- start-up: the library is imported by the handler that needs it, not by the parser -------
+
+# what the command must not import before a handler runs (NumPy and OpenCV alone take ~0.3 s)
+HEAVY = ("cv2", "scipy", "sklearn", "matplotlib", "numpy", "skimage", "serial", "tqdm")
+# the parser's imports are stdlib, navigation.cli.*, navigation.errors and the package face
+LIGHT_NAVIGATION = {"navigation", "navigation._lazy", "navigation.errors"}
+
+
+PROBE = """
+import json, sys
+heavy = sorted(m for m in HEAVY if m in sys.modules)
+ours = sorted(
+    m for m in sys.modules
+    if m.split(".")[0] in ("navigation", "vision", "texture", "mbase_driver")
+    and not m.startswith("navigation.cli")
+)
+print(json.dumps({"heavy": heavy, "ours": ours}))
+"""
+
+
+def imported_by(code: str) -> dict:
+    """Run ``code`` in a fresh interpreter (this checkout first on the path); the heavy modules
+    and the project's modules outside navigation.cli that it leaves in sys.modules."""
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
+    probe = f"{code}\nHEAVY = {HEAVY!r}\n{PROBE}"
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, env=env
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def test_building_the_parser_imports_no_library():
+    found = imported_by("from navigation.cli.main import build_parser\nbuild_parser()")
+    assert found["heavy"] == []
+    assert set(found["ours"]) <= LIGHT_NAVIGATION, found["ours"]
+
+
+@pytest.mark.parametrize(
+    "command",
+    [(), ("base",), ("eval", "positioning"), ("texture", "report"), ("simulate",), ("calibrate",)],
+    ids=lambda c: " ".join(c) or "mailbot",
+)
+def test_help_imports_no_library_nor_the_configuration(command):
+    found = imported_by(
+        "import contextlib, io\n"
+        "from navigation.cli.main import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+        f"    main({[*command, '--help']!r})"
+    )
+    assert found["heavy"] == []
+    assert "navigation.config" not in found["ours"]
+
+
+def test_the_mission_diagram_imports_no_image_library():
+    found = imported_by(
+        "import contextlib, io\n"
+        "from navigation.cli.main import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['mission', 'diagram']) == 0"
+    )
+    assert not set(found["heavy"]) & {"cv2", "scipy", "sklearn", "matplotlib", "skimage"}
+
+
+def test_the_handled_errors_are_those_of_the_packages_imported(monkeypatch):
+    from mbase_driver.errors import MBaseError
+    from navigation.errors import NavigationError
+    from texture.errors import TextureError
+    from vision.errors import VisionError
+
+    cli = sys.modules["navigation.cli.main"]
+    assert set(cli._handled()) == {
+        TextureError,
+        VisionError,
+        MBaseError,
+        NavigationError,
+        OSError,
+        ValueError,
+    }
+    # a package not imported yet cannot have raised its error: it is not looked up (importing
+    # it would import the package)
+    monkeypatch.delitem(sys.modules, "vision.errors")
+    assert VisionError not in cli._handled() and TextureError in cli._handled()
+
+
+def test_a_package_error_is_one_line_and_exit_code_1(capsys, monkeypatch):
+    from vision.errors import ImageError
+
+    def fail(args):
+        raise ImageError("bad image; use another")
+
+    monkeypatch.setattr(sys.modules["navigation.cli.main"], "_config_show", fail)
+    assert main(["config"]) == 1
+    assert capsys.readouterr().err == "error: bad image; use another\n"
+
+
+def test_interrupted_is_exit_code_130(capsys, monkeypatch):
+    def interrupt(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sys.modules["navigation.cli.main"], "_config_show", interrupt)
+    assert main(["config"]) == 130
+    assert capsys.readouterr().err == "error: interrupted\n"
+
+
+def test_a_bug_is_not_hidden_behind_an_error_line(monkeypatch):
+    def bug(args):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(sys.modules["navigation.cli.main"], "_config_show", bug)
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(["config"])
+
+
+# --- the shared argument types, through the parser: usage error, exit code 2 ----------------
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        # whole(least, words) via WORKERS: not a number, below its least
+        (
+            ["eval", "doorplates", "d", "--out", "o", "--workers", "two"],
+            "'two' is not a whole number",
+        ),
+        (["eval", "doorplates", "d", "--out", "o", "--workers", "0"], "0: use at least 1 worker"),
+        (
+            ["eval", "positioning", "d", "--out", "o", "--workers", "-1"],
+            "-1: use at least 1 worker",
+        ),
+        (["simulate", "--trials", "2", "--workers", "0"], "0: use at least 1 worker"),
+        (["simulate", "--trials", "0"], "0: give at least 1 trial"),
+        # SEED
+        (["simulate", "--seed", "-1"], "-1: give a non-negative seed"),
+        (["simulate", "--seed", "1.5"], "'1.5' is not a whole number"),
+        # positive: not a number, zero, negative, infinite, NaN
+        (
+            ["eval", "positioning", "d", "--out", "o", "--camera-height-m", "tall"],
+            "'tall' is not a number",
+        ),
+        (
+            ["eval", "positioning", "d", "--out", "o", "--camera-height-m", "0"],
+            "0: use a positive number",
+        ),
+        (
+            ["eval", "positioning", "d", "--out", "o", "--tolerance-deg", "-2"],
+            "-2: use a positive number",
+        ),
+        (
+            ["eval", "positioning", "d", "--out", "o", "--tolerance-deg", "inf"],
+            "inf: use a positive number",
+        ),
+        (
+            [
+                "measure",
+                "i.png",
+                "--camera",
+                "c.json",
+                "--distance-m",
+                "nan",
+                "--points",
+                "1,2",
+                "3,4",
+            ],
+            "nan: use a positive number",
+        ),
+        (["calibrate", "a.png", "--out", "o", "--square-mm", "0"], "0: use a positive number"),
+    ],
+)
+def test_bad_values_are_usage_errors(capsys, argv, words):
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: mailbot")
+    assert words in err, err
+
+
+def test_the_types_return_the_value():
+    assert _common.whole(2, "give at least 2")("2") == 2
+    assert _common.WORKERS("3") == 3
+    assert _common.SEED("0") == 0
+    assert _common.positive("1e-3") == 0.001
+
+
+def test_eval_positioning_help_states_the_library_defaults(capsys):
+    from vision.mount import CameraMount
+    from vision.positioning.corridor import Tolerances
+
+    with pytest.raises(SystemExit):
+        main(["eval", "positioning", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"m (default {CameraMount().z_m:g})" in text
+    assert f"degrees (default {Tolerances().heading_deg:g})" in text
+
+
+# --- emit: JSON or a line ---------------------------------------------------------------------
+
+
+def test_emit_prints_json_or_the_line(capsys):
+    _common.emit({"a": 1, "b": "ñ"}, json=True, line="unused")
+    assert json.loads(capsys.readouterr().out) == {"a": 1, "b": "ñ"}
+    _common.emit({"a": 1}, json=False, line="one line\nand another")
+    assert capsys.readouterr().out == "one line\nand another\n"
+
+
+def test_emit_calls_only_the_side_it_prints(capsys):
+    def never():
+        raise AssertionError("made for nobody")
+
+    _common.emit(lambda: [1, 2], json=True, line=never)
+    assert json.loads(capsys.readouterr().out) == [1, 2]
+    _common.emit(never, json=False, line=lambda: "text")
+    assert capsys.readouterr().out == "text\n"
 
 
 def test_report_writes_everything(capsys, tmp_path, texture_train, texture_test):
@@ -425,21 +652,12 @@ def test_error_bad_frames(capsys, tmp_path):
     )
 
 
-def test_debug_shows_the_traceback(tmp_path):
-    with pytest.raises(Exception, match="frames = 0"):
-        main(
-            [
-                "--debug",
-                "sim",
-                "dataset",
-                "--kind",
-                "texture",
-                "--frames",
-                "0",
-                "--out",
-                str(tmp_path),
-            ]
-        )
+def test_debug_shows_the_traceback(tmp_path, texture_test):
+    from texture.errors import TextureError
+
+    image = texture_test / "floor" / "floor_0000.png"
+    with pytest.raises(TextureError, match="no such model"):
+        main(["--debug", "texture", "classify", str(image), "--model", str(tmp_path / "no.npz")])
 
 
 def test_usage_error_exits_2(capsys):

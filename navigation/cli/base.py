@@ -8,11 +8,13 @@ import threading
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from mbase_driver import MBase, SimulatedBoard
-from mbase_driver.capture import replay
-from navigation.cli._common import print_json
+from navigation.cli._common import emit, print_json
 from navigation.errors import UsageError
+
+if TYPE_CHECKING:
+    from mbase_driver import MBase
 
 __all__ = ["add_parsers"]
 
@@ -26,7 +28,7 @@ def _config(args: argparse.Namespace):
     return cfg
 
 
-def _state(base: MBase) -> dict:
+def _state(base: "MBase") -> dict:
     odo, wheels, battery, ir = base.odometry(), base.wheel_speeds(), base.battery(), base.ir()
     return {
         "odometry": None
@@ -71,6 +73,8 @@ def _line(state: dict) -> str:
 
 
 def _status(args: argparse.Namespace) -> int:
+    from mbase_driver import MBase
+
     with MBase.open(config=_config(args), sim_config=args.config_data.sim_board) as base:
         end = time.monotonic() + args.seconds
         while True:
@@ -88,6 +92,8 @@ def _status(args: argparse.Namespace) -> int:
 def _drive(args: argparse.Namespace) -> int:
     if not (args.seconds > 0 and math.isfinite(args.seconds)):
         raise UsageError(f"--for {args.seconds}: give a positive duration in seconds")
+    from mbase_driver import MBase
+
     with MBase.open(config=_config(args), sim_config=args.config_data.sim_board) as base:
         start = base.odometry()
         end = time.monotonic() + args.seconds
@@ -109,15 +115,18 @@ def _drive(args: argparse.Namespace) -> int:
             else {"x_m": start.x_m, "y_m": start.y_m, "yaw_rad": start.yaw_rad},
             **state,
         }
-    if args.json:
-        print_json(result)
-    else:
-        print(f"drove {args.speed:g} m/s, {args.turn:g} rad/s for {args.seconds:g} s; stopped")
-        print(_line(state))
+    emit(
+        result,
+        json=args.json,
+        line=f"drove {args.speed:g} m/s, {args.turn:g} rad/s for {args.seconds:g} s; stopped\n"
+        + _line(state),
+    )
     return 0
 
 
 def _sim(args: argparse.Namespace) -> int:
+    from mbase_driver import SimulatedBoard
+
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -131,24 +140,24 @@ def _sim(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    from mbase_driver.capture import replay
+
     lines, stats = replay(args.file)
-    if args.json:
-        print_json(
-            {
-                "frames": [
-                    {"t_s": ln.stamp_s, "dir": ln.direction, "frame": ln.text} for ln in lines
-                ],
-                "stats": {k: asdict(v) for k, v in stats.items()},
-            }
-        )
-        return 0
-    for ln in lines:
-        print(f"{ln.stamp_s:10.6f} {ln.direction} {ln.text}")
-    for name, s in stats.items():
-        print(
-            f"# {name}: {s.frames} frames, {s.bad_checksum} bad checksums, "
-            f"{s.bad_length} bad lengths, {s.skipped_bytes} bytes skipped"
-        )
+    emit(
+        lambda: {
+            "frames": [{"t_s": ln.stamp_s, "dir": ln.direction, "frame": ln.text} for ln in lines],
+            "stats": {k: asdict(v) for k, v in stats.items()},
+        },
+        json=args.json,
+        line=lambda: "\n".join(
+            [f"{ln.stamp_s:10.6f} {ln.direction} {ln.text}" for ln in lines]
+            + [
+                f"# {name}: {s.frames} frames, {s.bad_checksum} bad checksums, "
+                f"{s.bad_length} bad lengths, {s.skipped_bytes} bytes skipped"
+                for name, s in stats.items()
+            ]
+        ),
+    )
     return 0
 
 

@@ -2,30 +2,40 @@
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from navigation.cli._common import print_json
-from navigation.io import read_image
-from navigation.perception.plates import PlateReader, directory_from_world
-from navigation.world import default_world, load_world
+from navigation.cli._common import emit
+
+if TYPE_CHECKING:
+    from navigation.perception.plates import Reading
 
 __all__ = ["add_parsers"]
 
 
 def _read(args: argparse.Namespace) -> int:
+    from navigation.io import read_image
+    from navigation.perception.plates import PlateReader, directory_from_world
+    from navigation.world import default_world, load_world
+
     world = load_world(args.directory) if args.directory else default_world()
     image = read_image(args.image)
     with PlateReader(directory_from_world(world), args.engine) as reader:
         reading = reader.read(image)
-    if args.json:
-        print_json({"image": str(args.image), **reading.to_dict()})
-        return 0
+    emit(
+        {"image": str(args.image), **reading.to_dict()},
+        json=args.json,
+        line=lambda: _text(args.image, reading),
+    )
+    return 0
+
+
+def _text(image: Path, reading: "Reading") -> str:
+    """What ``read`` prints: no plate, a plate spoilt by glare, or the text and its match."""
     if not reading.found:
-        print(f"{args.image}: no plate found ({reading.reason})")
-        return 0
+        return f"{image}: no plate found ({reading.reason})"
     corners = " ".join(f"({x:.1f}, {y:.1f})" for x, y in reading.corners_px)
     if reading.glare:
-        print(f"{args.image}: a plate at {corners}, spoilt by glare: {reading.advice}")
-        return 0
+        return f"{image}: a plate at {corners}, spoilt by glare: {reading.advice}"
     m = reading.match
     verdict = {
         "match": f"{m.person.name}, room {m.room} (score {m.score:.2f})" if m.person else "",
@@ -33,11 +43,12 @@ def _read(args: argparse.Namespace) -> int:
         + ", ".join(f"{c.occupant.name} ({c.score:.2f})" for c in m.candidates[:3]),
         "unknown": f"not in the directory (best score {m.score:.2f})",
     }[str(m.kind)]
-    print(f"text:    {reading.text}")
-    print(f"match:   {verdict}")
-    print(f"corners: {corners}")
-    print(f"engine:  {reading.engine}, {1000 * reading.elapsed_s:.0f} ms")
-    return 0
+    return (
+        f"text:    {reading.text}\n"
+        f"match:   {verdict}\n"
+        f"corners: {corners}\n"
+        f"engine:  {reading.engine}, {1000 * reading.elapsed_s:.0f} ms"
+    )
 
 
 def add_parsers(groups: argparse._SubParsersAction) -> None:

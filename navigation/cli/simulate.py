@@ -12,30 +12,30 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from navigation.cli._common import print_json, progress_bar
+from navigation.cli._common import SEED, WORKERS, emit, progress_bar, whole
 from navigation.errors import UsageError
-from navigation.mission.fsm import mermaid
-from navigation.parallel import run_all
-from navigation.report.mission import write_run, write_trials
-from navigation.sim.delivery import run_delivery
-from navigation.sim.records import MissionRecord, summarise
-from navigation.sim.scenario import make_scenario
-from navigation.world import World, default_world, load_world
-from vision.directory import canonical
+
+if TYPE_CHECKING:
+    from navigation.sim.records import MissionRecord
+    from navigation.world import World
 
 __all__ = ["add_parsers", "find_person", "mission_doc"]
 
 NOT_DELIVERED = 3
 DEFAULT_RECIPIENT = "María Núñez"
+TRIALS = whole(1, "give at least 1 trial")
 
 
-def find_person(world: World, name: str) -> str:
+def find_person(world: "World", name: str) -> str:
     """The map's person called ``name`` (case, accents, titles and dots do not matter).
 
     Raises:
         UsageError: nobody of that name in the map, naming who is.
     """
+    from vision.directory import canonical
+
     want = canonical(name)
     for p in world.people:
         if want in (canonical(p.name), canonical(f"{p.title} {p.name}")):
@@ -47,27 +47,11 @@ def find_person(world: World, name: str) -> str:
     )
 
 
-def _whole(least: int, words: str):
-    """An argparse type: a whole number of at least ``least``, else ``words`` in the error."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"{value}: {words}")
-        return value
-
-    return parse
-
-
-_positive_int = _whole(1, "give at least 1")
-_seed = _whole(0, "give a non-negative seed")
-
-
-def _trial(job: tuple) -> MissionRecord:
+def _trial(job: tuple) -> "MissionRecord":
     """One randomised trial, without its images and track (a worker process's job)."""
+    from navigation.sim.delivery import run_delivery
+    from navigation.sim.scenario import make_scenario
+
     world, seed, engine, cfg = job
     record = run_delivery(make_scenario(world, seed), engine=engine, **_settings(cfg))
     return dataclasses.replace(record, keyframes=(), track=())
@@ -83,23 +67,44 @@ def _say(line: str) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from navigation.world import default_world, load_world
+
     world = load_world(args.map) if args.map else default_world()
-    out = args.out
     if args.trials is not None:
         if args.to is not None:
             raise UsageError(
                 "--to and --trials: trials draw their recipients; give one or the other"
             )
-        cfg = args.config_data
-        jobs = [(world, args.seed + i, args.engine, cfg) for i in range(args.trials)]
-        records = run_all(_trial, jobs, args.workers, progress_bar("trials", "trial"))
-        paths = write_trials(records, out)
-        summary = summarise(records).to_json()
-        if args.json:
-            print_json({"summary": summary, "files": {k: str(v) for k, v in paths.items()}})
-        else:
-            _print_trials(summary, paths)
-        return 0
+        return _trials(args, world)
+    return _deliver(args, world)
+
+
+def _trials(args: argparse.Namespace, world: "World") -> int:
+    """``--trials N``: N randomised missions in worker processes, their summary and report."""
+    from navigation.parallel import run_all
+    from navigation.report.mission import write_trials
+    from navigation.sim.records import summarise
+
+    cfg = args.config_data
+    jobs = [(world, args.seed + i, args.engine, cfg) for i in range(args.trials)]
+    records = run_all(_trial, jobs, args.workers, progress_bar("trials", "trial"))
+    paths = write_trials(records, args.out)
+    summary = summarise(records).to_json()
+    emit(
+        {"summary": summary, "files": {k: str(v) for k, v in paths.items()}},
+        json=args.json,
+        line=lambda: _trials_text(summary, paths),
+    )
+    return 0
+
+
+def _deliver(args: argparse.Namespace, world: "World") -> int:
+    """One mission to ``--to``, its run folder and verdict; exit code 3 when not delivered."""
+    from navigation.report.mission import write_run
+    from navigation.sim.delivery import run_delivery
+    from navigation.sim.scenario import make_scenario
+
+    out = args.out
     recipient = find_person(world, args.to or DEFAULT_RECIPIENT)
     scenario = make_scenario(world, args.seed, recipient)
     if not args.json:
@@ -117,28 +122,32 @@ def _simulate(args: argparse.Namespace) -> int:
         **_settings(args.config_data),
     )
     paths = write_run(record, world, out)
-    if args.json:
-        print_json(json.loads(paths["summary"].read_text()))
-    else:
-        verdict = f"delivered at door {record.door_id}" if record.success else "not delivered"
-        print(
+    verdict = f"delivered at door {record.door_id}" if record.success else "not delivered"
+    emit(
+        lambda: json.loads(paths["summary"].read_text()),
+        json=args.json,
+        line=lambda: (
             f"{verdict}: {record.reason}; {record.time_s:.1f} s of mission time in "
             f"{record.wall_time_s:.1f} s ({record.speedup:.1f}x), {record.distance_m:.1f} m; "
             f"run folder {out}"
-        )
+        ),
+    )
     return 0 if record.success else NOT_DELIVERED
 
 
-def _print_trials(summary: dict, paths: dict) -> None:
+def _trials_text(summary: dict, paths: dict) -> str:
     s = summary
-    print(
+    lines = [
         f"{s['successes']}/{s['trials']} delivered ({100 * s['success_rate']:.1f} %), "
         f"right door {s['right_doors']}/{s['trials']}"
-    )
-    for key, value in s.items():
-        if key not in ("successes", "trials", "success_rate", "right_doors"):
-            print(f"  {key}: {value}")
-    print(f"report: {paths['markdown']}")
+    ]
+    lines += [
+        f"  {key}: {value}"
+        for key, value in s.items()
+        if key not in ("successes", "trials", "success_rate", "right_doors")
+    ]
+    lines.append(f"report: {paths['markdown']}")
+    return "\n".join(lines)
 
 
 def _diagram(args: argparse.Namespace) -> int:
@@ -152,6 +161,8 @@ def _diagram(args: argparse.Namespace) -> int:
 
 def mission_doc() -> str:
     """docs/mission.md: the state machine as a mermaid picture, from the table itself."""
+    from navigation.mission.fsm import mermaid
+
     return (
         "# The delivery mission\n\nGenerated from `navigation/mission_fsm.py` by "
         "`mailbot mission diagram --out docs/mission.md`; a test keeps it equal to the "
@@ -189,11 +200,11 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     )
     sim.add_argument("--map", type=Path, help="map TOML (default: the thesis corridor)")
     sim.add_argument(
-        "--seed", type=_seed, default=0, help="seed of the start pose, light, noise (default 0)"
+        "--seed", type=SEED, default=0, help="seed of the start pose, light, noise (default 0)"
     )
     sim.add_argument(
         "--trials",
-        type=_positive_int,
+        type=TRIALS,
         metavar="N",
         help="run N randomised trials (seeds S, S+1, ...)",
     )
@@ -210,7 +221,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     )
     sim.add_argument(
         "--workers",
-        type=_positive_int,
+        type=WORKERS,
         default=None,
         help="processes for --trials (default: every core)",
     )

@@ -4,16 +4,13 @@ import argparse
 import re
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from navigation.cli._common import print_json, progress_bar
-from navigation.config import TextureConfig, override
-from texture import plots
-from texture.analysis import AnalysisSettings, analyse
-from texture.dataset import TextureParams, build_dataset, read_grey
-from texture.errors import DatasetError, ImageInputError
-from texture.features import resolve_features
-from texture.model import TextureModel, classify_blocks, train
-from texture.report import write_report
+from navigation.cli._common import emit, progress_bar
+
+if TYPE_CHECKING:
+    from navigation.config import TextureConfig
+    from texture.dataset import TextureParams
 
 __all__ = ["add_parsers"]
 
@@ -22,6 +19,8 @@ _CLASS_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 
 
 def _class_pairs(values: list[str] | None, flag: str) -> dict[str, Path]:
+    from texture.errors import DatasetError
+
     pairs: dict[str, Path] = {}
     for value in values or []:
         name, sep, folder = value.partition("=")
@@ -40,7 +39,9 @@ def _class_pairs(values: list[str] | None, flag: str) -> dict[str, Path]:
     return pairs
 
 
-def _settings(args: argparse.Namespace) -> TextureConfig:
+def _settings(args: argparse.Namespace) -> "TextureConfig":
+    from navigation.config import override
+
     return override(
         args.config_data.texture,
         block_px=args.block,
@@ -51,13 +52,21 @@ def _settings(args: argparse.Namespace) -> TextureConfig:
     )
 
 
-def _params(cfg: TextureConfig) -> TextureParams:
+def _params(cfg: "TextureConfig") -> "TextureParams":
+    from texture.dataset import TextureParams
+    from texture.features import resolve_features
+
     return TextureParams(
         cfg.block_px, cfg.levels, cfg.distance_px, resolve_features(cfg.features), cfg.equalise
     )
 
 
 def _report(args: argparse.Namespace) -> int:
+    from navigation.config import override
+    from texture.analysis import AnalysisSettings, analyse
+    from texture.dataset import build_dataset
+    from texture.report import write_report
+
     cfg = override(_settings(args), folds=args.folds, seed=args.seed)
     params = _params(cfg)
     started = time.perf_counter()
@@ -89,21 +98,25 @@ def _report(args: argparse.Namespace) -> int:
         "files": [p.name for p in written],
         "elapsed_s": round(time.perf_counter() - started, 2),
     }
-    if args.json:
-        print_json(summary)
-    else:
-        print(
-            f"{data.n_samples} blocks, classes {', '.join(data.classes)}; best single feature "
-            f"{summary['best_1d']['features'][0]} (BD {analysis.bd_1d[0].bd:.2f}); best LOO error "
-            f"{100 * best_loo.error:.1f} % with {', '.join(summary['best_loo']['features'][:6])}; "
+    emit(
+        summary,
+        json=args.json,
+        line=lambda: (
+            f"{data.n_samples} blocks, classes {', '.join(data.classes)}; best single "
+            f"feature {summary['best_1d']['features'][0]} (BD {analysis.bd_1d[0].bd:.2f}); "
+            f"best LOO error {100 * best_loo.error:.1f} % with "
+            f"{', '.join(summary['best_loo']['features'][:6])}; "
             f"{analysis.cv['all features'].folds}-fold CV error {100 * cv_all.error:.1f} % "
-            f"[{100 * cv_all.ci_low:.1f}, {100 * cv_all.ci_high:.1f}]"
-        )
-        print(f"report: {Path(args.out) / 'report.md'}")
+            f"[{100 * cv_all.ci_low:.1f}, {100 * cv_all.ci_high:.1f}]\n"
+            f"report: {Path(args.out) / 'report.md'}"
+        ),
+    )
     return 0
 
 
 def _writable_parent(path: Path, flag: str) -> None:
+    from texture.errors import DatasetError
+
     if not path.parent.is_dir():
         raise DatasetError(
             f"{flag} {path}: the folder {path.parent} does not exist; create it first"
@@ -111,6 +124,9 @@ def _writable_parent(path: Path, flag: str) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from texture.dataset import build_dataset
+    from texture.model import train
+
     _writable_parent(args.model, "--model")
     cfg = _settings(args)
     params = _params(cfg)
@@ -124,18 +140,24 @@ def _train(args: argparse.Namespace) -> int:
         "features": list(model.feature_names),
         "k": model.k,
     }
-    if args.json:
-        print_json(result)
-    else:
-        print(
+    emit(
+        result,
+        json=args.json,
+        line=(
             f"trained on {data.n_samples} blocks of {', '.join(model.classes)} with "
             f"{len(model.feature_names)} features ({', '.join(model.feature_names[:6])}"
             f"{', ...' if len(model.feature_names) > 6 else ''}); saved {args.model}"
-        )
+        ),
+    )
     return 0
 
 
 def _classify(args: argparse.Namespace) -> int:
+    from texture import plots
+    from texture.dataset import read_grey
+    from texture.errors import DatasetError, ImageInputError
+    from texture.model import TextureModel, classify_blocks
+
     model = TextureModel.load(args.model)
     grey = read_grey(args.image)
     try:
@@ -153,11 +175,12 @@ def _classify(args: argparse.Namespace) -> int:
         "majority": max(result.shares, key=result.shares.get),
         "map": str(out_png),
     }
-    if args.json:
-        print_json(payload)
-    else:
-        shares = ", ".join(f"{c} {100 * s:.1f} %" for c, s in result.shares.items())
-        print(f"{args.image}: {shares} of {result.labels.size} blocks; map {out_png}")
+    shares = ", ".join(f"{c} {100 * s:.1f} %" for c, s in result.shares.items())
+    emit(
+        payload,
+        json=args.json,
+        line=f"{args.image}: {shares} of {result.labels.size} blocks; map {out_png}",
+    )
     return 0
 
 
