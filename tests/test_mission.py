@@ -7,9 +7,9 @@ from dataclasses import replace
 import pytest
 
 from navigation.errors import ConfigError
-from navigation.mission.fsm import TABLE, State
+from navigation.mission.fsm import TABLE, Event, State
 from navigation.mission.runner import MissionParams
-from navigation.perception.plates import PlateReader, directory_from_world
+from navigation.perception.plates import PlateReader, ReadKind, directory_from_world
 from navigation.sim.delivery import run_delivery
 from navigation.sim.render import RenderOptions
 from navigation.sim.scenario import Obstacle, Scenario, make_scenario
@@ -19,7 +19,7 @@ WORLD = default_world()
 FIRST = "Álvaro Muñoz"  # door L2, the first one the robot reads
 
 
-def _path(record) -> list[tuple[str, str]]:
+def _path(record) -> list[tuple[State, State]]:
     return [(t.source, t.target) for t in record.transitions]
 
 
@@ -28,15 +28,9 @@ def _check_rows(record) -> None:
     times = [t.t_s for t in record.transitions]
     assert times == sorted(times)
     for t in record.transitions:
-        row = TABLE[(State[t.source], _event(t.event))]
+        row = TABLE[(t.source, t.event)]
         assert row.why == t.why
-        assert row.target == "resume" or row.target.name == t.target
-
-
-def _event(name: str):
-    from navigation.mission.fsm import Event
-
-    return Event[name]
+        assert row.target == "resume" or row.target is t.target
 
 
 def _scenario(**kw) -> Scenario:
@@ -53,17 +47,17 @@ def test_a_delivery_to_the_first_door_ends_at_it(delivery):
     r = delivery
     assert r.success and r.door_id == "L2" == r.expected_door
     assert _path(r) == [
-        ("IDLE", "CENTRING"),
-        ("CENTRING", "CRUISING"),
-        ("CRUISING", "TURNING"),
-        ("TURNING", "READING"),
-        ("READING", "DELIVERING"),
-        ("DELIVERING", "DONE"),
+        (State.IDLE, State.CENTRING),
+        (State.CENTRING, State.CRUISING),
+        (State.CRUISING, State.TURNING),
+        (State.TURNING, State.READING),
+        (State.READING, State.DELIVERING),
+        (State.DELIVERING, State.DONE),
     ]
     _check_rows(r)
     assert r.readings[0].person == FIRST and r.readings[0].votes == 3
     # the door was known from the map and odometry, and its frame in view said the same
-    read = next(t for t in r.transitions if t.source == "READING")
+    read = next(t for t in r.transitions if t.source is State.READING)
     assert "its frame seen at x 2.0" in read.detail or "its frame seen at x 1.9" in read.detail
 
 
@@ -96,8 +90,11 @@ def test_a_recipient_on_no_door_is_reported_and_the_robot_returns_home():
     assert not r.success and r.door_id is None and r.expected_door is None
     assert r.reason == "back home without delivering"
     assert [x.door_id for x in r.readings] == ["L2", "R2", "L4", "R4"]
-    assert all(x.status == "match" and x.person != "Joaquín Ordóñez" for x in r.readings)
-    assert ("CRUISING", "RETURNING") in _path(r) and _path(r)[-1] == ("RETURNING", "FAILED")
+    assert all(x.status is ReadKind.MATCH and x.person != "Joaquín Ordóñez" for x in r.readings)
+    assert (State.CRUISING, State.RETURNING) in _path(r) and _path(r)[-1] == (
+        State.RETURNING,
+        State.FAILED,
+    )
     # home within 20 cm: looking back towards home, the camera sees no door edges ahead, so
     # the way back runs on odometry
     x, y, _ = r.track[-1].true
@@ -108,9 +105,9 @@ def test_a_recipient_on_no_door_is_reported_and_the_robot_returns_home():
 def test_glare_on_the_plate_makes_the_robot_move_and_read_again():
     r = run_delivery(_scenario(glare_door="L2"))
     assert r.success and r.door_id == "L2"
-    assert [x.status for x in r.readings] == ["glare", "match"]
-    assert ("READING", "REAPPROACHING") in _path(r)
-    assert ("REAPPROACHING", "READING") in _path(r)
+    assert [x.status for x in r.readings] == [ReadKind.GLARE, ReadKind.MATCH]
+    assert (State.READING, State.REAPPROACHING) in _path(r)
+    assert (State.REAPPROACHING, State.READING) in _path(r)
     _check_rows(r)
 
 
@@ -123,9 +120,9 @@ def test_a_plate_that_stays_unreadable_is_given_up_after_the_retries():
         params=params,
     )
     assert r.success and r.door_id == "R2"
-    assert [x.status for x in r.readings][:2] == ["glare", "glare"]
-    assert ("REAPPROACHING", "TURNING_BACK") in _path(r)
-    assert any(t.event == "RETRIES_EXHAUSTED" for t in r.transitions)
+    assert [x.status for x in r.readings][:2] == [ReadKind.GLARE, ReadKind.GLARE]
+    assert (State.REAPPROACHING, State.TURNING_BACK) in _path(r)
+    assert any(t.event is Event.RETRIES_EXHAUSTED for t in r.transitions)
 
 
 def test_an_ambiguous_reading_is_not_taken_for_the_recipient():
@@ -145,9 +142,9 @@ def test_an_ambiguous_reading_is_not_taken_for_the_recipient():
             reader=reader,
         )
     assert not r.success
-    assert {x.status for x in r.readings} == {"ambiguous"}
-    assert any(t.event == "UNREADABLE" for t in r.transitions)
-    assert _path(r)[-1] == ("RETURNING", "FAILED")
+    assert {x.status for x in r.readings} == {ReadKind.AMBIGUOUS}
+    assert any(t.event is Event.UNREADABLE for t in r.transitions)
+    assert _path(r)[-1] == (State.RETURNING, State.FAILED)
 
 
 def test_virtual_time_runs_faster_than_real_time(delivery):
@@ -159,10 +156,10 @@ def test_an_obstacle_stops_the_robot_until_it_is_gone():
     ob = Obstacle(1.1, 0.0, from_s=0.0, until_s=6.0)
     r = run_delivery(_scenario(obstacle=ob))
     assert r.success
-    waits = [t for t in r.transitions if t.target == "WAITING_OBSTACLE"]
+    waits = [t for t in r.transitions if t.target is State.WAITING_OBSTACLE]
     assert waits, _path(r)
-    resumed = next(t for t in r.transitions if t.source == "WAITING_OBSTACLE")
-    assert resumed.event == "CLEARED" and resumed.target == waits[0].source
+    resumed = next(t for t in r.transitions if t.source is State.WAITING_OBSTACLE)
+    assert resumed.event == Event.CLEARED and resumed.target == waits[0].source
     assert resumed.t_s >= 6.0 + 1.0 - 0.11  # gone at 6 s, then clear for 1 s
 
 
@@ -176,9 +173,9 @@ def test_an_obstacle_that_stays_fails_the_mission_with_the_base_stopped():
 def test_when_the_link_is_lost_the_mission_waits_and_goes_on():
     r = run_delivery(_scenario(link_outage=(4.0, 1.5)))
     assert r.success and r.door_id == "L2"
-    assert any(t.target == "WAITING_LINK" for t in r.transitions)
-    back = next(t for t in r.transitions if t.source == "WAITING_LINK")
-    assert back.event == "LINK_BACK"
+    assert any(t.target is State.WAITING_LINK for t in r.transitions)
+    back = next(t for t in r.transitions if t.source is State.WAITING_LINK)
+    assert back.event == Event.LINK_BACK
 
 
 def test_a_link_that_stays_down_fails_the_mission():
@@ -189,7 +186,7 @@ def test_a_link_that_stays_down_fails_the_mission():
 
 def test_cancel_ends_the_mission_and_stops_the_base():
     r = run_delivery(_scenario(cancel_at_s=4.0))
-    assert _path(r)[-1][1] == "CANCELLED" and r.transitions[-1].event == "CANCEL"
+    assert _path(r)[-1][1] == State.CANCELLED and r.transitions[-1].event == Event.CANCEL
     assert r.transitions[-1].t_s == pytest.approx(4.0, abs=0.11)
     assert not r.success
 
@@ -197,7 +194,7 @@ def test_cancel_ends_the_mission_and_stops_the_base():
 def test_emergency_stop_ends_the_mission_and_stops_the_base():
     r = run_delivery(_scenario(estop_at_s=12.0))
     last = r.transitions[-1]
-    assert last.event == "ESTOP" and last.target == "CANCELLED"
+    assert last.event is Event.ESTOP and last.target is State.CANCELLED
     assert last.t_s == pytest.approx(12.0, abs=0.11)
     assert not r.success
 
@@ -249,6 +246,6 @@ def test_a_bad_seed_is_a_usage_error():
 def test_in_real_time_the_same_mission_runs_on_the_real_clock():
     # cancelled after 1.5 s: the real clock's waits and the driver in real time
     r = run_delivery(_scenario(cancel_at_s=1.5), realtime=True)
-    assert r.transitions[-1].event == "CANCEL"
+    assert r.transitions[-1].event == Event.CANCEL
     assert 1.4 <= r.time_s < 5.0
     assert r.wall_time_s >= 1.4  # it took real time

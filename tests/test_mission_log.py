@@ -10,7 +10,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from navigation.errors import UsageError
+from navigation.mission.fsm import Event, State
 from navigation.mission.records import ReadRecord, TransitionRecord
+from navigation.perception.plates import ReadKind
 from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint, summarise
 
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
@@ -48,27 +50,41 @@ def wilson(successes: int, n: int) -> tuple[float, float]:
 
 
 def test_transition_json_rounds_time_to_a_millisecond():
-    t = TransitionRecord(1.23456, "cruising", "at a door", "turning to a door", "a door", "L2")
+    t = TransitionRecord(1.23456, State.CRUISING, Event.AT_DOOR, State.TURNING, "a door", "L2")
+    assert t.source is State.CRUISING and t.event is Event.AT_DOOR  # enums until to_json
     assert t.to_json() == {
         "t_s": 1.235,
-        "source": "cruising",
-        "event": "at a door",
-        "target": "turning to a door",
+        "source": "CRUISING",
+        "event": "AT_DOOR",
+        "target": "TURNING",
         "why": "a door",
         "detail": "L2",
     }
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("CRUISING", Event.AT_DOOR, State.TURNING), r"source = 'CRUISING': give a State"),
+        ((State.CRUISING, "AT_DOOR", State.TURNING), r"event = 'AT_DOOR': give an Event"),
+        ((State.CRUISING, Event.AT_DOOR, Event.AT_DOOR), r"target = .*: give a State"),
+    ],
+)
+def test_transition_record_takes_only_the_enums(args, message):
+    with pytest.raises(UsageError, match=message):
+        TransitionRecord(0.0, *args, "why")
+
+
 def test_track_point_json_in_metres_and_degrees():
     p = TrackPoint(
         2.00049,
-        "cruising",
+        State.CRUISING,
         (1.234567, -0.5, math.pi / 2),
         [1, 0, -math.pi / 4],
         (0.0, 0.0, math.radians(10.0004)),
     )
     j = p.to_json()
-    assert j["t_s"] == 2.0
+    assert j["t_s"] == 2.0 and j["state"] == "CRUISING"
     assert j["true"] == {"x_m": 1.2346, "y_m": -0.5, "yaw_deg": 90.0}
     assert j["odom"] == {"x_m": 1.0, "y_m": 0.0, "yaw_deg": -45.0}
     assert j["est"]["yaw_deg"] == 10.0
@@ -82,7 +98,7 @@ def test_track_point_json_in_metres_and_degrees():
     st.floats(-10, 10, allow_nan=False),
 )
 def test_track_point_json_is_within_the_rounding(x, y, yaw):
-    j = TrackPoint(0.0, "idle", (x, y, yaw), (x, y, yaw), (x, y, yaw)).to_json()["true"]
+    j = TrackPoint(0.0, State.IDLE, (x, y, yaw), (x, y, yaw), (x, y, yaw)).to_json()["true"]
     assert abs(j["x_m"] - x) <= 0.5e-4 + 1e-12
     assert abs(j["y_m"] - y) <= 0.5e-4 + 1e-12
     assert abs(j["yaw_deg"] - yaw * 180 / math.pi) <= 0.5e-3 + 1e-9
@@ -90,24 +106,31 @@ def test_track_point_json_is_within_the_rounding(x, y, yaw):
 
 def test_track_point_rejects_a_pose_of_two_numbers():
     with pytest.raises(UsageError, match="odom"):
-        TrackPoint(0.0, "idle", (0, 0, 0), (0, 0), (0, 0, 0))
+        TrackPoint(0.0, State.IDLE, (0, 0, 0), (0, 0), (0, 0, 0))
 
 
 def test_read_record_json():
-    r = ReadRecord(5.0, "L2", "match", "DR. ALVARO MUNOZ", "Álvaro Muñoz", 0.912345, 3, 4)
+    r = ReadRecord(5.0, "L2", ReadKind.MATCH, "DR. ALVARO MUNOZ", "Álvaro Muñoz", 0.912345, 3, 4)
     j = r.to_json()
+    assert j["status"] == "match" and type(j["status"]) is str
     assert j["score"] == 0.9123
     assert (j["votes"], j["frames"], j["person"]) == (3, 4, "Álvaro Muñoz")
 
 
-def test_read_record_rejects_an_unknown_status():
-    with pytest.raises(UsageError, match=r"'matched'.*no plate"):
-        ReadRecord(5.0, "L2", "matched", "", None, 0.0, 0, 1)
+@pytest.mark.parametrize("status", ["matched", "match"])
+def test_read_record_takes_only_a_read_kind(status):
+    with pytest.raises(UsageError, match=rf"'{status}'.*ReadKind.*NO_PLATE"):
+        ReadRecord(5.0, "L2", status, "", None, 0.0, 0, 1)
+
+
+def test_read_kinds_are_the_json_strings():
+    assert [k.value for k in ReadKind] == ["match", "ambiguous", "unknown", "no plate", "glare"]
+    assert ReadKind.NO_PLATE == "no plate" and f"{ReadKind.GLARE}" == "glare"
 
 
 def test_read_record_rejects_more_votes_than_frames():
     with pytest.raises(UsageError, match="votes = 3"):
-        ReadRecord(5.0, "L2", "match", "", None, 0.0, 3, 2)
+        ReadRecord(5.0, "L2", ReadKind.MATCH, "", None, 0.0, 3, 2)
 
 
 def test_keyframe_json_and_file_name():
@@ -146,7 +169,7 @@ def test_keyframe_rejects_bad_corners_and_segments():
 
 
 def test_mission_record_speedup_cause_and_json():
-    t = TransitionRecord(0.0, "idle", "start", "centring", "a recipient was given")
+    t = TransitionRecord(0.0, State.IDLE, Event.START, State.CENTRING, "a recipient was given")
     r = record(
         success=False,
         reason="could not centre",

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from navigation.errors import DatasetWriteError, UsageError
+from navigation.mission.fsm import Event, State
 from navigation.mission.records import ReadRecord, TransitionRecord
+from navigation.perception.plates import ReadKind
 from navigation.report.mission import annotate_keyframe, write_run, write_trials
 from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint, summarise
 from navigation.world import default_world
@@ -20,12 +22,12 @@ PLATE = ((200.0, 200.0), (440.0, 200.0), (440.0, 280.0), (200.0, 280.0))
 SEGMENT = (50.0, 400.0, 250.0, 400.0)
 
 STEPS = [  # t_s, source, event, target
-    (0.0, "idle", "start", "centring"),
-    (3.0, "centring", "centred", "cruising"),
-    (6.0, "cruising", "at a door", "turning to a door"),
-    (8.0, "turning to a door", "facing the door", "reading the plate"),
-    (9.5, "reading the plate", "the recipient's name", "delivering"),
-    (15.0, "delivering", "mail taken", "done"),
+    (0.0, State.IDLE, Event.START, State.CENTRING),
+    (3.0, State.CENTRING, Event.CENTRED, State.CRUISING),
+    (6.0, State.CRUISING, Event.AT_DOOR, State.TURNING),
+    (8.0, State.TURNING, Event.FACING_DOOR, State.READING),
+    (9.5, State.READING, Event.RIGHT_NAME, State.DELIVERING),
+    (15.0, State.DELIVERING, Event.TAKEN, State.DONE),
 ]
 
 
@@ -58,7 +60,9 @@ def mission() -> MissionRecord:
         centring_error=(math.radians(0.8), 0.02),
         transitions=transitions,
         track=tuple(track),
-        readings=(ReadRecord(9.5, "L2", "match", "DR. ALVARO MUNOZ", "Álvaro Muñoz", 0.95, 3, 3),),
+        readings=(
+            ReadRecord(9.5, "L2", ReadKind.MATCH, "DR. ALVARO MUNOZ", "Álvaro Muñoz", 0.95, 3, 3),
+        ),
         keyframes=(
             grey_frame("centring", "centred", segments=(SEGMENT,)),
             grey_frame("plate", "DR. ÁLVARO MUÑOZ", plate_corners=PLATE, text="read: DR ALVARO"),
@@ -106,7 +110,9 @@ def test_summary_json_has_the_transitions_in_order_and_the_key_frame_files(run):
     _, out, paths = run
     j = json.loads(paths["summary"].read_text(encoding="utf-8"))
     assert j["recipient"] == "Álvaro Muñoz"
-    assert [(t["t_s"], t["source"], t["event"], t["target"]) for t in j["transitions"]] == STEPS
+    assert [(t["t_s"], t["source"], t["event"], t["target"]) for t in j["transitions"]] == [
+        (t, s.name, e.name, g.name) for t, s, e, g in STEPS
+    ]
     assert [t["why"] for t in j["transitions"]] == [f"why {i}" for i in range(len(STEPS))]
     assert [k["file"] for k in j["keyframes"]] == [
         "keyframes/00_centring.png",
@@ -262,7 +268,7 @@ def test_write_trials_writes_json_markdown_and_figure(tmp_path):
     assert j["summary"]["failures"] == {"could not centre": 2, "recipient absent": 1}
     assert len(j["trials"]) == 5
     assert all("track" not in t and "keyframes" not in t for t in j["trials"])
-    assert [t["transitions"][0]["event"] for t in j["trials"]] == ["start"] * 5
+    assert [t["transitions"][0]["event"] for t in j["trials"]] == ["START"] * 5
     md = paths["markdown"].read_text(encoding="utf-8")
     assert "| could not centre | 2 |" in md and "| recipient absent | 1 |" in md
     assert "2 / 5 (40.0 %" in md

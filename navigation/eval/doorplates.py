@@ -26,9 +26,9 @@ from navigation.errors import DatasetError
 from navigation.eval.dataset import Field, Labelled, read_dataset
 from navigation.io import read_image
 from navigation.parallel import run_all
-from navigation.perception.plates import PlateReader, directory_from_world
+from navigation.perception.plates import PlateReader, ReadKind, directory_from_world
 from navigation.world import World
-from vision.directory import canonical
+from vision.directory import MatchKind, canonical
 from vision.plate.detect import rectify_plate
 
 __all__ = ["FIELDS", "cer", "evaluate_doorplates", "levenshtein"]
@@ -101,7 +101,7 @@ def _evaluate(job: _Job) -> dict:
     truth_person = None
     if truth_text:
         m = directory.match(truth_text)
-        truth_person = m.person.name if m.person is not None and str(m.kind) == "match" else None
+        truth_person = m.person.name if m.person is not None and m.kind is MatchKind.MATCH else None
     record: dict = {
         "image": item.name,
         "text": truth_text,
@@ -124,7 +124,7 @@ def _evaluate(job: _Job) -> dict:
         entry["right_person"] = (
             truth_person is not None
             and entry["person"] == truth_person
-            and entry["kind"] == "match"
+            and entry["kind"] == ReadKind.MATCH
         )
         record["engines"][engine] = entry
     record["found"] = first.found
@@ -212,7 +212,7 @@ def _summary(records: list[dict], engines: tuple[str, ...], match_px: float) -> 
         wrong = sum(
             1
             for r in named
-            if r["engines"][e]["kind"] == "match" and not r["engines"][e]["right_person"]
+            if r["engines"][e]["kind"] == ReadKind.MATCH and not r["engines"][e]["right_person"]
         )
         ms = [1000 * r["engines"][e]["elapsed_s"] for r in clean if r["found"]]
         out["engines"][e] = {

@@ -1,5 +1,6 @@
 """What the mission records as it runs: its transitions and its plate reads, as frozen
-records that turn into plain JSON with ``to_json()``.
+records that hold the mission's enums (:class:`State`, :class:`Event`, :class:`ReadKind`) and
+turn into plain JSON with ``to_json()`` (states and events by name, read kinds by value).
 """
 
 import math
@@ -8,17 +9,16 @@ from dataclasses import dataclass
 
 from navigation.errors import UsageError
 from navigation.geometry import Pose
+from navigation.mission.fsm import Event, State
+from navigation.perception.plates import ReadKind
 
 __all__ = [
-    "READ_STATUSES",
     "ReadRecord",
     "TransitionRecord",
     "checked_pose",
     "pose_json",
     "rounded",
 ]
-
-READ_STATUSES = ("match", "ambiguous", "unknown", "no plate", "glare")
 
 
 def rounded(value: float | None, digits: int) -> float | None:
@@ -63,25 +63,39 @@ class TransitionRecord:
 
     Attributes:
         t_s: simulated time since the mission started, s.
-        source, event, target: the state left, the event, the state entered (names or values
-            of :class:`navigation.mission_fsm.State` and ``Event``).
+        source, event, target: the state left, the event, the state entered.
         why: the table row's reason.
         detail: what the runner adds ("read 'DR. ÁLVARO MUÑOZ', score 0.93").
+
+    Raises:
+        UsageError: a source or target that is not a :class:`State`, or an event that is not
+            an :class:`Event`.
     """
 
     t_s: float
-    source: str
-    event: str
-    target: str
+    source: State
+    event: Event
+    target: State
     why: str
     detail: str = ""
 
+    def __post_init__(self) -> None:
+        for name, kind in (("source", State), ("event", Event), ("target", State)):
+            value = getattr(self, name)
+            if not isinstance(value, kind):
+                article = "an" if kind is Event else "a"
+                raise UsageError(
+                    f"transition {name} = {value!r}: give {article} {kind.__name__} "
+                    f"(e.g. {kind.__name__}.{next(iter(kind)).name}), not its name"
+                )
+
     def to_json(self) -> dict:
+        """The record as plain JSON types: states and events by name ("CRUISING")."""
         return {
             "t_s": rounded(self.t_s, 3),
-            "source": self.source,
-            "event": self.event,
-            "target": self.target,
+            "source": self.source.name,
+            "event": self.event.name,
+            "target": self.target.name,
             "why": self.why,
             "detail": self.detail,
         }
@@ -94,7 +108,7 @@ class ReadRecord:
     Attributes:
         t_s: simulated time of the decision, s.
         door_id: the door it stood at.
-        status: one of :data:`READ_STATUSES`.
+        status: what the read came to.
         text: the OCR text ("" when nothing was read).
         person: the directory's occupant matched, or None.
         score: the match score, 0 to 1.
@@ -104,7 +118,7 @@ class ReadRecord:
 
     t_s: float
     door_id: str
-    status: str
+    status: ReadKind
     text: str
     person: str | None
     score: float
@@ -112,16 +126,20 @@ class ReadRecord:
     frames: int
 
     def __post_init__(self) -> None:
-        if self.status not in READ_STATUSES:
-            raise UsageError(f"read status {self.status!r}: use one of {', '.join(READ_STATUSES)}")
+        if not isinstance(self.status, ReadKind):
+            raise UsageError(
+                f"read status {self.status!r}: give a ReadKind "
+                f"({', '.join(k.name for k in ReadKind)})"
+            )
         if not 0 <= self.votes <= self.frames:
             raise UsageError(f"votes = {self.votes} must lie between 0 and frames = {self.frames}")
 
     def to_json(self) -> dict:
+        """The record as plain JSON types: the status as its string ("no plate")."""
         return {
             "t_s": rounded(self.t_s, 3),
             "door_id": self.door_id,
-            "status": self.status,
+            "status": self.status.value,
             "text": self.text,
             "person": self.person,
             "score": rounded(self.score, 4),

@@ -69,7 +69,7 @@ from navigation.mission.fusion import FusionParams, PoseFuser, vision_measuremen
 from navigation.mission.plan import doors_along, reading_pose
 from navigation.mission.records import ReadRecord, TransitionRecord
 from navigation.perception.doors import DoorSighting, door_in_view, offset_from_door_edges
-from navigation.perception.plates import PlateReader, Reading
+from navigation.perception.plates import PlateReader, Reading, ReadKind
 from navigation.world import Door, World
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.positioning.corridor import CorridorView, corridor_view
@@ -307,9 +307,7 @@ class Mission:
         waiting = (State.WAITING_OBSTACLE, State.WAITING_LINK)
         if target in waiting and source not in waiting:
             self._resume = source
-        record = TransitionRecord(
-            round(self._now(), 3), source.name, row.event.name, target.name, row.why, detail
-        )
+        record = TransitionRecord(round(self._now(), 3), source, row.event, target, row.why, detail)
         self._transitions.append(record)
         log.info(
             "%.1f s: %s -> %s (%s: %s%s)",
@@ -606,7 +604,7 @@ class Mission:
         people = Counter(
             r.match.person.name
             for r in self._votes
-            if r.kind == "match" and r.match.person is not None
+            if r.kind == ReadKind.MATCH and r.match.person is not None
         )
         kinds = Counter(r.kind for r in self._votes)
         n = len(self._votes)
@@ -615,11 +613,11 @@ class Mission:
         text = Counter(texts).most_common(1)[0][0] if texts else ""
         if best and best[0][1] * 2 > n:
             person, votes = best[0]
-            status = "match"
+            status = ReadKind.MATCH
         else:
             person, votes = None, 0
-            status = kinds.most_common(1)[0][0] if kinds else "no plate"
-            status = "ambiguous" if status == "match" else status
+            status = kinds.most_common(1)[0][0] if kinds else ReadKind.NO_PLATE
+            status = ReadKind.AMBIGUOUS if status == ReadKind.MATCH else status
         score = max((r.match.score for r in self._votes if r.match is not None), default=0.0)
         self._readings.append(
             ReadRecord(round(self._now(), 3), door.id, status, text, person, float(score), votes, n)

@@ -11,7 +11,8 @@ from navigation._lazy import attach
 
 _NAMES = {
     **dict.fromkeys(
-        ["PlateReader", "Reading", "directory_from_world"], "navigation.perception.plates"
+        ["PlateReader", "ReadKind", "Reading", "directory_from_world"],
+        "navigation.perception.plates",
     ),
     **dict.fromkeys(
         ["DoorSighting", "door_in_view", "offset_from_door_edges"], "navigation.perception.doors"

@@ -8,6 +8,7 @@ exception.
 
 import time
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -17,11 +18,23 @@ from vision.directory import Directory, Match, MatchKind, Occupant
 from vision.ocr.engines import OcrEngine, OcrResult, make_engine
 from vision.plate.detect import NoPlate, PlateDetection, detect_plate, rectify_plate
 
-__all__ = ["PlateReader", "Reading", "directory_from_world"]
+__all__ = ["PlateReader", "ReadKind", "Reading", "directory_from_world"]
 
 # Crops of 300 x 120 px (the plate's 0.30 x 0.12 m at 1 px/mm); a second read at twice the
 # size when the first does not match: small plates read better larger.
 _CROPS = ((300, 120), (600, 240))
+
+
+class ReadKind(StrEnum):
+    """What a read at a door came to: the directory's verdict (:class:`MatchKind`'s three
+    values), or no plate found, or a plate that glare spoils. A ``str``: ``"match"`` and
+    ``ReadKind.MATCH`` compare equal and format alike (the strings of the JSON)."""
+
+    MATCH = MatchKind.MATCH.value
+    AMBIGUOUS = MatchKind.AMBIGUOUS.value
+    UNKNOWN = MatchKind.UNKNOWN.value
+    NO_PLATE = "no plate"
+    GLARE = "glare"
 
 
 def directory_from_world(world: World) -> Directory:
@@ -60,18 +73,19 @@ class Reading:
     reads: tuple[str, ...] = field(default=())
 
     @property
-    def kind(self) -> str:
-        """ "match", "ambiguous", "unknown", "glare" or "no plate"."""
+    def kind(self) -> ReadKind:
+        """No plate, glare, or the directory's verdict (unknown when nothing was read)."""
         if not self.found:
-            return "no plate"
+            return ReadKind.NO_PLATE
         if self.glare:
-            return "glare"
-        return str(self.match.kind) if self.match else "unknown"
+            return ReadKind.GLARE
+        return ReadKind(self.match.kind.value) if self.match else ReadKind.UNKNOWN
 
     def to_dict(self) -> dict:
+        """The reading as plain JSON types (the kind as its string)."""
         m = self.match
         return {
-            "kind": self.kind,
+            "kind": self.kind.value,
             "found": self.found,
             "corners": None if self.corners_px is None else [list(c) for c in self.corners_px],
             "glare": self.glare,

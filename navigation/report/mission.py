@@ -99,33 +99,21 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 # --- states ---------------------------------------------------------------------------------
 
 
-def _state(name: str) -> State | None:
-    """The State a record's string names (by value or by name, any case), or None."""
-    for s in State:
-        if name == s.value or name.upper() == s.name:
-            return s
-    return None
-
-
-def _state_rows(names: Sequence[str]) -> dict[str, int]:
-    """Row of each state name: in the order of :class:`State`, unknown names after."""
+def _state_rows(states: Sequence[State]) -> dict[State, int]:
+    """Row of each state, in the order of :class:`State`."""
     order = list(State)
-    known = sorted({n for n in names if _state(n)}, key=lambda n: order.index(_state(n)))
-    unknown = list(dict.fromkeys(n for n in names if not _state(n)))
-    return {n: i for i, n in enumerate(known + unknown)}
+    return {s: i for i, s in enumerate(sorted(set(states), key=order.index))}
 
 
-def _state_colour(name: str) -> str:
-    s = _state(name)
-    if s in _END_COLOURS:
-        return _END_COLOURS[s]
-    index = list(State).index(s) if s else len(State) + sum(map(ord, name))
-    return matplotlib.colormaps["tab20"](index % 20)
+def _state_colour(state: State) -> str:
+    if state in _END_COLOURS:
+        return _END_COLOURS[state]
+    return matplotlib.colormaps["tab20"](list(State).index(state) % 20)
 
 
-def _segments(record: MissionRecord) -> list[tuple[str, float, float]]:
+def _segments(record: MissionRecord) -> list[tuple[State, float, float]]:
     """(state, start_s, end_s) in time order, from the transitions, else from the track."""
-    out: list[tuple[str, float, float]] = []
+    out: list[tuple[State, float, float]] = []
     if record.transitions:
         state, start = record.transitions[0].source, 0.0
         for t in record.transitions:
@@ -142,16 +130,16 @@ def _segments(record: MissionRecord) -> list[tuple[str, float, float]]:
     return out
 
 
-def _events(record: MissionRecord) -> list[tuple[float, str, str]]:
-    """(time, state entered, event) of every state change: the transitions, else the changes
-    of state along the track (event "")."""
+def _events(record: MissionRecord) -> list[tuple[float, State, str]]:
+    """(time, state entered, event name) of every state change: the transitions, else the
+    changes of state along the track (event "")."""
     if record.transitions:
-        return [(t.t_s, t.target, t.event) for t in record.transitions]
+        return [(t.t_s, t.target, t.event.name) for t in record.transitions]
     pairs = zip(record.track, record.track[1:], strict=False)
     return [(b.t_s, b.state, "") for a, b in pairs if a.state != b.state]
 
 
-def _changes(record: MissionRecord) -> list[tuple[float, str]]:
+def _changes(record: MissionRecord) -> list[tuple[float, State]]:
     """(time, state entered) of every state change."""
     return [(when, state) for when, state, _ in _events(record)]
 
@@ -373,7 +361,7 @@ def _plot_timeline(record: MissionRecord, path: Path) -> Path:
                 zorder=5,
                 bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.5},
             )
-        reading = next((rows[s] for s in rows if _state(s) is State.READING), None)
+        reading = rows.get(State.READING)
         for r in record.readings:
             y = (reading if reading is not None else 0) - 0.36
             ax.plot(r.t_s, y, "^", color="black", ms=4, zorder=5)
@@ -386,7 +374,7 @@ def _plot_timeline(record: MissionRecord, path: Path) -> Path:
                 va="top",
                 zorder=5,
             )
-        ax.set_yticks(list(rows.values()), list(rows.keys()))
+        ax.set_yticks(list(rows.values()), [s.name for s in rows])
         ax.set_ylim(-0.6, len(rows) - 0.4)
         ax.set_xlim(0, span * 1.02)
     ax.set_xlabel("simulated time (s)")

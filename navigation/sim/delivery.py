@@ -114,7 +114,7 @@ class _Recorder(MissionObserver):
         detail = f" ({record.detail})" if record.detail else ""
         where = f"true x {p.x_m:.2f} y {p.y_m:+.2f} yaw {math.degrees(p.yaw_rad):+.1f}"
         self._say(
-            f"{record.t_s:7.1f} s  {record.source} -> {record.target}: {record.why}"
+            f"{record.t_s:7.1f} s  {record.source.name} -> {record.target.name}: {record.why}"
             f"{detail}  [{where}]"
         )
 
@@ -133,7 +133,7 @@ class _Recorder(MissionObserver):
         self.track.append(
             TrackPoint(
                 t_s,
-                state.name,
+                state,
                 (p.x_m, p.y_m, p.yaw_rad),
                 (o.x_m, o.y_m, o.yaw_rad),
                 (estimate.x_m, estimate.y_m, estimate.yaw_rad),

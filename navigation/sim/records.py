@@ -13,6 +13,7 @@ import numpy as np
 
 from navigation.errors import UsageError
 from navigation.geometry import Pose
+from navigation.mission.fsm import State
 from navigation.mission.records import (
     ReadRecord,
     TransitionRecord,
@@ -38,7 +39,7 @@ class TrackPoint:
     """
 
     t_s: float
-    state: str
+    state: State
     true: Pose
     odom: Pose
     est: Pose
@@ -50,7 +51,7 @@ class TrackPoint:
     def to_json(self) -> dict:
         return {
             "t_s": rounded(self.t_s, 3),
-            "state": self.state,
+            "state": self.state.name,
             "true": pose_json(self.true),
             "odom": pose_json(self.odom),
             "est": pose_json(self.est),
