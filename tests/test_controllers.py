@@ -1,6 +1,6 @@
-"""Tests of navigation.controllers: step responses in a unicycle simulation with the wire's
-rounding, the pose fuser against simulated truth, door logic against the shipped corridor,
-and every rejection of bad parameters.
+"""Tests of navigation.mission.control, .fusion and .plan: step responses in a unicycle
+simulation with the wire's rounding, the pose fuser against simulated truth, door logic
+against the shipped corridor, and every rejection of bad parameters.
 
 The simulation: x' = v cos(yaw), y' = v sin(yaw), yaw' = w, integrated exactly over each
 0.1 s command period, the commands clamped to 0.5 m/s and 1 rad/s and rounded to whole mm/s
@@ -21,11 +21,10 @@ from navigation.errors import ConfigError, UsageError
 from navigation.geometry import Pose, compose, invert, wrap_angle
 from navigation.mission.control import (
     STOP,
-    Command,
     ControlParams,
+    VelocityCommand,
     at_stop,
     at_target,
-    centring_command,
     drive_to_command,
     is_centred,
     is_facing,
@@ -40,9 +39,15 @@ from vision.positioning.corridor import Estimate
 DT = 0.1
 P = ControlParams()
 DEG = math.radians(1.0)
+CRAWL_M_S = 0.2  # the centre-line law at a crawl: coming onto the line from off it
 
 
-def wire(c: Command) -> tuple[float, float]:
+def crawl(pose: Pose) -> VelocityCommand:
+    """The centre-line law at a crawl, towards +x, without a stop."""
+    return line_follow_command(pose, P, CRAWL_M_S)
+
+
+def wire(c: VelocityCommand) -> tuple[float, float]:
     """What the base executes: clamped like the driver, rounded to whole mm/s and deg/s."""
     v = min(max(c.v_m_s, -0.5), 0.5)
     w = min(max(c.w_rad_s, -1.0), 1.0)
@@ -146,9 +151,7 @@ def test_compose_by_hand():
     [(-15, -0.4), (-15, 0.4), (15, -0.4), (15, 0.4), (-20, 0.5), (20, 0.5), (20, -0.5)],
 )
 def test_centring_from_the_corners_of_the_start_box(heading_deg, offset_m):
-    poses, commands = simulate(
-        lambda p: centring_command(p, P), Pose(0.6, offset_m, math.radians(heading_deg)), 15.0
-    )
+    poses, commands = simulate(crawl, Pose(0.6, offset_m, math.radians(heading_deg)), 15.0)
     i = settled_at([is_centred(p, P) for p in poses])
     assert i is not None, "not centred within 15 s"
     assert i * DT <= 15.0
@@ -161,8 +164,8 @@ def test_centring_from_the_corners_of_the_start_box(heading_deg, offset_m):
 
 
 def test_centring_crawls_and_is_centred_needs_both_tolerances():
-    c = centring_command(Pose(0.6, 0.0, 0.0), P)
-    assert c == Command(P.centring_speed_m_s, 0.0)
+    c = crawl(Pose(0.6, 0.0, 0.0))
+    assert c == VelocityCommand(CRAWL_M_S, 0.0)
     assert is_centred(Pose(1.0, 0.019, math.radians(0.49)), P)
     assert not is_centred(Pose(1.0, 0.021, 0.0), P)
     assert not is_centred(Pose(1.0, 0.0, math.radians(-0.51)), P)
@@ -177,10 +180,10 @@ def test_the_start_prior_is_not_centred():
 
 def test_centre_line_law_steers_towards_the_line():
     # left of the line and parallel to it: turn right; right of it: turn left
-    assert centring_command(Pose(1.0, 0.2, 0.0), P).w_rad_s < 0
-    assert centring_command(Pose(1.0, -0.2, 0.0), P).w_rad_s > 0
+    assert crawl(Pose(1.0, 0.2, 0.0)).w_rad_s < 0
+    assert crawl(Pose(1.0, -0.2, 0.0)).w_rad_s > 0
     # already heading at the line at the steepest approach angle: go straight
-    c = centring_command(Pose(1.0, 0.4, -P.approach_angle_max_rad), P)
+    c = crawl(Pose(1.0, 0.4, -P.approach_angle_max_rad))
     assert c.w_rad_s == pytest.approx(0.0, abs=1e-12)
 
 
@@ -215,7 +218,7 @@ def test_line_following_stops_at_stop_x_without_overshoot(start, stop_x, directi
 
 
 def test_line_following_cruises_and_the_stop_profile_by_hand():
-    assert line_follow_command(Pose(1.0, 0.0, 0.0), P) == Command(0.3, 0.0)
+    assert line_follow_command(Pose(1.0, 0.0, 0.0), P) == VelocityCommand(0.3, 0.0)
     assert line_follow_command(Pose(1.0, 0.0, 0.0), P, 0.2).v_m_s == 0.2
     # planned from the distance d' = d - v T left after the period (T = 0.1 s):
     # 6 cm before the stop, the linear part v = 2 /s * d': v = 0.12 / 1.2 = 0.1, d' = 0.05
@@ -274,8 +277,8 @@ def test_turns_finish_within_tolerance(start_deg, target_deg, turned_deg):
 
 
 def test_turn_rate_saturates_and_never_stalls_below_the_wire_resolution():
-    assert turn_command(0.0, math.pi / 2, P) == Command(0.0, P.max_turn_rad_s)
-    assert turn_command(0.0, -math.pi / 2, P) == Command(0.0, -P.max_turn_rad_s)
+    assert turn_command(0.0, math.pi / 2, P) == VelocityCommand(0.0, P.max_turn_rad_s)
+    assert turn_command(0.0, -math.pi / 2, P) == VelocityCommand(0.0, -P.max_turn_rad_s)
     assert turn_command(0.0, math.radians(1.5), P).w_rad_s == pytest.approx(math.radians(3.0))
     gentle = ControlParams(turn_gain_1_s=0.3)
     small = turn_command(0.0, math.radians(1.5), gentle)  # 0.45 deg/s would round to 0
@@ -396,7 +399,7 @@ def _drive(seconds: float, seed: int, start_truth: Pose, fuser_start=(0.6, 0.0, 
         # weaving gently, and steered back towards the line (the corridor is 2.5 m wide)
         v = 0.25
         w = 0.05 * math.sin(0.8 * k * DT) - 0.5 * truth.y_m - 0.5 * wrap_angle(truth.yaw_rad)
-        v, w = wire(Command(v, w))
+        v, w = wire(VelocityCommand(v, w))
         truth = move(truth, v, w)
         # the board's odometry: its right wheel 1 % larger than it thinks over a 0.41 m track:
         # distance 0.5 % short, turns 1 % short, and a drift of 0.01 v / 0.41 m to the right
@@ -559,7 +562,7 @@ def test_centring_on_the_fused_pose_meets_the_mission_bar(heading_deg, offset_m,
             if k > centred_at + 30:
                 break
         assert abs(truth.y_m) < 1.0
-        v, w = wire(centring_command(fuser.pose, P))
+        v, w = wire(crawl(fuser.pose))
         truth = move(truth, v, w)
         odom = move(odom, v * 1.01, w * 1.01)
     assert centred_at is not None and centred_at * DT <= 15.0

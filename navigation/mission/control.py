@@ -11,11 +11,10 @@ from navigation.geometry import Pose, PoseSd, wrap_angle
 
 __all__ = [
     "STOP",
-    "Command",
     "ControlParams",
+    "VelocityCommand",
     "at_stop",
     "at_target",
-    "centring_command",
     "drive_to_command",
     "is_centred",
     "is_facing",
@@ -37,7 +36,6 @@ class ControlParams:
         max_speed_m_s: forward/backward speed limit (the base's ``max_speed_m_s``).
         max_turn_rad_s: turn-rate limit.
         cruise_speed_m_s: line following along the corridor.
-        centring_speed_m_s: the slow drive while centring at the start.
         approach_speed_m_s: short straight moves (:func:`drive_to_command`).
         decel_m_s2: deceleration limit when stopping at a point.
         stop_gain_1_s: final approach to a stop, ``v = k d`` (below ``decel / k`` m/s).
@@ -67,7 +65,6 @@ class ControlParams:
     max_speed_m_s: float = 0.5
     max_turn_rad_s: float = 1.0
     cruise_speed_m_s: float = 0.3
-    centring_speed_m_s: float = 0.2
     approach_speed_m_s: float = 0.15
     decel_m_s2: float = 0.3
     stop_gain_1_s: float = 2.0
@@ -87,13 +84,13 @@ class ControlParams:
 
     def __post_init__(self) -> None:
         check_numbers(self, "control")
-        for name in ("cruise_speed_m_s", "centring_speed_m_s", "approach_speed_m_s"):
+        for name in ("cruise_speed_m_s", "approach_speed_m_s"):
             if getattr(self, name) > self.max_speed_m_s:
                 raise ConfigError(
                     f"[control] {name} = {getattr(self, name)} is above max_speed_m_s = "
                     f"{self.max_speed_m_s}: lower it or raise the limit"
                 )
-        slowest = min(self.cruise_speed_m_s, self.centring_speed_m_s, self.approach_speed_m_s)
+        slowest = min(self.cruise_speed_m_s, self.approach_speed_m_s)
         if round(self.min_speed_m_s * 1000) < 1 or self.min_speed_m_s > slowest:
             raise ConfigError(
                 f"[control] min_speed_m_s = {self.min_speed_m_s}: use at least 0.001 (the wire "
@@ -137,14 +134,15 @@ class ControlParams:
 
 
 @dataclass(frozen=True)
-class Command:
-    """A velocity command: forward speed (m/s, negative backwards), turn rate (rad/s, CCW)."""
+class VelocityCommand:
+    """A velocity command for the base: forward speed (m/s, negative backwards), turn rate
+    (rad/s, CCW); not :class:`mbase_driver.codec.Command`, a frame of the wire."""
 
     v_m_s: float
     w_rad_s: float
 
 
-STOP = Command(0.0, 0.0)
+STOP = VelocityCommand(0.0, 0.0)
 
 
 def _clip(value: float, limit: float) -> float:
@@ -195,21 +193,6 @@ def _speed(speed_m_s: float | None, default: float, params: ControlParams) -> fl
     return speed_m_s
 
 
-def centring_command(pose: Pose, params: ControlParams) -> Command:
-    """Bring the robot onto the centre line facing +x, crawling forward.
-
-    The centre-line law at ``centring_speed_m_s``; from heading +-20 deg and offset +-0.5 m it
-    converges without overshoot. It keeps crawling: hand over to :func:`line_follow_command`
-    (the same law, faster) once :func:`is_centred`.
-
-    Args:
-        pose: the map pose (fused estimate).
-        params: gains and limits.
-    """
-    v = params.centring_speed_m_s
-    return Command(v, _centre_line_turn(pose.y_m, pose.yaw_rad, v, params))
-
-
 def is_centred(pose: Pose, params: ControlParams, sd: PoseSd | None = None) -> bool:
     """Whether |yaw| <= centred_heading_rad and |y| <= centred_offset_m.
 
@@ -237,7 +220,7 @@ def line_follow_command(
     *,
     stop_x_m: float | None = None,
     direction: int = 1,
-) -> Command:
+) -> VelocityCommand:
     """Follow the centre line (y = 0), optionally stopping at ``stop_x_m``.
 
     Args:
@@ -256,7 +239,7 @@ def line_follow_command(
     v = _speed(speed_m_s, params.cruise_speed_m_s, params)
     if stop_x_m is not None:
         v = min(v, _stop_speed(direction * (stop_x_m - pose.x_m), params))
-    return Command(v, _centre_line_turn(q.y_m, q.yaw_rad, v, params))
+    return VelocityCommand(v, _centre_line_turn(q.y_m, q.yaw_rad, v, params))
 
 
 def at_stop(pose: Pose, stop_x_m: float, params: ControlParams) -> bool:
@@ -264,7 +247,7 @@ def at_stop(pose: Pose, stop_x_m: float, params: ControlParams) -> bool:
     return abs(stop_x_m - pose.x_m) <= params.position_tolerance_m
 
 
-def turn_command(yaw_rad: float, target_yaw_rad: float, params: ControlParams) -> Command:
+def turn_command(yaw_rad: float, target_yaw_rad: float, params: ControlParams) -> VelocityCommand:
     """Turn in place towards ``target_yaw_rad`` the short way round.
 
     ``w = turn_gain * err``, saturated at ``max_turn_rad_s``, at least ``min_turn_rad_s`` so
@@ -277,7 +260,7 @@ def turn_command(yaw_rad: float, target_yaw_rad: float, params: ControlParams) -
     w = _clip(params.turn_gain_1_s * err, params.max_turn_rad_s)
     if abs(w) < params.min_turn_rad_s:
         w = math.copysign(params.min_turn_rad_s, err)
-    return Command(0.0, w)
+    return VelocityCommand(0.0, w)
 
 
 def is_facing(yaw_rad: float, target_yaw_rad: float, params: ControlParams) -> bool:
@@ -296,7 +279,7 @@ def drive_to_command(
     target_xy: tuple[float, float],
     params: ControlParams,
     speed_m_s: float | None = None,
-) -> Command:
+) -> VelocityCommand:
     """A short straight move to a point ahead (forwards) or behind (backwards).
 
     The speed follows the stop profile of the distance along the robot's heading; the turn
@@ -317,9 +300,9 @@ def drive_to_command(
     )
     d = math.hypot(along, across)
     if v == 0 or d < _STEER_MIN_DISTANCE_M:
-        return Command(v, 0.0)
+        return VelocityCommand(v, 0.0)
     curvature = _clip(2 * across / d**2, _DRIVE_MAX_CURVATURE_1_M)
-    return Command(v, _clip(v * curvature, params.max_turn_rad_s))
+    return VelocityCommand(v, _clip(v * curvature, params.max_turn_rad_s))
 
 
 def at_target(pose: Pose, target_xy: tuple[float, float], params: ControlParams) -> bool:

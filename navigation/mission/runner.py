@@ -54,8 +54,8 @@ from navigation.errors import ConfigError
 from navigation.geometry import Pose, wrap_angle
 from navigation.mission.control import (
     STOP,
-    Command,
     ControlParams,
+    VelocityCommand,
     at_stop,
     at_target,
     drive_to_command,
@@ -427,7 +427,7 @@ class Mission:
             bearing = backward  # less turning when backing up there
         return [("turn", bearing), ("drive", xy), ("turn", final_yaw)]
 
-    def _follow_legs(self, pose: Pose) -> Command | None:
+    def _follow_legs(self, pose: Pose) -> VelocityCommand | None:
         """The command of the current leg; None when every leg is done."""
         c = self.params.control
         while self._legs:
@@ -438,7 +438,7 @@ class Mission:
             elif kind == "spin":  # open loop: turn at w until the given time
                 w, until = goal
                 if self.clock.now() < until - 1e-9:
-                    return Command(0.0, w)
+                    return VelocityCommand(0.0, w)
             elif kind == "follow":  # the centre line, either way, to x = goal
                 if not at_stop(pose, goal, c):
                     way = 1 if math.cos(pose.yaw_rad) >= 0 else -1
@@ -450,7 +450,7 @@ class Mission:
 
     # --- the states ------------------------------------------------------------------------
 
-    def _do_idle(self, pose, odom, obstacle) -> Command:
+    def _do_idle(self, pose, odom, obstacle) -> VelocityCommand:
         return STOP
 
     def _enter_centring(self) -> None:
@@ -463,7 +463,7 @@ class Mission:
         for door in self._pending:
             self._attempts[door.id] = 0
 
-    def _do_centring(self, pose, odom, obstacle) -> Command | None:
+    def _do_centring(self, pose, odom, obstacle) -> VelocityCommand | None:
         if self._legs:  # moving
             command = self._follow_legs(pose)
             if command is not None:
@@ -537,7 +537,7 @@ class Mission:
             and abs(offset[0]) <= 1.6 * c.centred_offset_m
         )
 
-    def _do_cruising(self, pose, odom, obstacle) -> Command | None:
+    def _do_cruising(self, pose, odom, obstacle) -> VelocityCommand | None:
         if not self._pending:
             self._go(Event.NO_MORE_DOORS, "every door read")
             return None
@@ -555,7 +555,7 @@ class Mission:
         rp = reading_pose(self.world, self._door, self.params.reading_distance_m)
         self._legs = self._route(self.fuser.pose, (rp.pose.x_m, rp.pose.y_m), rp.pose.yaw_rad)
 
-    def _do_turning(self, pose, odom, obstacle) -> Command | None:
+    def _do_turning(self, pose, odom, obstacle) -> VelocityCommand | None:
         command = self._follow_legs(pose)
         if command is None:
             self._go(Event.FACING_DOOR, f"door {self._door.id}")
@@ -565,7 +565,7 @@ class Mission:
         self._votes = []
         self._sighting = None
 
-    def _do_reading(self, pose, odom, obstacle) -> Command | None:
+    def _do_reading(self, pose, odom, obstacle) -> VelocityCommand | None:
         if self.clock.now() < self._next_frame:
             return STOP
         self._next_frame = self.clock.now() + self.params.reading_frame_s
@@ -650,7 +650,7 @@ class Mission:
         face = math.atan2(plate[1] - xy[1], plate[0] - xy[0])
         self._legs = self._route(self.fuser.pose, xy, face)
 
-    def _do_reapproaching(self, pose, odom, obstacle) -> Command | None:
+    def _do_reapproaching(self, pose, odom, obstacle) -> VelocityCommand | None:
         door = self._door
         if self._attempts[door.id] > self.params.max_reapproaches:
             self._go(
@@ -669,7 +669,7 @@ class Mission:
         x = self.fuser.pose.x_m if self._door is None else self._door.center_m
         self._legs = self._route(self.fuser.pose, (x, 0.0), 0.0)
 
-    def _do_turning_back(self, pose, odom, obstacle) -> Command | None:
+    def _do_turning_back(self, pose, odom, obstacle) -> VelocityCommand | None:
         command = self._follow_legs(pose)
         if command is None:
             self._go(Event.BACK_ON_LINE, f"x {pose.x_m:.2f} m")
@@ -678,7 +678,7 @@ class Mission:
     def _enter_delivering(self) -> None:
         log.info("mail for %s: please take it (door %s)", self.recipient, self._door.id)
 
-    def _do_delivering(self, pose, odom, obstacle) -> Command | None:
+    def _do_delivering(self, pose, odom, obstacle) -> VelocityCommand | None:
         if self.mail_taken():
             self._go(Event.TAKEN, f"at door {self._door.id}")
             return None
@@ -690,7 +690,7 @@ class Mission:
         way = math.pi if hx < x else 0.0
         self._legs = [("turn", way), ("follow", hx), ("turn", hyaw)]
 
-    def _do_returning(self, pose, odom, obstacle) -> Command | None:
+    def _do_returning(self, pose, odom, obstacle) -> VelocityCommand | None:
         if self._legs and self._legs[0][0] == "follow":
             self._look(odom, self.params.cruising_frame_s)
             pose = self.fuser.pose
@@ -699,7 +699,7 @@ class Mission:
             self._go(Event.AT_HOME, f"recipient {self.recipient} on no door")
         return command
 
-    def _do_waiting_obstacle(self, pose, odom, obstacle) -> Command | None:
+    def _do_waiting_obstacle(self, pose, odom, obstacle) -> VelocityCommand | None:
         now = self.clock.now()
         if obstacle:
             self._clear_since = None
@@ -710,7 +710,7 @@ class Mission:
             return None
         return STOP
 
-    def _do_waiting_link(self, pose, odom, obstacle) -> Command | None:
+    def _do_waiting_link(self, pose, odom, obstacle) -> VelocityCommand | None:
         if self.base.link_up:
             self._go(Event.LINK_BACK)
         return None
