@@ -33,6 +33,7 @@ from navigation.mission.control import (
 )
 from navigation.mission.fusion import FusionParams, PoseFuser, vision_measurements
 from navigation.mission.plan import doors_along, reading_pose
+from navigation.perception.measurement import Measurement
 from navigation.world import default_world
 from vision.positioning.corridor import Estimate
 
@@ -529,8 +530,9 @@ def test_bad_inputs_to_the_fuser():
 def test_vision_measurements_from_a_corridor_view_in_si():
     view = SimpleNamespace(heading_deg=Estimate(2.0, 0.5), offset_m=Estimate(-0.1, 0.01))
     heading, offset = vision_measurements(view)
+    assert isinstance(heading, Measurement) and isinstance(offset, Measurement)
     assert heading == pytest.approx((math.radians(2.0), math.radians(0.5)))
-    assert offset == (-0.1, 0.01)
+    assert (offset.value, offset.sd) == (-0.1, 0.01)
     assert vision_measurements(SimpleNamespace(heading_deg=None, offset_m=None)) == (None, None)
 
 

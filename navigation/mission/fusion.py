@@ -11,6 +11,7 @@ import numpy as np
 from navigation._validate import check_numbers
 from navigation.errors import UsageError
 from navigation.geometry import Pose, PoseSd, as_pose, compose, invert, wrap_angle
+from navigation.perception.measurement import Measurement
 
 __all__ = ["FusionParams", "PoseFuser", "vision_measurements"]
 # PoseFuser: vision is not used within this angle of facing a side wall (|heading| < 45 deg is
@@ -55,16 +56,16 @@ class FusionParams:
         check_numbers(self, "fusion", infinite_ok=("gate_sigma",))
 
 
-def vision_measurements(view: Any) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+def vision_measurements(view: Any) -> tuple[Measurement | None, Measurement | None]:
     """(heading, offset) for :meth:`PoseFuser.correct` from a ``vision.positioning.CorridorView``.
 
     The view's ``heading_deg`` is in degrees and ``offset_m`` in metres, each an ``Estimate``
-    (value, sd) or None; this gives ``(value_rad, sd_rad)`` and ``(value_m, sd_m)`` or None,
-    as the view saw them (for a camera looking along +x, the map's yaw and y).
+    (value, sd) or None; this gives a :class:`Measurement` in rad and one in m, or None, as
+    the view saw them (for a camera looking along +x, the map's yaw and y).
     """
     h, o = view.heading_deg, view.offset_m
-    heading = None if h is None else (math.radians(h.value), math.radians(h.sd))
-    offset = None if o is None else (float(o.value), float(o.sd))
+    heading = None if h is None else Measurement(math.radians(h.value), math.radians(h.sd))
+    offset = None if o is None else Measurement(float(o.value), float(o.sd))
     return heading, offset
 
 
@@ -102,7 +103,9 @@ class PoseFuser:
 
         fuser = PoseFuser((0.6, 0.0, 0.0))
         fuser.predict((0.10, 0.0, 0.0))          # x 0.70 m
-        fuser.correct((0.10, 0.0, 0.0), heading=(0.01, 0.002), offset=(0.05, 0.01))
+        fuser.correct(
+            (0.10, 0.0, 0.0), heading=Measurement(0.01, 0.002), offset=Measurement(0.05, 0.01)
+        )
     """
 
     def __init__(
@@ -176,17 +179,18 @@ class PoseFuser:
     def correct(
         self,
         odom_at_frame: Any,
-        heading: tuple[float, float] | None = None,
-        offset: tuple[float, float] | None = None,
+        heading: Measurement | None = None,
+        offset: Measurement | None = None,
     ) -> Pose:
         """Correct y and yaw with a vision frame.
 
         Args:
             odom_at_frame: the odometry when the frame was taken (as for :meth:`predict`).
-            heading: (value, sd) of the robot's yaw in the map that the frame measured, rad
-                (the camera's heading relative to the corridor when looking along +x), or None.
-            offset: (value, sd) of its y in the map, m (the camera's offset from the centre
-                line, left positive, when looking along +x), or None.
+            heading: the robot's yaw in the map that the frame measured, rad (the camera's
+                heading relative to the corridor when looking along +x), or None; a
+                :class:`Measurement` or any (value, sd) pair.
+            offset: its y in the map, m (the camera's offset from the centre line, left
+                positive, when looking along +x), or None; likewise.
 
         Returns:
             The corrected map pose at the latest odometry given to :meth:`predict` (the frame's
@@ -207,7 +211,7 @@ class PoseFuser:
         self._advance(latest)
         return self.pose
 
-    def _update(self, measured: list[tuple[int, tuple[float, float]]]) -> None:
+    def _update(self, measured: list[tuple[int, Measurement]]) -> None:
         """The Kalman update of (y, yaw) at the latest odometry: rows 0 offset, 1 heading."""
         if not measured:
             return
@@ -246,11 +250,12 @@ class PoseFuser:
         self._T = compose(corrected, invert(self._odom))
 
 
-def _measurement(m: Any, name: str) -> tuple[float, float]:
+def _measurement(m: Any, name: str) -> Measurement:
+    """A checked :class:`Measurement` of floats from any (value, sd) pair."""
     try:
         value, sd = (float(v) for v in m)
     except (TypeError, ValueError) as err:
         raise UsageError(f"{name} = {m!r}: give (value, sd) in SI units, or None") from err
     if not (math.isfinite(value) and math.isfinite(sd) and sd > 0):
         raise UsageError(f"{name} = ({value}, {sd}): use a finite value and a positive sd")
-    return value, sd
+    return Measurement(value, sd)

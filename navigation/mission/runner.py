@@ -69,6 +69,7 @@ from navigation.mission.fusion import FusionParams, PoseFuser, vision_measuremen
 from navigation.mission.plan import doors_along, reading_pose
 from navigation.mission.records import ReadRecord, TransitionRecord
 from navigation.perception.doors import DoorSighting, door_in_view, offset_from_door_edges
+from navigation.perception.measurement import Measurement
 from navigation.perception.plates import PlateReader, Reading, ReadKind
 from navigation.world import Door, World
 from vision.camera import THESIS_CAMERA, CameraModel
@@ -376,14 +377,19 @@ class Mission:
             # preferred to the view's own (from the floor-wall lines, which a door frame or
             # low contrast can mislead); looking either way along the corridor
             by_doors = offset_from_door_edges(
-                view, self.world, self.fuser.pose.x_m, direction=1 if along > 0 else -1
+                view,
+                self.world,
+                camera_x_m=self.fuser.pose.x_m,
+                direction=1 if along > 0 else -1,
             )
             offset = by_doors or offset
         if math.cos(self.fuser.pose.yaw_rad) < 0:
             # looking back along the corridor: the view's heading is from the -x axis, its
             # offset to the camera's left, which is the map's right
-            heading = None if heading is None else (wrap_angle(math.pi + heading[0]), heading[1])
-            offset = None if offset is None else (-offset[0], offset[1])
+            if heading is not None:
+                heading = Measurement(wrap_angle(math.pi + heading.value), heading.sd)
+            if offset is not None:
+                offset = Measurement(-offset.value, offset.sd)
         self._measured = (heading, offset)
         if self._fixes:
             heading, offset = self._gate(heading, offset)
@@ -400,12 +406,12 @@ class Mission:
         gives offsets 10 cm off)."""
         pose, sd, k = self.fuser.pose, self.fuser.sd, self.params.gate_sigmas
         if heading is not None:
-            gap = abs(wrap_angle(heading[0] - pose.yaw_rad))
-            if gap > k * math.hypot(sd.yaw_rad, heading[1]) + math.radians(0.5):
+            gap = abs(wrap_angle(heading.value - pose.yaw_rad))
+            if gap > k * math.hypot(sd.yaw_rad, heading.sd) + math.radians(0.5):
                 heading = None
         if offset is not None:
-            gap = abs(offset[0] - pose.y_m)
-            if gap > k * math.hypot(sd.y_m, offset[1]) + 0.02:
+            gap = abs(offset.value - pose.y_m)
+            if gap > k * math.hypot(sd.y_m, offset.sd) + 0.02:
                 offset = None
         return heading, offset
 
@@ -533,8 +539,8 @@ class Mission:
         # a single view is noisier than the fused pose: 1.6 times the tolerance (0.8 deg and
         # 3.2 cm by default, inside the mission's bar of 1 deg and 5 cm)
         return (
-            abs(heading[0]) <= 1.6 * c.centred_heading_rad
-            and abs(offset[0]) <= 1.6 * c.centred_offset_m
+            abs(heading.value) <= 1.6 * c.centred_heading_rad
+            and abs(offset.value) <= 1.6 * c.centred_offset_m
         )
 
     def _do_cruising(self, pose, odom, obstacle) -> VelocityCommand | None:
@@ -585,7 +591,13 @@ class Mission:
         distance = abs(self.world.wall_y(door.wall) - pose.y_m)
         view = corridor_view(image, self.camera_model)
         return door_in_view(
-            view, self.world, door.wall, pose.x_m, distance, pose.yaw_rad, self.camera_model
+            view,
+            self.world,
+            door.wall,
+            camera_x_m=pose.x_m,
+            distance_m=distance,
+            yaw_rad=pose.yaw_rad,
+            camera=self.camera_model,
         )
 
     def _where(self) -> str:

@@ -17,6 +17,7 @@ _NAMES = {
     **dict.fromkeys(
         ["DoorSighting", "door_in_view", "offset_from_door_edges"], "navigation.perception.doors"
     ),
+    "Measurement": "navigation.perception.measurement",
 }
 __all__ = sorted(_NAMES)
 __getattr__, __dir__ = attach(__name__, _NAMES)

@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 
 from navigation.errors import UsageError
+from navigation.perception.measurement import Measurement
 from navigation.world import Door, World
 from vision.camera import CameraModel
 from vision.positioning.corridor import CorridorView
@@ -49,6 +50,7 @@ def door_in_view(
     view: CorridorView,
     world: World,
     wall: str,
+    *,
     camera_x_m: float,
     distance_m: float,
     yaw_rad: float,
@@ -113,11 +115,12 @@ def door_in_view(
 def offset_from_door_edges(
     view: CorridorView,
     world: World,
+    *,
     camera_x_m: float,
     y_range_m: float = 0.8,
     match_deg: float = 0.6,
     direction: int = 1,
-) -> tuple[float, float] | None:
+) -> Measurement | None:
     """The camera's lateral offset (map y) from the door edges it sees along the corridor.
 
     The view's vertical edges have bearings b from the corridor's axis (left positive; the
@@ -126,8 +129,8 @@ def offset_from_door_edges(
     offset y, an edge a metres ahead on a wall at wall_y is seen at atan(|wall_y - y| / a).
     The offset is the y (searched over +-``y_range_m`` in 5 mm steps) at which the most seen
     edges have a map edge within ``match_deg`` (ties: the least summed error); then, from
-    each matched edge, y = wall_y -+ a tan|b|, and their median, with their spread (at least
-    1 cm) as its sd. None with fewer than three matched edges.
+    each matched edge, y = wall_y -+ a tan|b|: their median, with their spread (at least
+    1 cm) as its sd, a :class:`Measurement`. None with fewer than three matched edges.
 
     The camera's x comes from odometry (an error of 2 cm moves y by 2 cm tan b, a fraction
     of that for the far edges that a camera looking along a corridor sees). ``direction`` -1
@@ -181,4 +184,4 @@ def offset_from_door_edges(
     ys = sorted(best[2])
     n = len(ys)
     mid = ys[n // 2] if n % 2 else (ys[n // 2 - 1] + ys[n // 2]) / 2
-    return mid, max(0.01, (ys[-1] - ys[0]) / 2)
+    return Measurement(mid, max(0.01, (ys[-1] - ys[0]) / 2))
