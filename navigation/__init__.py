@@ -37,10 +37,8 @@ _NAMES = {
     ),
     **dict.fromkeys(["World", "Door", "Person", "default_world", "load_world"], "navigation.world"),
     **dict.fromkeys(["Pose", "wrap_angle"], "navigation.geometry"),
-    **dict.fromkeys(
-        ["Mission", "MissionParams", "MissionOutcome", "MissionObserver"],
-        "navigation.mission.runner",
-    ),
+    **dict.fromkeys(["Mission", "MissionOutcome", "MissionObserver"], "navigation.mission.runner"),
+    "MissionParams": "navigation.mission.params",
 }
 __all__ = sorted(_NAMES)
 __getattr__, __dir__ = attach(__name__, _NAMES)

@@ -14,10 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from mbase_driver.config import BaseConfig, SimBoardConfig
+from navigation._validate import whole
 from navigation.errors import ConfigError
 from navigation.mission.control import ControlParams
 from navigation.mission.fusion import FusionParams
-from navigation.mission.runner import MissionParams
+from navigation.mission.params import MissionParams
 
 __all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
 
@@ -71,12 +72,14 @@ class TextureConfig:
 
 
 def _positive(section: Any, *names: str) -> None:
+    """Each of ``names`` a whole number of at least 1 (ConfigError naming the key)."""
     for name in names:
-        value = getattr(section, name)
-        if value < 1:
-            raise ConfigError(
-                f"[{_section_name(type(section))}] {name} = {value}: it must be at least 1"
-            )
+        whole(
+            getattr(section, name),
+            f"[{_section_name(type(section))}] {name}",
+            least=1,
+            error=ConfigError,
+        )
 
 
 @dataclass(frozen=True)
@@ -181,11 +184,14 @@ def load_config(path: Path | None = None) -> Config:
         return Config()
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        with path.open("rb") as file:  # bytes: TOML is UTF-8, whatever the locale says
+            data = tomllib.load(file)
     except OSError as err:
         raise ConfigError(f"{path}: cannot read the configuration ({err.strerror})") from err
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{path}: not UTF-8 ({err.reason}); save the file as UTF-8") from err
     sections = {f.name: f for f in fields(Config)}
     built = {}
     for name, table in data.items():

@@ -1,5 +1,7 @@
 """Tests of navigation.config: defaults, the shipped mailbot.toml, and every rejection."""
 
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -69,6 +71,27 @@ def test_bad_toml(tmp_path):
         load_config(path)
 
 
+def test_the_file_is_read_as_utf_8_whatever_the_locale(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_bytes('[texture]\nfeatures = "contraste,energía"\n'.encode())
+    assert load_config(path).texture.features == "contraste,energía"
+    path.write_bytes(b'[texture]\nfeatures = "energ\xeda"\n')  # Latin-1
+    with pytest.raises(ConfigError, match=r"m\.toml: not UTF-8.*save the file as UTF-8"):
+        load_config(path)
+
+
+def test_the_configuration_loads_without_the_image_libraries():
+    # `mailbot config` and the other commands that need no image must start fast
+    code = (
+        "import navigation.config, sys; "
+        "print(sorted(m for m in ('cv2','scipy','sklearn','matplotlib') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
+    )
+    assert out.stdout.strip() == "[]", out.stderr
+
+
 def test_unknown_section(tmp_path):
     path = tmp_path / "m.toml"
     path.write_text("[textures]\n")
@@ -103,7 +126,7 @@ def test_wrong_type(tmp_path, line):
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"k": 0}, "k = 0: it must be at least 1"),
+        ({"k": 0}, r"\[texture\] k = 0: use a whole number of at least 1"),
         ({"block_px": 1}, "block_px = 1: use at least 2"),
         ({"levels": 300}, "levels = 300: use 2 to 256"),
         ({"folds": 1}, "folds = 1: use at least 2"),

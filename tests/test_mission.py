@@ -8,7 +8,7 @@ import pytest
 
 from navigation.errors import ConfigError
 from navigation.mission.fsm import TABLE, Event, State
-from navigation.mission.runner import MissionParams
+from navigation.mission.params import MissionParams
 from navigation.perception.plates import PlateReader, ReadKind, directory_from_world
 from navigation.sim.delivery import run_delivery
 from navigation.sim.render import RenderOptions

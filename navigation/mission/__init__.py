@@ -3,6 +3,7 @@ plate reader.
 
 * :mod:`.fsm`: the states, events and the transition table (and its mermaid picture);
 * :mod:`.runner`: :class:`Mission`, which ticks the machine, ten times a second;
+* :mod:`.params`: :class:`MissionParams`, how it behaves (light: the config imports it);
 * :mod:`.control`: the control laws (velocity commands from the pose);
 * :mod:`.fusion`: the pose, fused from odometry and vision;
 * :mod:`.plan`: which doors lie ahead and where to stand to read one;
@@ -17,10 +18,8 @@ plate reader.
 from navigation._lazy import attach
 
 _NAMES = {
-    **dict.fromkeys(
-        ["Mission", "MissionParams", "MissionOutcome", "MissionObserver"],
-        "navigation.mission.runner",
-    ),
+    **dict.fromkeys(["Mission", "MissionOutcome", "MissionObserver"], "navigation.mission.runner"),
+    "MissionParams": "navigation.mission.params",
     **dict.fromkeys(
         ["State", "Event", "Transition", "InvalidTransition"], "navigation.mission.fsm"
     ),

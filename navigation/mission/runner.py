@@ -44,17 +44,15 @@ import math
 import threading
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from mbase_driver import MBase
 from mbase_driver.clock import Clock
-from navigation.errors import ConfigError
 from navigation.geometry import Pose, wrap_angle
 from navigation.mission.control import (
     STOP,
-    ControlParams,
     VelocityCommand,
     at_stop,
     at_target,
@@ -64,8 +62,9 @@ from navigation.mission.control import (
     line_follow_command,
     turn_command,
 )
-from navigation.mission.fsm import ENDS, TABLE, TIMEOUTS_S, Event, State, Transition, step
-from navigation.mission.fusion import FusionParams, PoseFuser, vision_measurements
+from navigation.mission.fsm import ENDS, TABLE, Event, State, Transition, step
+from navigation.mission.fusion import PoseFuser, vision_measurements
+from navigation.mission.params import MissionParams
 from navigation.mission.plan import doors_along, reading_pose
 from navigation.mission.records import ReadRecord, TransitionRecord
 from navigation.perception.doors import DoorSighting, door_in_view, offset_from_door_edges
@@ -75,83 +74,9 @@ from navigation.world import Door, World
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.positioning.corridor import CorridorView, corridor_view
 
-__all__ = ["Mission", "MissionObserver", "MissionOutcome", "MissionParams"]
+__all__ = ["Mission", "MissionObserver", "MissionOutcome"]
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class MissionParams:
-    """How the mission behaves (SI units).
-
-    Attributes:
-        control: the control laws' limits, gains and tolerances.
-        fusion: the pose fusion's noise model.
-        tick_s: the control period.
-        centring_frame_s, cruising_frame_s: time between camera frames while centring and
-            while cruising.
-        look_frames: frames taken standing still in each look while centring.
-        centring_lead_m: how far ahead a centring move meets the centre line (at least).
-        centring_room_m: how far from the start centring may go (then it backs up).
-        fine_turn_rad_s: the open-loop turn rate for the last degrees of heading.
-        gate_sigmas: a frame's heading or offset further than this many standard deviations
-            (plus a floor) from the fused pose is an outlier and not used, once the pose is
-            known.
-        reading_distance_m: horizontal distance from the plate to read it from.
-        reading_frames: frames read and voted on at a door.
-        reading_frame_s: time between them.
-        max_reapproaches: re-approaches per door before it is given up.
-        reapproach_step_m: how far along the wall each re-approach moves.
-        obstacle_clear_s: how long the IR sensors must see nothing before going on.
-        timeouts_s: (state, seconds) pairs that override mission_fsm.TIMEOUTS_S.
-    """
-
-    control: ControlParams = field(default_factory=ControlParams)
-    fusion: FusionParams = field(default_factory=FusionParams)
-    tick_s: float = 0.1
-    centring_frame_s: float = 0.2
-    cruising_frame_s: float = 0.6
-    look_frames: int = 2
-    centring_lead_m: float = 0.5
-    centring_room_m: float = 1.0
-    fine_turn_rad_s: float = math.radians(1.0)
-    gate_sigmas: float = 4.0
-    reading_distance_m: float = 1.5
-    reading_frames: int = 3
-    reading_frame_s: float = 0.3
-    max_reapproaches: int = 2
-    reapproach_step_m: float = 0.3
-    obstacle_clear_s: float = 1.0
-    timeouts_s: tuple[tuple[State, float], ...] = ()
-
-    def __post_init__(self) -> None:
-        for name in (
-            "tick_s",
-            "centring_frame_s",
-            "cruising_frame_s",
-            "reading_distance_m",
-            "reading_frame_s",
-            "reapproach_step_m",
-            "obstacle_clear_s",
-            "centring_lead_m",
-            "centring_room_m",
-            "fine_turn_rad_s",
-            "gate_sigmas",
-        ):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"[mission] {name} = {value!r}: give a positive number")
-        for name in ("look_frames", "reading_frames"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ConfigError(f"[mission] {name} = {value!r}: give a whole number >= 1")
-        if not isinstance(self.max_reapproaches, int) or self.max_reapproaches < 0:
-            raise ConfigError(
-                f"[mission] max_reapproaches = {self.max_reapproaches!r}: give a whole number >= 0"
-            )
-
-    def timeout_s(self, state: State) -> float:
-        return {**TIMEOUTS_S, **dict(self.timeouts_s)}.get(state, math.inf)
 
 
 class MissionObserver:

@@ -26,8 +26,9 @@ from mbase_driver import (
 from mbase_driver.clock import Clock, VirtualClock
 from navigation.geometry import Pose, compose
 from navigation.mission.fsm import State
+from navigation.mission.params import MissionParams
 from navigation.mission.records import TransitionRecord
-from navigation.mission.runner import Mission, MissionObserver, MissionParams
+from navigation.mission.runner import Mission, MissionObserver
 from navigation.perception.plates import PlateReader, Reading, directory_from_world
 from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint
 from navigation.sim.render import Renderer

@@ -1,0 +1,91 @@
+"""How the mission behaves: :class:`MissionParams`, the ``[mission]`` section of mailbot.toml.
+
+Apart from :mod:`.runner` so that the configuration can import it without the vision stack
+(OpenCV, SciPy): ``mailbot config`` and the other commands that need no image start fast.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+from navigation._validate import positive, whole
+from navigation.errors import ConfigError
+from navigation.mission.control import ControlParams
+from navigation.mission.fsm import TIMEOUTS_S, State
+from navigation.mission.fusion import FusionParams
+
+__all__ = ["MissionParams"]
+
+_POSITIVE = (
+    "tick_s",
+    "centring_frame_s",
+    "cruising_frame_s",
+    "reading_distance_m",
+    "reading_frame_s",
+    "reapproach_step_m",
+    "obstacle_clear_s",
+    "centring_lead_m",
+    "centring_room_m",
+    "fine_turn_rad_s",
+    "gate_sigmas",
+)
+
+
+@dataclass(frozen=True)
+class MissionParams:
+    """How the mission behaves (SI units).
+
+    Attributes:
+        control: the control laws' limits, gains and tolerances.
+        fusion: the pose fusion's noise model.
+        tick_s: the control period.
+        centring_frame_s: time between camera frames while centring.
+        cruising_frame_s: time between camera frames while cruising.
+        look_frames: frames taken standing still in each look while centring.
+        centring_lead_m: how far ahead a centring move meets the centre line (at least).
+        centring_room_m: how far from the start centring may go (then it backs up).
+        fine_turn_rad_s: the open-loop turn rate for the last degrees of heading.
+        gate_sigmas: a frame's heading or offset further than this many standard deviations
+            (plus a floor) from the fused pose is an outlier and not used, once the pose is
+            known.
+        reading_distance_m: horizontal distance from the plate to read it from.
+        reading_frames: frames read and voted on at a door.
+        reading_frame_s: time between them.
+        max_reapproaches: re-approaches per door before it is given up.
+        reapproach_step_m: how far along the wall each re-approach moves.
+        obstacle_clear_s: how long the IR sensors must see nothing before going on.
+        timeouts_s: (state, seconds) pairs that override mission.fsm.TIMEOUTS_S.
+
+    Raises:
+        ConfigError: a time, distance, rate or gate that is not a positive finite number, or
+            a count of frames or re-approaches that is not a whole number (at least 1, at
+            least 0 for re-approaches); the message names the key.
+    """
+
+    control: ControlParams = field(default_factory=ControlParams)
+    fusion: FusionParams = field(default_factory=FusionParams)
+    tick_s: float = 0.1
+    centring_frame_s: float = 0.2
+    cruising_frame_s: float = 0.6
+    look_frames: int = 2
+    centring_lead_m: float = 0.5
+    centring_room_m: float = 1.0
+    fine_turn_rad_s: float = math.radians(1.0)
+    gate_sigmas: float = 4.0
+    reading_distance_m: float = 1.5
+    reading_frames: int = 3
+    reading_frame_s: float = 0.3
+    max_reapproaches: int = 2
+    reapproach_step_m: float = 0.3
+    obstacle_clear_s: float = 1.0
+    timeouts_s: tuple[tuple[State, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in _POSITIVE:
+            positive(getattr(self, name), f"[mission] {name}", error=ConfigError)
+        for name in ("look_frames", "reading_frames"):
+            whole(getattr(self, name), f"[mission] {name}", least=1, error=ConfigError)
+        whole(self.max_reapproaches, "[mission] max_reapproaches", error=ConfigError)
+
+    def timeout_s(self, state: State) -> float:
+        """How long ``state`` may last before its TIMEOUT (infinity for the ends and idle)."""
+        return {**TIMEOUTS_S, **dict(self.timeouts_s)}.get(state, math.inf)
