@@ -438,8 +438,8 @@ def test_none_measurements_leave_the_estimate_to_prediction():
     for odom in [(0.1, 0.0, 0.0), (0.3, 0.01, math.radians(3.0)), (0.5, 0.02, math.radians(4.0))]:
         pa = a.predict(odom)
         b.predict(odom)
-        pb = b.correct(odom, heading=None, offset=None)
-        assert pa == pb
+        fix = b.correct(odom, heading=None, offset=None)
+        assert pa == fix.pose and not fix.heading_used and not fix.offset_used
         np.testing.assert_array_equal(a.covariance, b.covariance)
     assert b.rejected == 0
 
@@ -454,7 +454,7 @@ def test_a_late_frame_corrects_the_pose_now():
     want = early.predict(o2)
     late.predict(o1)
     late.predict(o2)
-    got = late.correct(o1, **m)  # the frame from o1 arrives after o2
+    got = late.correct(o1, **m).pose  # the frame from o1 arrives after o2
     assert (got.x_m, got.y_m, got.yaw_rad) == pytest.approx((want.x_m, want.y_m, want.yaw_rad))
     # by hand: the pose at o1 moved to y = 0.05 (nearly), then 0.3 m on at 2 degrees
     assert got.y_m == pytest.approx(0.05 + 0.3 * math.sin(math.radians(2.0)), abs=2e-3)
@@ -478,7 +478,7 @@ def test_an_outlier_is_rejected_and_counted():
         fuser.correct((0.0, 0.0, 0.0), heading=(0.0, DEG / 10), offset=(0.0, 0.005))
     before = fuser.pose
     after = fuser.correct((0.0, 0.0, 0.0), offset=(0.5, 0.005))
-    assert after == before and fuser.rejected == 1
+    assert after.pose == before and not after.offset_used and fuser.rejected == 1
 
 
 def test_vision_that_keeps_disagreeing_is_believed_in_the_end():
@@ -488,28 +488,65 @@ def test_vision_that_keeps_disagreeing_is_believed_in_the_end():
     for _ in range(5):
         fuser.correct((0.0, 0.0, 0.0), heading=(0.0, DEG / 10), offset=(0.0, 0.005))
     for _ in range(3):
-        assert fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10)).yaw_rad == 0
+        fix = fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10))
+        assert fix.pose.yaw_rad == 0 and not fix.heading_used
     assert fuser.rejected == 3
-    pose = fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10))
-    assert math.degrees(pose.yaw_rad) == pytest.approx(8.0, abs=0.01)
+    fix = fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10))
+    assert fix.heading_used and math.degrees(fix.pose.yaw_rad) == pytest.approx(8.0, abs=0.01)
     assert fuser.rejected == 3
     # an outlier among good frames only: the count starts again
     fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(30.0), DEG / 10))
     assert fuser.rejected == 4
 
 
+def test_the_gate_is_sds_plus_a_floor():
+    # converged: the estimate's sd is well under the floors, the measurements' too
+    p = FusionParams()
+    tight = (0.0, 1e-4)
+
+    def converged() -> PoseFuser:
+        fuser = PoseFuser((0.6, 0.0, 0.0), FusionParams(heading_step_rad=1e-9))
+        for _ in range(20):
+            fuser.correct((0.0, 0.0, 0.0), heading=tight, offset=(0.0, 1e-4))
+        return fuser
+
+    fuser = converged()
+    spread_y = math.hypot(fuser.sd.y_m, 1e-4)
+    gate_y = p.gate_sigma * spread_y + 0.02  # 2 cm and a hair
+    assert converged().correct((0.0, 0.0, 0.0), offset=(gate_y - 1e-4, 1e-4)).offset_used
+    assert not converged().correct((0.0, 0.0, 0.0), offset=(gate_y + 1e-4, 1e-4)).offset_used
+    spread_yaw = math.hypot(fuser.sd.yaw_rad, 1e-4)
+    gate_yaw = p.gate_sigma * spread_yaw + math.radians(0.5)
+    assert converged().correct((0.0, 0.0, 0.0), heading=(gate_yaw - 1e-4, 1e-4)).heading_used
+    assert not converged().correct((0.0, 0.0, 0.0), heading=(gate_yaw + 1e-4, 1e-4)).heading_used
+    # each measurement is gated on its own
+    fix = converged().correct((0.0, 0.0, 0.0), heading=tight, offset=(0.1, 1e-4))
+    assert fix.heading_used and not fix.offset_used
+
+
+def test_the_gate_may_be_off():
+    fuser = PoseFuser((0.6, 0.0, 0.0), FusionParams(gate_sigma=math.inf))
+    for _ in range(5):
+        fuser.correct((0.0, 0.0, 0.0), heading=(0.0, DEG / 10), offset=(0.0, 0.005))
+    fix = fuser.correct((0.0, 0.0, 0.0), offset=(0.5, 0.005))
+    assert fix.offset_used and fuser.rejected == 0
+    # taken with the weight of one frame against five like it: a sixth of the way
+    assert fix.pose.y_m == pytest.approx(0.5 / 6, rel=0.01)
+
+
 def test_vision_facing_back_home_and_facing_a_wall():
     # facing -x: measurements in the map frame, the heading's innovation wrapped across +-pi
     fuser = PoseFuser((4.0, 0.0, math.pi))
     yaw = wrap_angle(math.pi + math.radians(2.0))  # -178 deg
-    pose = fuser.correct((0.0, 0.0, 0.0), heading=(yaw, 1e-3), offset=(-0.1, 1e-3))
+    pose = fuser.correct((0.0, 0.0, 0.0), heading=(yaw, 1e-3), offset=(-0.1, 1e-3)).pose
     assert math.degrees(pose.yaw_rad) == pytest.approx(-178.0, abs=0.01)
     assert pose.y_m == pytest.approx(-0.1, abs=1e-4)
     assert fuser.rejected == 0
     # facing a side wall, vision is not used
     fuser = PoseFuser((2.0, 0.0, math.pi / 2))
     before = fuser.pose
-    assert fuser.correct((0.0, 0.0, 0.0), heading=(0.0, 1e-3), offset=(0.0, 1e-3)) == before
+    fix = fuser.correct((0.0, 0.0, 0.0), heading=(0.0, 1e-3), offset=(0.0, 1e-3))
+    assert fix.pose == before and not fix.heading_used and not fix.offset_used
     assert fuser.rejected == 2
 
 

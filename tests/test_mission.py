@@ -3,10 +3,14 @@ rendered camera and the plate reader, in virtual time; and every failure path.""
 
 import math
 from dataclasses import replace
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
+import navigation.mission.runner as runner
 from navigation.errors import ConfigError
+from navigation.geometry import Pose
 from navigation.mission.fsm import TABLE, Event, State
 from navigation.mission.params import MissionParams
 from navigation.perception.plates import PlateReader, ReadKind, directory_from_world
@@ -14,6 +18,7 @@ from navigation.sim.delivery import run_delivery
 from navigation.sim.render import RenderOptions
 from navigation.sim.scenario import Obstacle, Scenario, make_scenario
 from navigation.world import Person, default_world
+from vision.positioning.corridor import Estimate
 
 WORLD = default_world()
 FIRST = "Álvaro Muñoz"  # door L2, the first one the robot reads
@@ -228,7 +233,7 @@ def test_randomised_scenarios_repeat_by_seed_and_differ_between_seeds():
         ("max_reapproaches", -1),
         ("centring_lead_m", 0.0),
         ("fine_turn_rad_s", -0.1),
-        ("gate_sigmas", math.inf),
+        ("obstacle_clear_s", math.inf),
     ],
 )
 def test_bad_mission_parameters_name_themselves(field, value):
@@ -249,3 +254,38 @@ def test_in_real_time_the_same_mission_runs_on_the_real_clock():
     assert r.transitions[-1].event == Event.CANCEL
     assert 1.4 <= r.time_s < 5.0
     assert r.wall_time_s >= 1.4  # it took real time
+
+
+class _StillClock:
+    """A clock that moves only when told (the vision path reads it, nothing waits on it)."""
+
+    def __init__(self) -> None:
+        self.t_s = 0.0
+
+    def now(self) -> float:
+        return self.t_s
+
+
+def test_vision_wins_the_pose_back_from_odometry_that_drifted_10_cm(monkeypatch):
+    # the mission's vision path (frame, measurements, the fuser's gate) with a camera whose
+    # view measures the truth, y = 0: converged on it, then the odometry jumps 10 cm left
+    truth = SimpleNamespace(heading_deg=Estimate(0.0, 0.3), offset_m=Estimate(0.0, 0.01), edges=())
+    monkeypatch.setattr(runner, "corridor_view", lambda image, model: truth)
+    clock = _StillClock()
+    mission = runner.Mission(WORLD, FIRST, None, lambda: np.zeros((4, 4), np.uint8), None, clock)
+
+    def frame(odom: Pose) -> float:
+        clock.t_s += 1.0
+        mission.fuser.predict(odom)
+        mission._look(odom, 0.5)
+        return mission.fuser.pose.y_m
+
+    for _ in range(10):
+        frame(Pose(0.0, 0.0, 0.0))
+    assert abs(mission.fuser.pose.y_m) < 0.005
+    drifted = Pose(0.0, 0.10, 0.0)
+    assert mission.fuser.predict(drifted).y_m == pytest.approx(0.10, abs=0.005)
+    ys = [frame(drifted) for _ in range(6)]
+    # three frames are outliers to the tight estimate; the fourth is believed
+    assert all(y == pytest.approx(0.10, abs=0.005) for y in ys[:3]), ys
+    assert all(abs(y) < 0.01 for y in ys[3:]), ys

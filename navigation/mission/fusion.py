@@ -13,13 +13,18 @@ from navigation.errors import UsageError
 from navigation.geometry import Pose, PoseSd, as_pose, compose, invert, wrap_angle
 from navigation.perception.measurement import Measurement
 
-__all__ = ["FusionParams", "PoseFuser", "vision_measurements"]
+__all__ = ["Correction", "FusionParams", "PoseFuser", "vision_measurements"]
 # PoseFuser: vision is not used within this angle of facing a side wall (|heading| < 45 deg is
 # what vision.positioning assumes)
 _WALL_FACING_RAD = math.radians(30.0)
 # PoseFuser: after this many frames in a row reject a measurement, the estimate is taken to be
 # what is wrong (odometry that drifted beyond its model), and the next one is believed
 _REJECTIONS_BEFORE_RESET = 3
+# PoseFuser's gate: never tighter than these (offset m, heading rad) however small the sds.
+# Vision's sds leave out its biases (a centimetre, half a degree), so a gate of sds alone
+# would reject good frames once the estimate is tight; these still reject a door frame taken
+# for the wall's foot, whose offsets are 10 cm off
+_GATE_FLOORS = (0.02, math.radians(0.5))
 
 
 @dataclass(frozen=True)
@@ -38,10 +43,11 @@ class FusionParams:
             proportion to distance).
         heading_step_rad: the odometry's heading resolution (whole degrees): each report's
             heading carries a rounding error of variance step^2 / 12.
-        gate_sigma: a vision measurement further than this many sd of its innovation from the
-            prediction is rejected as an outlier (``math.inf``: never); after three frames in
-            a row rejected, the next one is believed (with the estimate's variance raised to
-            its innovation's square), so that a drifted estimate cannot lock vision out.
+        gate_sigma: the one outlier gate of vision: a measurement further from the
+            prediction than this many sd of its innovation, plus a floor (2 cm, 0.5 deg), is
+            rejected (``math.inf``: never); after three frames in a row rejected, the next
+            one is believed (with the estimate's variance raised to its innovation's
+            square), so that a drifted estimate cannot lock vision out.
     """
 
     start_y_sd_m: float = 0.5
@@ -50,10 +56,25 @@ class FusionParams:
     yaw_drift_per_turn: float = 0.03
     lateral_drift_m: float = 0.002
     heading_step_rad: float = math.radians(1.0)
-    gate_sigma: float = 5.0
+    gate_sigma: float = 4.0
 
     def __post_init__(self) -> None:
         check_numbers(self, "fusion", infinite_ok=("gate_sigma",))
+
+
+@dataclass(frozen=True)
+class Correction:
+    """What a vision frame did to the pose (:meth:`PoseFuser.correct`).
+
+    Attributes:
+        pose: the map pose at the latest odometry, corrected.
+        heading_used, offset_used: whether the heading and the offset were used (given, not
+            outliers, not facing a wall).
+    """
+
+    pose: Pose
+    heading_used: bool
+    offset_used: bool
 
 
 def vision_measurements(view: Any) -> tuple[Measurement | None, Measurement | None]:
@@ -95,7 +116,9 @@ class PoseFuser:
     knows which way it looks). Within 30 degrees of facing a side wall (where
     vision.positioning's |heading| < 45 deg does not hold) measurements are not used.
 
-    ``rejected`` counts the vision measurements not used (outliers beyond ``gate_sigma``,
+    This is vision's one outlier gate: a measurement whose innovation is beyond ``gate_sigma``
+    times its sd (the estimate's and the measurement's together) plus a floor of 2 cm or half
+    a degree is not used. ``rejected`` counts the vision measurements not used (outliers,
     frames while facing a wall). Three frames in a row beyond the gate, though, and the next
     is believed: the estimate has drifted, not the camera. Not thread-safe: one owner calls it.
 
@@ -103,9 +126,9 @@ class PoseFuser:
 
         fuser = PoseFuser((0.6, 0.0, 0.0))
         fuser.predict((0.10, 0.0, 0.0))          # x 0.70 m
-        fuser.correct(
+        fix = fuser.correct(
             (0.10, 0.0, 0.0), heading=Measurement(0.01, 0.002), offset=Measurement(0.05, 0.01)
-        )
+        )                                        # fix.pose, fix.heading_used, fix.offset_used
     """
 
     def __init__(
@@ -181,7 +204,7 @@ class PoseFuser:
         odom_at_frame: Any,
         heading: Measurement | None = None,
         offset: Measurement | None = None,
-    ) -> Pose:
+    ) -> Correction:
         """Correct y and yaw with a vision frame.
 
         Args:
@@ -194,7 +217,8 @@ class PoseFuser:
 
         Returns:
             The corrected map pose at the latest odometry given to :meth:`predict` (the frame's
-            odometry is usually older; :meth:`correct` does not move the latest one).
+            odometry is usually older; :meth:`correct` does not move the latest one), and
+            which of the measurements were used.
 
         Raises:
             UsageError: a measurement that is not (finite value, positive finite sd).
@@ -207,25 +231,27 @@ class PoseFuser:
         ]
         latest = self._odom
         self._advance(frame)
-        self._update(measured)
+        used = self._update(measured)
         self._advance(latest)
-        return self.pose
+        return Correction(self.pose, 1 in used, 0 in used)
 
-    def _update(self, measured: list[tuple[int, Measurement]]) -> None:
-        """The Kalman update of (y, yaw) at the latest odometry: rows 0 offset, 1 heading."""
+    def _update(self, measured: list[tuple[int, Measurement]]) -> list[int]:
+        """The Kalman update of (y, yaw) at the latest odometry: rows 0 offset, 1 heading.
+        Returns the rows used."""
         if not measured:
-            return
+            return []
         pose = self.pose
         if abs(math.cos(pose.yaw_rad)) < math.sin(_WALL_FACING_RAD):
             self.rejected += len(measured)
-            return
+            return []
         # the pose's yaw carries this report's heading rounding: an error of the pose that the
         # frame can correct, so it is in the prior here (and in sd), not in the measurement
         prior = self._P + np.diag([0.0, self._q_var])
         rows, innovations, variances = [], [], []
         for row, (value, sd) in measured:
             innovation = value - pose.y_m if row == 0 else wrap_angle(value - pose.yaw_rad)
-            if abs(innovation) > self.params.gate_sigma * math.sqrt(prior[row, row] + sd**2):
+            spread = math.hypot(math.sqrt(prior[row, row]), sd)
+            if abs(innovation) > self.params.gate_sigma * spread + _GATE_FLOORS[row]:
                 if self._rejected_in_a_row[row] < _REJECTIONS_BEFORE_RESET:
                     self._rejected_in_a_row[row] += 1
                     self.rejected += 1
@@ -238,7 +264,7 @@ class PoseFuser:
             innovations.append(innovation)
             variances.append(sd**2)
         if not rows:
-            return
+            return []
         H = np.eye(2)[rows]
         R = np.diag(variances)
         S = H @ prior @ H.T + R
@@ -248,6 +274,7 @@ class PoseFuser:
         self._P = A @ prior @ A.T + K @ R @ K.T  # Joseph form: stays symmetric, positive
         corrected = Pose(pose.x_m, pose.y_m + dy, wrap_angle(pose.yaw_rad + dyaw))
         self._T = compose(corrected, invert(self._odom))
+        return rows
 
 
 def _measurement(m: Any, name: str) -> Measurement:

@@ -26,7 +26,6 @@ _POSITIVE = (
     "centring_lead_m",
     "centring_room_m",
     "fine_turn_rad_s",
-    "gate_sigmas",
 )
 
 
@@ -44,9 +43,6 @@ class MissionParams:
         centring_lead_m: how far ahead a centring move meets the centre line (at least).
         centring_room_m: how far from the start centring may go (then it backs up).
         fine_turn_rad_s: the open-loop turn rate for the last degrees of heading.
-        gate_sigmas: a frame's heading or offset further than this many standard deviations
-            (plus a floor) from the fused pose is an outlier and not used, once the pose is
-            known.
         reading_distance_m: horizontal distance from the plate to read it from.
         reading_frames: frames read and voted on at a door.
         reading_frame_s: time between them.
@@ -55,8 +51,11 @@ class MissionParams:
         obstacle_clear_s: how long the IR sensors must see nothing before going on.
         timeouts_s: (state, seconds) pairs that override mission.fsm.TIMEOUTS_S.
 
+    Outliers among vision's measurements are the pose fusion's to reject, by its one gate
+    (``[fusion] gate_sigma``).
+
     Raises:
-        ConfigError: a time, distance, rate or gate that is not a positive finite number, or
+        ConfigError: a time, distance or rate that is not a positive finite number, or
             a count of frames or re-approaches that is not a whole number (at least 1, at
             least 0 for re-approaches); the message names the key.
     """
@@ -70,7 +69,6 @@ class MissionParams:
     centring_lead_m: float = 0.5
     centring_room_m: float = 1.0
     fine_turn_rad_s: float = math.radians(1.0)
-    gate_sigmas: float = 4.0
     reading_distance_m: float = 1.5
     reading_frames: int = 3
     reading_frame_s: float = 0.3

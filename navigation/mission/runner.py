@@ -288,8 +288,8 @@ class Mission:
     # --- vision ----------------------------------------------------------------------------
 
     def _look(self, odom, period_s: float) -> CorridorView | None:
-        """A camera frame now and then; its heading and offset correct the pose (outliers
-        left out once the pose is known). The view when a frame was taken, else None."""
+        """A camera frame now and then; its heading and offset correct the pose (the fuser
+        leaves outliers out). The view when a frame was taken, else None."""
         if self.clock.now() < self._next_frame or odom is None:
             return None
         self._next_frame = self.clock.now() + period_s
@@ -316,29 +316,12 @@ class Mission:
             if offset is not None:
                 offset = Measurement(-offset.value, offset.sd)
         self._measured = (heading, offset)
-        if self._fixes:
-            heading, offset = self._gate(heading, offset)
         if heading is not None or offset is not None:
-            self.fuser.correct(odom, heading, offset)
-        if heading is not None and offset is not None:
-            self._fixes += 1
+            fix = self.fuser.correct(odom, heading, offset)  # the fuser's gate: outliers out
+            if fix.heading_used and fix.offset_used:
+                self._fixes += 1
         self.observer.on_view(self._now(), self.state, image, view)
         return view
-
-    def _gate(self, heading, offset):
-        """The measurements that agree with the fused pose: within gate_sigmas standard
-        deviations of both, plus 0.5 deg or 2 cm (a door frame taken for the wall's foot
-        gives offsets 10 cm off)."""
-        pose, sd, k = self.fuser.pose, self.fuser.sd, self.params.gate_sigmas
-        if heading is not None:
-            gap = abs(wrap_angle(heading.value - pose.yaw_rad))
-            if gap > k * math.hypot(sd.yaw_rad, heading.sd) + math.radians(0.5):
-                heading = None
-        if offset is not None:
-            gap = abs(offset.value - pose.y_m)
-            if gap > k * math.hypot(sd.y_m, offset.sd) + 0.02:
-                offset = None
-        return heading, offset
 
     # --- legs: turn, then drive, then turn -----------------------------------------------
 
