@@ -32,6 +32,7 @@ from navigation.mission.control import (
     turn_command,
 )
 from navigation.mission.fusion import FusionParams, PoseFuser, vision_measurements
+from navigation.mission.legs import Drive, Follow, Spin, Turn, follow_legs, route
 from navigation.mission.plan import doors_along, reading_pose
 from navigation.perception.measurement import Measurement
 from navigation.world import default_world
@@ -605,6 +606,35 @@ def test_centring_on_the_fused_pose_meets_the_mission_bar(heading_deg, offset_m,
         truth = move(truth, v, w)
         odom = move(odom, v * 1.01, w * 1.01)
     assert centred_at is not None and centred_at * DT <= 15.0
+
+
+# --- legs ----------------------------------------------------------------------------------
+
+
+def test_a_route_turns_drives_and_turns_and_backs_up_when_that_turns_less():
+    assert route(Pose(1.0, 0.0, 0.0), (1.5, 0.0), 0.0, P) == [Turn(0.0), Drive(1.5, 0.0), Turn(0.0)]
+    # the point behind, facing away from it at the end: back up there instead of turning twice
+    legs = route(Pose(1.0, 0.0, 0.0), (0.5, 0.0), 0.0, P)
+    assert legs == [Turn(0.0), Drive(0.5, 0.0), Turn(0.0)]
+    # within two position tolerances: only the final turn
+    assert route(Pose(1.0, 0.0, 0.0), (1.015, 0.0), math.pi / 2, P) == [Turn(math.pi / 2)]
+
+
+def test_legs_are_followed_in_order_until_each_is_done():
+    legs: list = [Turn(math.pi / 2), Spin(0.1, 5.0), Follow(2.0), Drive(2.0, 0.5)]
+    assert follow_legs(legs, Pose(1.0, 0.0, 0.0), 0.0, P) == turn_command(0.0, math.pi / 2, P)
+    # facing: the turn is done, the spin runs until its time
+    facing = Pose(1.0, 0.0, math.pi / 2)
+    assert follow_legs(legs, facing, 4.0, P) == VelocityCommand(0.0, 0.1) and len(legs) == 3
+    along = Pose(1.0, 0.0, 0.0)
+    assert follow_legs(legs, along, 5.0, P) == line_follow_command(along, P, stop_x_m=2.0)
+    back = Pose(3.0, 0.0, math.pi)  # facing home, the centre line is followed that way
+    assert follow_legs([Follow(2.0)], back, 0.0, P) == line_follow_command(
+        back, P, stop_x_m=2.0, direction=-1
+    )
+    at_two = Pose(2.0, 0.0, math.pi / 2)
+    assert follow_legs(legs, at_two, 5.0, P) == drive_to_command(at_two, (2.0, 0.5), P)
+    assert follow_legs(legs, Pose(2.0, 0.5, math.pi / 2), 5.0, P) is None and legs == []
 
 
 # --- doors -------------------------------------------------------------------------------------

@@ -9,15 +9,22 @@ import numpy as np
 import pytest
 
 import navigation.mission.runner as runner
-from navigation.errors import ConfigError
+from navigation.errors import ConfigError, InvalidTransition
 from navigation.geometry import Pose
-from navigation.mission.fsm import TABLE, Event, State
+from navigation.mission.centring import Centring
+from navigation.mission.fsm import ACTIVE, TABLE, Event, State
+from navigation.mission.legs import Drive, Turn
+from navigation.mission.looking import Look
 from navigation.mission.params import MissionParams
-from navigation.perception.plates import PlateReader, ReadKind, directory_from_world
+from navigation.mission.reading import PlateReading
+from navigation.perception.doors import DoorSighting
+from navigation.perception.measurement import Measurement
+from navigation.perception.plates import PlateReader, Reading, ReadKind, directory_from_world
 from navigation.sim.delivery import run_delivery
 from navigation.sim.render import RenderOptions
 from navigation.sim.scenario import Obstacle, Scenario, make_scenario
 from navigation.world import Person, default_world
+from vision.directory import Match, MatchKind, Occupant
 from vision.positioning.corridor import Estimate
 
 WORLD = default_world()
@@ -289,3 +296,105 @@ def test_vision_wins_the_pose_back_from_odometry_that_drifted_10_cm(monkeypatch)
     # three frames are outliers to the tight estimate; the fourth is believed
     assert all(y == pytest.approx(0.10, abs=0.005) for y in ys[:3]), ys
     assert all(abs(y) < 0.01 for y in ys[3:]), ys
+
+
+# --- the handler table, centring's decisions, the vote at a door ---------------------------
+
+
+def test_every_active_state_has_handlers_checked_at_construction():
+    clock = _StillClock()
+    mission = runner.Mission(WORLD, FIRST, None, lambda: None, None, clock)
+    assert set(mission._state_handlers()) == ACTIVE
+
+    class Forgetful(runner.Mission):
+        def _state_handlers(self):
+            handlers = super()._state_handlers()
+            del handlers[State.REAPPROACHING]
+            handlers[State.DONE] = (None, lambda pose, odom, obstacle: None)
+            return handlers
+
+    with pytest.raises(InvalidTransition, match=r"no handlers for REAPPROACHING; .*DONE"):
+        Forgetful(WORLD, FIRST, None, lambda: None, None, clock)
+
+
+def _look(heading_deg: float | None, offset_m: float | None, used: bool = True) -> Look:
+    def m(value, sd):
+        return None if value is None else Measurement(value, sd)
+
+    h = None if heading_deg is None else math.radians(heading_deg)
+    return Look(None, m(h, 0.005), m(offset_m, 0.01), used, used)
+
+
+def test_centring_is_centred_only_with_a_fix_and_both_the_pose_and_the_frame_in_tolerance():
+    p = MissionParams()
+    c = Centring(p, 0.6)
+    on_line = Pose(0.8, 0.0, 0.0)
+    assert not c.saw(_look(0.0, 0.0)) and c.saw(_look(0.0, 0.0))  # look_frames = 2
+    assert c.fixes == 2 and c.centred(on_line)
+    assert not c.centred(Pose(0.8, 0.03, 0.0))  # the pose off by 3 cm
+    c.saw(_look(0.0, 0.04))  # the frame off by 4 cm: over 1.6 x 2 cm
+    assert not c.centred(on_line)
+    c.saw(_look(0.7, 0.03))  # 0.7 deg and 3 cm: within 1.6 x the tolerances
+    assert c.centred(on_line)
+    unused = Centring(p, 0.6)
+    unused.saw(_look(0.0, 0.0, used=False))  # measured, but not used by the fusion
+    assert unused.fixes == 0 and not unused.centred(on_line)
+
+
+def test_centring_moves_by_what_is_wrong():
+    p = MissionParams()
+    c = Centring(p, 0.6, fixes=1)
+    # off the line: onto it at least twice the offset ahead, facing along the corridor
+    legs = c.move(Pose(0.6, 0.3, 0.0), now_s=10.0)
+    assert isinstance(legs[1], Drive) and legs[1] == Drive(0.6 + 0.6, 0.0)
+    assert legs[-1] == Turn(0.0)
+    # ... or back, when ahead would leave centring's room (1 m from the start)
+    assert c.move(Pose(1.3, 0.1, 0.0), now_s=10.0)[1] == Drive(1.3 - 0.5, 0.0)
+    # a heading error: turned out closed loop above 3 deg, spun open loop below
+    assert c.move(Pose(0.6, 0.0, math.radians(5)), now_s=10.0) == [Turn(0.0)]
+    (spin,) = c.move(Pose(0.6, 0.0, math.radians(2)), now_s=10.0)
+    assert spin.w_rad_s == -p.fine_turn_rad_s
+    assert spin.until_s == pytest.approx(10.0 + 2.0)  # 2 deg at 1 deg/s
+    # centred pose, frame not: look again, then a quarter metre on
+    assert c.move(Pose(0.6, 0.0, 0.0), now_s=10.0) == []
+    assert c.move(Pose(0.6, 0.0, 0.0), now_s=10.0)[1] == Drive(0.85, 0.0)
+    assert c.looked == 0
+
+
+def _read(kind: ReadKind, person: str | None = None, text: str = "", score: float = 0.0):
+    match = None
+    if kind in (ReadKind.MATCH, ReadKind.AMBIGUOUS, ReadKind.UNKNOWN):
+        occupant = None if person is None else Occupant(person, "Dr.", "2.01")
+        match = Match(MatchKind(kind.value), occupant, None, score, (), text)
+    found, glare = kind is not ReadKind.NO_PLATE, kind is ReadKind.GLARE
+    return Reading(found, None, glare, None, None, text, match, "test", 0.0)
+
+
+def test_the_vote_wants_a_majority():
+    a, b = "Ana Peña", "Iñigo Castaño"
+    reads = PlateReading([_read(ReadKind.MATCH, a, "ANA", 0.9), _read(ReadKind.GLARE)])
+    reads.reads.append(_read(ReadKind.MATCH, a, "ANA", 0.95))
+    v = reads.verdict()
+    assert (v.status, v.person, v.votes, v.frames, v.text, v.score) == (
+        ReadKind.MATCH,
+        a,
+        2,
+        3,
+        "ANA",
+        0.95,
+    )
+    split = PlateReading([_read(ReadKind.MATCH, a), _read(ReadKind.MATCH, b)]).verdict()
+    assert (split.status, split.person, split.votes) == (ReadKind.AMBIGUOUS, None, 0)
+    glare = PlateReading([_read(ReadKind.GLARE), _read(ReadKind.GLARE), _read(ReadKind.NO_PLATE)])
+    v = glare.verdict()
+    assert v.status is ReadKind.GLARE and v.kinds == ((ReadKind.GLARE, 2), (ReadKind.NO_PLATE, 1))
+    assert v.record(5.0, "L2").to_json()["status"] == "glare"
+
+
+def test_the_log_says_which_door_frame_was_in_view():
+    l2, r2 = WORLD.door("L2"), WORLD.door("R2")
+    assert PlateReading().where(l2) == "; its frame not in view"
+    seen = PlateReading(sighting=DoorSighting(2.01, 1.0, l2))
+    assert seen.where(l2) == "; its frame seen at x 2.01 m (map 2.00)"
+    assert "door L2's (x 2.01 m), not R2's" in seen.where(r2)
+    assert "no door of the map" in PlateReading(sighting=DoorSighting(3.0, 1.0, None)).where(l2)

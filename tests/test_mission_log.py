@@ -1,4 +1,5 @@
-"""Tests of navigation.mission_log: JSON of the records, and the summary of trials."""
+"""Tests of navigation.mission.records and navigation.sim.records: JSON of the records, and the
+summary of trials."""
 
 import dataclasses
 import json

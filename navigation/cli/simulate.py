@@ -153,9 +153,10 @@ def _diagram(args: argparse.Namespace) -> int:
 def mission_doc() -> str:
     """docs/mission.md: the state machine as a mermaid picture, from the table itself."""
     return (
-        "# The delivery mission\n\nGenerated from `navigation/mission_fsm.py` by "
+        "# The delivery mission\n\nGenerated from `navigation/mission/fsm.py` by "
         "`mailbot mission diagram --out docs/mission.md`; a test keeps it equal to the "
-        "table.\n\n```mermaid\n" + mermaid() + "```\n"
+        "table. How the mission runs it: [mission-design.md](mission-design.md)."
+        "\n\n```mermaid\n" + mermaid() + "```\n"
     )
 
 

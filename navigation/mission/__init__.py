@@ -2,12 +2,18 @@
 plate reader.
 
 * :mod:`.fsm`: the states, events and the transition table (and its mermaid picture);
-* :mod:`.runner`: :class:`Mission`, which ticks the machine, ten times a second;
+* :mod:`.runner`: :class:`Mission`, which ticks the machine, ten times a second, with a
+  table of each state's handlers;
 * :mod:`.params`: :class:`MissionParams`, how it behaves (light: the config imports it);
+* :mod:`.centring`, :mod:`.reading`: what the CENTRING and READING states know and decide;
+* :mod:`.legs`: the legs of a move (turn, drive, follow the centre line, spin);
+* :mod:`.looking`: what a camera frame measures of the pose;
 * :mod:`.control`: the control laws (velocity commands from the pose);
-* :mod:`.fusion`: the pose, fused from odometry and vision;
+* :mod:`.fusion`: the pose, fused from odometry and vision (and vision's outlier gate);
 * :mod:`.plan`: which doors lie ahead and where to stand to read one;
 * :mod:`.records`: what the mission records (transitions, reads).
+
+How it runs: ``docs/mission-design.md``.
 
 ::
 
@@ -24,7 +30,7 @@ _NAMES = {
         ["State", "Event", "Transition", "InvalidTransition"], "navigation.mission.fsm"
     ),
     **dict.fromkeys(["ControlParams"], "navigation.mission.control"),
-    **dict.fromkeys(["FusionParams", "PoseFuser"], "navigation.mission.fusion"),
+    **dict.fromkeys(["Correction", "FusionParams", "PoseFuser"], "navigation.mission.fusion"),
     **dict.fromkeys(["ReadRecord", "TransitionRecord"], "navigation.mission.records"),
 }
 __all__ = sorted(_NAMES)

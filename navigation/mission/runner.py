@@ -1,75 +1,38 @@
-"""The delivery mission, closed loop: the state machine of :mod:`navigation.mission_fsm` driven
-by odometry, the camera and the plate reader, commanding the base through the driver.
+"""The delivery mission, closed loop: :class:`Mission` drives the table of :mod:`.fsm` with
+odometry, the camera and the plate reader, commanding the base through the driver.
 
 One thread runs :meth:`Mission.run`: every ``tick_s`` it reads the odometry, looks for what
 preempts the current state (emergency stop, cancel, link lost, an obstacle, the state's
-timeout), then lets the state act: a velocity command and, when its goal is reached, the event
-that moves the mission on. The same code runs on the robot (a real camera, ``MBase`` on
-``/dev/ttyUSB0``, real time) and in :mod:`navigation.simulate` (a rendered camera, the simulated
-board, virtual time).
-
-What each state does:
-
-* **centring**, in look-and-move cycles near home: standing still, ``look_frames`` camera
-  frames measure heading and lateral offset and correct the pose fused with odometry
-  (:class:`navigation.controllers.PoseFuser`); centred when the fused pose and the last frame
-  are within the tolerances; else a move: with an offset, turn towards a point on the
-  centre line ``centring_lead_m`` ahead (at least twice the offset), drive there and turn
-  along the corridor; with a heading error only, a slow open-loop turn by the measured
-  angle (odometry's heading comes in whole degrees, too coarse for the last half degree);
-  then look again.
-* **cruising**: follow the centre line to the next door not yet read (from the map, in order),
-  correcting the pose from a frame every ``cruising_frame_s``, and stop at its x.
-* **turning to a door**: turn to face its wall, back off to the reading distance.
-* **reading the plate**: ``reading_frames`` frames, each read (plate, OCR, directory); the
-  person most frames agree on (a majority) wins: the recipient, or another office; no
-  majority, glare or no plate is *unreadable*. The first frame also says which door this is
-  by its frame's edges (:mod:`navigation.door_check`), logged beside the read.
-* **re-approaching**: move sideways along the wall by ``reapproach_step_m`` (alternately
-  either way) and face the plate again: a new angle, for a highlight moves with the
-  viewpoint; at most ``max_reapproaches`` times per door.
-* **turning back**: back onto the centre line at the door's x, facing along the corridor.
-* **delivering**: stopped, announce, wait for the mail to be taken (or the state's timeout).
-* **returning home**: turn round, follow the centre line back (the frames, looking back,
-  still correct the pose), turn to the home heading.
-* **waiting** for an obstacle to clear (``obstacle_clear_s`` without one) or for the link;
-  then resume what was interrupted, re-planned from where the robot is.
-
-Every transition is kept (:class:`navigation.mission_log.TransitionRecord`) and logged with its
-cause and time; an observer can watch ticks, frames and reads (for progress and run folders).
+timeout), then lets the state's handler act (a velocity command, and the event that moves the
+mission on). Each active state has an entry and a tick handler, in a table checked against the
+fsm's at construction; state-local data lives in the state's object (:class:`.Centring`,
+:class:`.PlateReading`). What each state does, and why: ``docs/mission-design.md``.
 """
 
 import logging
 import math
 import threading
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from mbase_driver import MBase
+from mbase_driver import MBase, Odometry
 from mbase_driver.clock import Clock
-from navigation.geometry import Pose, wrap_angle
-from navigation.mission.control import (
-    STOP,
-    VelocityCommand,
-    at_stop,
-    at_target,
-    drive_to_command,
-    is_centred,
-    is_facing,
-    line_follow_command,
-    turn_command,
-)
-from navigation.mission.fsm import ENDS, TABLE, Event, State, Transition, step
-from navigation.mission.fusion import PoseFuser, vision_measurements
+from navigation.errors import InvalidTransition
+from navigation.geometry import Pose
+from navigation.mission.centring import Centring
+from navigation.mission.control import STOP, VelocityCommand, at_stop, line_follow_command
+from navigation.mission.fsm import ACTIVE, ENDS, TABLE, Event, State, Transition, step
+from navigation.mission.fusion import PoseFuser
+from navigation.mission.legs import Follow, Leg, Turn, follow_legs, route
+from navigation.mission.looking import Look, measure
 from navigation.mission.params import MissionParams
 from navigation.mission.plan import doors_along, reading_pose
+from navigation.mission.reading import PlateReading
 from navigation.mission.records import ReadRecord, TransitionRecord
-from navigation.perception.doors import DoorSighting, door_in_view, offset_from_door_edges
-from navigation.perception.measurement import Measurement
-from navigation.perception.plates import PlateReader, Reading, ReadKind
+from navigation.perception.doors import DoorSighting, door_in_view
+from navigation.perception.plates import PlateReader, Reading
 from navigation.world import Door, World
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.positioning.corridor import CorridorView, corridor_view
@@ -77,6 +40,19 @@ from vision.positioning.corridor import CorridorView, corridor_view
 __all__ = ["Mission", "MissionObserver", "MissionOutcome"]
 
 log = logging.getLogger(__name__)
+
+# states that stand still: the base is stopped on entry, not a tick later
+_STOPPED_ON_ENTRY = (
+    frozenset({State.READING, State.DELIVERING, State.WAITING_OBSTACLE, State.WAITING_LINK}) | ENDS
+)
+_WAITING = (State.WAITING_OBSTACLE, State.WAITING_LINK)
+# the doors to read are those from home on: one at exactly home's x too, float rounding aside
+_HOME_SLACK_M = 1e-6
+
+# a state's handlers: on entry (None: nothing to do), and each tick (pose, odometry or None,
+# obstacle seen) -> a velocity command, or None when it fired an event or must not command
+Enter = Callable[[], None]
+Tick = Callable[[Pose, Odometry | None, bool], VelocityCommand | None]
 
 
 class MissionObserver:
@@ -116,8 +92,23 @@ class MissionOutcome:
     time_s: float
 
 
-# ("turn", yaw_rad), ("drive", (x_m, y_m)), ("follow", x_m) or ("spin", (w_rad_s, until_s))
-_Leg = tuple[str, object]
+def check_handlers(handlers: dict[State, tuple[Enter | None, Tick]]) -> None:
+    """The handler table covers exactly the active states of the fsm's table.
+
+    Raises:
+        InvalidTransition: a state of :data:`.fsm.ACTIVE` without handlers, or handlers for a
+            state that is not active, naming them.
+    """
+    missing = sorted(s.name for s in ACTIVE - handlers.keys())
+    extra = sorted(s.name for s in handlers.keys() - ACTIVE)
+    if missing or extra:
+        raise InvalidTransition(
+            "the mission's handlers do not match fsm.ACTIVE: "
+            + (f"no handlers for {', '.join(missing)}" if missing else "")
+            + ("; " if missing and extra else "")
+            + (f"handlers for {', '.join(extra)}, which is not active" if extra else "")
+            + "; add or remove them in Mission._state_handlers"
+        )
 
 
 class Mission:
@@ -136,6 +127,9 @@ class Mission:
         start_pose: where the robot starts in the map; its y and yaw are only roughly known
             (vision corrects them); the world's home pose by default.
         camera_model: the camera's intrinsics and distortion.
+
+    Raises:
+        InvalidTransition: the handler table does not match the fsm's active states (a bug).
     """
 
     def __init__(
@@ -166,22 +160,42 @@ class Mission:
         self._start = world.home if start_pose is None else Pose(*start_pose)
         # the start's y and yaw are unknown to the robot: it assumes the centre line
         self.fuser = PoseFuser(Pose(self._start.x_m, 0.0, 0.0), params.fusion)
+        self._handlers = self._state_handlers()
+        check_handlers(self._handlers)
         self._cancel = threading.Event()
         self._estop = threading.Event()
         self._transitions: list[TransitionRecord] = []
         self._readings: list[ReadRecord] = []
         self._t0 = 0.0
-        self._entered = 0.0
-        self._resume: State | None = None
-        self._pending: list[Door] = []
-        self._door: Door | None = None
-        self._attempts: dict[str, int] = {}
-        self._legs: list[_Leg] = []
-        self._next_frame = 0.0
-        self._fixes = 0
-        self._votes: list[Reading] = []
-        self._clear_since: float | None = None
+        self._resume: State | None = None  # where a waiting state goes back to
+        self._pending: list[Door] = []  # doors not yet read, in the order passed
+        self._door: Door | None = None  # the door being turned to, read or left
+        self._attempts: dict[str, int] = {}  # re-approaches per door
         self._delivered_at: str | None = None
+        # every state's, reset on entry: when it was entered, the legs of its move, when its
+        # next camera frame is due, since when no obstacle is seen
+        self._entered = 0.0
+        self._legs: list[Leg] = []
+        self._next_frame = 0.0
+        self._clear_since: float | None = None
+        # state-local data, created on entering the state
+        self._centring = Centring(params, self._start.x_m)
+        self._reading = PlateReading()
+
+    def _state_handlers(self) -> dict[State, tuple[Enter | None, Tick]]:
+        """Each active state's (entry, tick) handlers."""
+        return {
+            State.CENTRING: (self._enter_centring, self._do_centring),
+            State.CRUISING: (None, self._do_cruising),
+            State.TURNING: (self._enter_turning, self._do_turning),
+            State.READING: (self._enter_reading, self._do_reading),
+            State.REAPPROACHING: (self._enter_reapproaching, self._do_reapproaching),
+            State.TURNING_BACK: (self._enter_turning_back, self._do_turning_back),
+            State.DELIVERING: (self._enter_delivering, self._do_delivering),
+            State.RETURNING: (self._enter_returning, self._do_returning),
+            State.WAITING_OBSTACLE: (None, self._do_waiting_obstacle),
+            State.WAITING_LINK: (None, self._do_waiting_link),
+        }
 
     # --- from other threads ----------------------------------------------------------------
 
@@ -224,14 +238,13 @@ class Mission:
         return self.clock.now() - self._t0
 
     def _go(self, event: Event, detail: str = "") -> None:
-        source = self.state
-        target, row = step(source, event, self._resume)
+        """Fire ``event``: the table's next state is entered."""
+        target, row = step(self.state, event, self._resume)
         self._enter(target, row, detail)
 
     def _enter(self, target: State, row: Transition, detail: str) -> None:
         source = self.state
-        waiting = (State.WAITING_OBSTACLE, State.WAITING_LINK)
-        if target in waiting and source not in waiting:
+        if target in _WAITING and source not in _WAITING:
             self._resume = source
         record = TransitionRecord(round(self._now(), 3), source, row.event, target, row.why, detail)
         self._transitions.append(record)
@@ -250,15 +263,11 @@ class Mission:
         self._legs = []
         self._next_frame = self.clock.now()
         self._clear_since = None
-        if target in (
-            State.READING,
-            State.DELIVERING,
-            *ENDS,
-            State.WAITING_OBSTACLE,
-            State.WAITING_LINK,
-        ):
+        if target in _STOPPED_ON_ENTRY:
             self.base.stop()
-        getattr(self, f"_enter_{target.name.lower()}", lambda: None)()
+        enter = self._handlers[target][0] if target in self._handlers else None
+        if enter is not None:
+            enter()
 
     def _tick(self) -> None:
         odom = self.base.odometry()
@@ -280,120 +289,59 @@ class Mission:
             )
         if self.clock.now() - self._entered > self.params.timeout_s(self.state):
             return self._go(Event.TIMEOUT, f"after {self.params.timeout_s(self.state):g} s")
-        handler = getattr(self, f"_do_{self.state.name.lower()}")
-        command = handler(pose, odom, obstacle)
+        _, tick = self._handlers[self.state]
+        command = tick(pose, odom, obstacle)
         if command is not None and self.state not in ENDS:
             self.base.set_velocity(command.v_m_s, command.w_rad_s)
 
-    # --- vision ----------------------------------------------------------------------------
+    # --- vision and moves ------------------------------------------------------------------
 
-    def _look(self, odom, period_s: float) -> CorridorView | None:
-        """A camera frame now and then; its heading and offset correct the pose (the fuser
-        leaves outliers out). The view when a frame was taken, else None."""
+    def _look(self, odom: Odometry | None, period_s: float) -> Look | None:
+        """A camera frame every ``period_s``: its heading and offset correct the pose (the
+        fuser's gate leaves outliers out). The look when a frame was taken, else None."""
         if self.clock.now() < self._next_frame or odom is None:
             return None
         self._next_frame = self.clock.now() + period_s
         image = self.camera()
         view = corridor_view(image, self.camera_model)
-        heading, offset = vision_measurements(view)
-        along = math.cos(self.fuser.pose.yaw_rad)
-        if abs(along) > 0.9:
-            # the door edges it sees against the map's: the lateral offset by geometry,
-            # preferred to the view's own (from the floor-wall lines, which a door frame or
-            # low contrast can mislead); looking either way along the corridor
-            by_doors = offset_from_door_edges(
-                view,
-                self.world,
-                camera_x_m=self.fuser.pose.x_m,
-                direction=1 if along > 0 else -1,
-            )
-            offset = by_doors or offset
-        if math.cos(self.fuser.pose.yaw_rad) < 0:
-            # looking back along the corridor: the view's heading is from the -x axis, its
-            # offset to the camera's left, which is the map's right
-            if heading is not None:
-                heading = Measurement(wrap_angle(math.pi + heading.value), heading.sd)
-            if offset is not None:
-                offset = Measurement(-offset.value, offset.sd)
-        self._measured = (heading, offset)
+        heading, offset = measure(view, self.world, self.fuser.pose)
+        used = (False, False)
         if heading is not None or offset is not None:
-            fix = self.fuser.correct(odom, heading, offset)  # the fuser's gate: outliers out
-            if fix.heading_used and fix.offset_used:
-                self._fixes += 1
+            fix = self.fuser.correct(odom, heading, offset)
+            used = (fix.heading_used, fix.offset_used)
         self.observer.on_view(self._now(), self.state, image, view)
-        return view
+        return Look(view, heading, offset, *used)
 
-    # --- legs: turn, then drive, then turn -----------------------------------------------
+    def _route(self, xy: tuple[float, float], final_yaw_rad: float) -> list[Leg]:
+        """From the fused pose to ``xy``, ending at ``final_yaw_rad``."""
+        return route(self.fuser.pose, xy, final_yaw_rad, self.params.control)
 
-    def _route(self, pose: Pose, xy: tuple[float, float], final_yaw: float) -> list[_Leg]:
-        """Turn towards the point, or away from it to back up when that turns less, drive
-        there, turn to yaw."""
-        dx, dy = xy[0] - pose.x_m, xy[1] - pose.y_m
-        if math.hypot(dx, dy) <= 2 * self.params.control.position_tolerance_m:
-            return [("turn", final_yaw)]
-        bearing = math.atan2(dy, dx)
-        backward = wrap_angle(bearing + math.pi)
-
-        def turning(heading: float) -> float:
-            return abs(wrap_angle(heading - pose.yaw_rad)) + abs(wrap_angle(final_yaw - heading))
-
-        if turning(backward) < turning(bearing):
-            bearing = backward  # less turning when backing up there
-        return [("turn", bearing), ("drive", xy), ("turn", final_yaw)]
-
-    def _follow_legs(self, pose: Pose) -> VelocityCommand | None:
+    def _follow(self, pose: Pose) -> VelocityCommand | None:
         """The command of the current leg; None when every leg is done."""
-        c = self.params.control
-        while self._legs:
-            kind, goal = self._legs[0]
-            if kind == "turn":
-                if not is_facing(pose.yaw_rad, goal, c):
-                    return turn_command(pose.yaw_rad, goal, c)
-            elif kind == "spin":  # open loop: turn at w until the given time
-                w, until = goal
-                if self.clock.now() < until - 1e-9:
-                    return VelocityCommand(0.0, w)
-            elif kind == "follow":  # the centre line, either way, to x = goal
-                if not at_stop(pose, goal, c):
-                    way = 1 if math.cos(pose.yaw_rad) >= 0 else -1
-                    return line_follow_command(pose, c, stop_x_m=goal, direction=way)
-            elif not at_target(pose, goal, c):
-                return drive_to_command(pose, goal, c)
-            self._legs.pop(0)
-        return None
+        return follow_legs(self._legs, pose, self.clock.now(), self.params.control)
 
     # --- the states ------------------------------------------------------------------------
 
-    def _do_idle(self, pose, odom, obstacle) -> VelocityCommand:
-        return STOP
-
     def _enter_centring(self) -> None:
-        self._fixes = 0
-        self._looked = 0
-        self._unsure = 0
-        self._measured: tuple = (None, None)
-        self._view: CorridorView | None = None
-        self._pending = list(doors_along(self.world, self.world.home[0] - 1e-6))
+        self._centring = Centring(self.params, self._start.x_m)
+        self._pending = list(doors_along(self.world, self.world.home[0] - _HOME_SLACK_M))
         for door in self._pending:
             self._attempts[door.id] = 0
 
     def _do_centring(self, pose, odom, obstacle) -> VelocityCommand | None:
+        centring = self._centring
         if self._legs:  # moving
-            command = self._follow_legs(pose)
+            command = self._follow(pose)
             if command is not None:
                 return command
-            self._looked = 0  # arrived: stand still a frame period, then look
+            centring.arrived()  # stand still a frame period, then look
             self._next_frame = self.clock.now() + self.params.centring_frame_s
             return STOP
-        view = self._look(odom, self.params.centring_frame_s)
-        if view is None:
-            return STOP
-        self._looked += 1
-        self._view = view
-        if self._looked < self.params.look_frames:
+        look = self._look(odom, self.params.centring_frame_s)
+        if look is None or not centring.saw(look):
             return STOP
         pose = self.fuser.pose
-        if self._fixes and self._centred(pose, view):
+        if centring.centred(pose):
             self.observer.on_centred(self._now(), pose)
             self._go(
                 Event.CENTRED,
@@ -401,55 +349,8 @@ class Mission:
                 f"{math.degrees(pose.yaw_rad):+.2f} deg (estimated)",
             )
             return None
-        self._legs = self._centring_move(pose)
-        self._looked = 0
+        self._legs = centring.move(pose, self.clock.now())
         return STOP
-
-    def _centring_move(self, pose: Pose) -> list[_Leg]:
-        """The move after a look: onto the centre line ahead, or turn the heading error out."""
-        c, p = self.params.control, self.params
-        if not self._fixes:  # no frame measured both yet: look again, then from elsewhere
-            return self._new_viewpoint(pose)
-        if abs(pose.y_m) > c.centred_offset_m:
-            lead = max(p.centring_lead_m, 2 * abs(pose.y_m))
-            # stay near home, short of the first door: back onto the line when ahead of it
-            ahead = pose.x_m + lead <= self._start.x_m + p.centring_room_m
-            target = pose.x_m + lead if ahead else pose.x_m - lead
-            return self._route(pose, (target, 0.0), 0.0)
-        if abs(pose.yaw_rad) > math.radians(3):
-            return [("turn", 0.0)]
-        if abs(pose.yaw_rad) > c.centred_heading_rad / 2:
-            w = -math.copysign(p.fine_turn_rad_s, pose.yaw_rad)
-            return [("spin", (w, self.clock.now() + abs(pose.yaw_rad) / p.fine_turn_rad_s))]
-        # the pose is centred, the last frame not: look again, then from elsewhere (a
-        # view's error depends on where it is taken from)
-        return self._new_viewpoint(pose)
-
-    def _new_viewpoint(self, pose: Pose) -> list[_Leg]:
-        """Nothing after a look; after two such looks, a quarter metre on along the
-        corridor, facing along it (back, when that would leave centring's room)."""
-        self._unsure += 1
-        if self._unsure < 2:
-            return []
-        self._unsure = 0
-        room = self._start.x_m + self.params.centring_room_m
-        step = 0.25 if pose.x_m + 0.25 <= room else -0.25
-        return self._route(pose, (pose.x_m + step, pose.y_m), 0.0)
-
-    def _centred(self, pose: Pose, view: CorridorView) -> bool:
-        """Centred: the fused pose, and what the frame just taken measured, within tolerance
-        (odometry's heading comes in whole degrees, so the fused yaw alone may be off by
-        half a degree between frames)."""
-        c = self.params.control
-        heading, offset = self._measured
-        if not is_centred(pose, c) or heading is None or offset is None:
-            return False
-        # a single view is noisier than the fused pose: 1.6 times the tolerance (0.8 deg and
-        # 3.2 cm by default, inside the mission's bar of 1 deg and 5 cm)
-        return (
-            abs(heading.value) <= 1.6 * c.centred_heading_rad
-            and abs(offset.value) <= 1.6 * c.centred_offset_m
-        )
 
     def _do_cruising(self, pose, odom, obstacle) -> VelocityCommand | None:
         if not self._pending:
@@ -467,29 +368,28 @@ class Mission:
 
     def _enter_turning(self) -> None:
         rp = reading_pose(self.world, self._door, self.params.reading_distance_m)
-        self._legs = self._route(self.fuser.pose, (rp.pose.x_m, rp.pose.y_m), rp.pose.yaw_rad)
+        self._legs = self._route((rp.pose.x_m, rp.pose.y_m), rp.pose.yaw_rad)
 
     def _do_turning(self, pose, odom, obstacle) -> VelocityCommand | None:
-        command = self._follow_legs(pose)
+        command = self._follow(pose)
         if command is None:
             self._go(Event.FACING_DOOR, f"door {self._door.id}")
         return command
 
     def _enter_reading(self) -> None:
-        self._votes = []
-        self._sighting = None
+        self._reading = PlateReading()
 
     def _do_reading(self, pose, odom, obstacle) -> VelocityCommand | None:
         if self.clock.now() < self._next_frame:
             return STOP
         self._next_frame = self.clock.now() + self.params.reading_frame_s
         image = self.camera()
-        if not self._votes:
-            self._sighting = self._door_seen(image)
+        if not self._reading.reads:
+            self._reading.sighting = self._door_seen(image)
         reading = self.reader.read(image)
-        self._votes.append(reading)
+        self._reading.reads.append(reading)
         self.observer.on_read(self._now(), self._door, image, reading)
-        if len(self._votes) < self.params.reading_frames:
+        if len(self._reading.reads) < self.params.reading_frames:
             return STOP
         return self._vote()
 
@@ -497,9 +397,8 @@ class Mission:
         """The door frame straight ahead, from the first frame at a door."""
         door, pose = self._door, self.fuser.pose
         distance = abs(self.world.wall_y(door.wall) - pose.y_m)
-        view = corridor_view(image, self.camera_model)
         return door_in_view(
-            view,
+            corridor_view(image, self.camera_model),
             self.world,
             door.wall,
             camera_x_m=pose.x_m,
@@ -508,48 +407,15 @@ class Mission:
             camera=self.camera_model,
         )
 
-    def _where(self) -> str:
-        """What the door frame in view said about the door, for the log."""
-        s, door = self._sighting, self._door
-        if s is None:
-            return "; its frame not in view"
-        if s.door is None:
-            return f"; a frame at x {s.x_m:.2f} m, no door of the map"
-        if s.door is not door:
-            return f"; the frame in view is door {s.door.id}'s (x {s.x_m:.2f} m), not {door.id}'s"
-        return f"; its frame seen at x {s.x_m:.2f} m (map {door.center_m:.2f})"
-
     def _vote(self) -> None:
-        door = self._door
-        people = Counter(
-            r.match.person.name
-            for r in self._votes
-            if r.kind == ReadKind.MATCH and r.match.person is not None
-        )
-        kinds = Counter(r.kind for r in self._votes)
-        n = len(self._votes)
-        best = people.most_common(1)
-        texts = [r.text for r in self._votes if r.text]
-        text = Counter(texts).most_common(1)[0][0] if texts else ""
-        if best and best[0][1] * 2 > n:
-            person, votes = best[0]
-            status = ReadKind.MATCH
-        else:
-            person, votes = None, 0
-            status = kinds.most_common(1)[0][0] if kinds else ReadKind.NO_PLATE
-            status = ReadKind.AMBIGUOUS if status == ReadKind.MATCH else status
-        score = max((r.match.score for r in self._votes if r.match is not None), default=0.0)
-        self._readings.append(
-            ReadRecord(round(self._now(), 3), door.id, status, text, person, float(score), votes, n)
-        )
-        where = self._where()
+        """The reads at the door decide: the recipient, another name, or unreadable."""
+        door, verdict = self._door, self._reading.verdict()
+        self._readings.append(verdict.record(round(self._now(), 3), door.id))
+        where = self._reading.where(door)
+        person, votes, n = verdict.person, verdict.votes, verdict.frames
         if person is None:
-            self._go(
-                Event.UNREADABLE,
-                f"door {door.id}: "
-                + ", ".join(f"{k} x{v}" for k, v in kinds.most_common())
-                + where,
-            )
+            kinds = ", ".join(f"{k} x{v}" for k, v in verdict.kinds)
+            self._go(Event.UNREADABLE, f"door {door.id}: {kinds}{where}")
         elif person == self.recipient:
             self._delivered_at = door.id
             self._go(Event.RIGHT_NAME, f"door {door.id}: {person} ({votes}/{n}){where}")
@@ -563,12 +429,12 @@ class Mission:
         if k > self.params.max_reapproaches:
             return
         rp = reading_pose(self.world, door, self.params.reading_distance_m)
-        side = 1 if k % 2 else -1
+        side = 1 if k % 2 else -1  # alternately either way, a step further every other time
         shift = side * self.params.reapproach_step_m * ((k + 1) // 2)
         xy = (rp.pose.x_m + shift, rp.pose.y_m)
         plate = self.world.plate_corners(door).mean(axis=0)
         face = math.atan2(plate[1] - xy[1], plate[0] - xy[0])
-        self._legs = self._route(self.fuser.pose, xy, face)
+        self._legs = self._route(xy, face)
 
     def _do_reapproaching(self, pose, odom, obstacle) -> VelocityCommand | None:
         door = self._door
@@ -578,7 +444,7 @@ class Mission:
                 f"door {door.id}: {self.params.max_reapproaches} re-approaches",
             )
             return None
-        command = self._follow_legs(pose)
+        command = self._follow(pose)
         if command is None:
             self._go(Event.IN_POSITION, f"door {door.id}, attempt {self._attempts[door.id]}")
         return command
@@ -587,10 +453,10 @@ class Mission:
         if self._door is not None and self._pending and self._pending[0] is self._door:
             self._pending.pop(0)
         x = self.fuser.pose.x_m if self._door is None else self._door.center_m
-        self._legs = self._route(self.fuser.pose, (x, 0.0), 0.0)
+        self._legs = self._route((x, 0.0), 0.0)
 
     def _do_turning_back(self, pose, odom, obstacle) -> VelocityCommand | None:
-        command = self._follow_legs(pose)
+        command = self._follow(pose)
         if command is None:
             self._go(Event.BACK_ON_LINE, f"x {pose.x_m:.2f} m")
         return command
@@ -606,15 +472,14 @@ class Mission:
 
     def _enter_returning(self) -> None:
         hx, _, hyaw = self.world.home
-        x = self.fuser.pose.x_m
-        way = math.pi if hx < x else 0.0
-        self._legs = [("turn", way), ("follow", hx), ("turn", hyaw)]
+        way = math.pi if hx < self.fuser.pose.x_m else 0.0
+        self._legs = [Turn(way), Follow(hx), Turn(hyaw)]
 
     def _do_returning(self, pose, odom, obstacle) -> VelocityCommand | None:
-        if self._legs and self._legs[0][0] == "follow":
+        if self._legs and isinstance(self._legs[0], Follow):  # frames looking back, too
             self._look(odom, self.params.cruising_frame_s)
             pose = self.fuser.pose
-        command = self._follow_legs(pose)
+        command = self._follow(pose)
         if command is None:
             self._go(Event.AT_HOME, f"recipient {self.recipient} on no door")
         return command
