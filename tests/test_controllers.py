@@ -1,6 +1,6 @@
-"""Tests of navigation.controllers: step responses in a unicycle simulation with the wire's
-rounding, the pose fuser against simulated truth, door logic against the shipped corridor,
-and every rejection of bad parameters.
+"""Tests of navigation.mission.control, .fusion and .plan: step responses in a unicycle
+simulation with the wire's rounding, the pose fuser against simulated truth, door logic
+against the shipped corridor, and every rejection of bad parameters.
 
 The simulation: x' = v cos(yaw), y' = v sin(yaw), yaw' = w, integrated exactly over each
 0.1 s command period, the commands clamped to 0.5 m/s and 1 rad/s and rounded to whole mm/s
@@ -21,11 +21,10 @@ from navigation.errors import ConfigError, UsageError
 from navigation.geometry import Pose, compose, invert, wrap_angle
 from navigation.mission.control import (
     STOP,
-    Command,
     ControlParams,
+    VelocityCommand,
     at_stop,
     at_target,
-    centring_command,
     drive_to_command,
     is_centred,
     is_facing,
@@ -33,16 +32,24 @@ from navigation.mission.control import (
     turn_command,
 )
 from navigation.mission.fusion import FusionParams, PoseFuser, vision_measurements
+from navigation.mission.legs import Drive, Follow, Spin, Turn, follow_legs, route
 from navigation.mission.plan import doors_along, reading_pose
+from navigation.perception.measurement import Measurement
 from navigation.world import default_world
 from vision.positioning.corridor import Estimate
 
 DT = 0.1
 P = ControlParams()
 DEG = math.radians(1.0)
+CRAWL_M_S = 0.2  # the centre-line law at a crawl: coming onto the line from off it
 
 
-def wire(c: Command) -> tuple[float, float]:
+def crawl(pose: Pose) -> VelocityCommand:
+    """The centre-line law at a crawl, towards +x, without a stop."""
+    return line_follow_command(pose, P, CRAWL_M_S)
+
+
+def wire(c: VelocityCommand) -> tuple[float, float]:
     """What the base executes: clamped like the driver, rounded to whole mm/s and deg/s."""
     v = min(max(c.v_m_s, -0.5), 0.5)
     w = min(max(c.w_rad_s, -1.0), 1.0)
@@ -146,9 +153,7 @@ def test_compose_by_hand():
     [(-15, -0.4), (-15, 0.4), (15, -0.4), (15, 0.4), (-20, 0.5), (20, 0.5), (20, -0.5)],
 )
 def test_centring_from_the_corners_of_the_start_box(heading_deg, offset_m):
-    poses, commands = simulate(
-        lambda p: centring_command(p, P), Pose(0.6, offset_m, math.radians(heading_deg)), 15.0
-    )
+    poses, commands = simulate(crawl, Pose(0.6, offset_m, math.radians(heading_deg)), 15.0)
     i = settled_at([is_centred(p, P) for p in poses])
     assert i is not None, "not centred within 15 s"
     assert i * DT <= 15.0
@@ -161,8 +166,8 @@ def test_centring_from_the_corners_of_the_start_box(heading_deg, offset_m):
 
 
 def test_centring_crawls_and_is_centred_needs_both_tolerances():
-    c = centring_command(Pose(0.6, 0.0, 0.0), P)
-    assert c == Command(P.centring_speed_m_s, 0.0)
+    c = crawl(Pose(0.6, 0.0, 0.0))
+    assert c == VelocityCommand(CRAWL_M_S, 0.0)
     assert is_centred(Pose(1.0, 0.019, math.radians(0.49)), P)
     assert not is_centred(Pose(1.0, 0.021, 0.0), P)
     assert not is_centred(Pose(1.0, 0.0, math.radians(-0.51)), P)
@@ -177,10 +182,10 @@ def test_the_start_prior_is_not_centred():
 
 def test_centre_line_law_steers_towards_the_line():
     # left of the line and parallel to it: turn right; right of it: turn left
-    assert centring_command(Pose(1.0, 0.2, 0.0), P).w_rad_s < 0
-    assert centring_command(Pose(1.0, -0.2, 0.0), P).w_rad_s > 0
+    assert crawl(Pose(1.0, 0.2, 0.0)).w_rad_s < 0
+    assert crawl(Pose(1.0, -0.2, 0.0)).w_rad_s > 0
     # already heading at the line at the steepest approach angle: go straight
-    c = centring_command(Pose(1.0, 0.4, -P.approach_angle_max_rad), P)
+    c = crawl(Pose(1.0, 0.4, -P.approach_angle_max_rad))
     assert c.w_rad_s == pytest.approx(0.0, abs=1e-12)
 
 
@@ -215,7 +220,7 @@ def test_line_following_stops_at_stop_x_without_overshoot(start, stop_x, directi
 
 
 def test_line_following_cruises_and_the_stop_profile_by_hand():
-    assert line_follow_command(Pose(1.0, 0.0, 0.0), P) == Command(0.3, 0.0)
+    assert line_follow_command(Pose(1.0, 0.0, 0.0), P) == VelocityCommand(0.3, 0.0)
     assert line_follow_command(Pose(1.0, 0.0, 0.0), P, 0.2).v_m_s == 0.2
     # planned from the distance d' = d - v T left after the period (T = 0.1 s):
     # 6 cm before the stop, the linear part v = 2 /s * d': v = 0.12 / 1.2 = 0.1, d' = 0.05
@@ -274,8 +279,8 @@ def test_turns_finish_within_tolerance(start_deg, target_deg, turned_deg):
 
 
 def test_turn_rate_saturates_and_never_stalls_below_the_wire_resolution():
-    assert turn_command(0.0, math.pi / 2, P) == Command(0.0, P.max_turn_rad_s)
-    assert turn_command(0.0, -math.pi / 2, P) == Command(0.0, -P.max_turn_rad_s)
+    assert turn_command(0.0, math.pi / 2, P) == VelocityCommand(0.0, P.max_turn_rad_s)
+    assert turn_command(0.0, -math.pi / 2, P) == VelocityCommand(0.0, -P.max_turn_rad_s)
     assert turn_command(0.0, math.radians(1.5), P).w_rad_s == pytest.approx(math.radians(3.0))
     gentle = ControlParams(turn_gain_1_s=0.3)
     small = turn_command(0.0, math.radians(1.5), gentle)  # 0.45 deg/s would round to 0
@@ -396,7 +401,7 @@ def _drive(seconds: float, seed: int, start_truth: Pose, fuser_start=(0.6, 0.0, 
         # weaving gently, and steered back towards the line (the corridor is 2.5 m wide)
         v = 0.25
         w = 0.05 * math.sin(0.8 * k * DT) - 0.5 * truth.y_m - 0.5 * wrap_angle(truth.yaw_rad)
-        v, w = wire(Command(v, w))
+        v, w = wire(VelocityCommand(v, w))
         truth = move(truth, v, w)
         # the board's odometry: its right wheel 1 % larger than it thinks over a 0.41 m track:
         # distance 0.5 % short, turns 1 % short, and a drift of 0.01 v / 0.41 m to the right
@@ -434,8 +439,8 @@ def test_none_measurements_leave_the_estimate_to_prediction():
     for odom in [(0.1, 0.0, 0.0), (0.3, 0.01, math.radians(3.0)), (0.5, 0.02, math.radians(4.0))]:
         pa = a.predict(odom)
         b.predict(odom)
-        pb = b.correct(odom, heading=None, offset=None)
-        assert pa == pb
+        fix = b.correct(odom, heading=None, offset=None)
+        assert pa == fix.pose and not fix.heading_used and not fix.offset_used
         np.testing.assert_array_equal(a.covariance, b.covariance)
     assert b.rejected == 0
 
@@ -450,7 +455,7 @@ def test_a_late_frame_corrects_the_pose_now():
     want = early.predict(o2)
     late.predict(o1)
     late.predict(o2)
-    got = late.correct(o1, **m)  # the frame from o1 arrives after o2
+    got = late.correct(o1, **m).pose  # the frame from o1 arrives after o2
     assert (got.x_m, got.y_m, got.yaw_rad) == pytest.approx((want.x_m, want.y_m, want.yaw_rad))
     # by hand: the pose at o1 moved to y = 0.05 (nearly), then 0.3 m on at 2 degrees
     assert got.y_m == pytest.approx(0.05 + 0.3 * math.sin(math.radians(2.0)), abs=2e-3)
@@ -474,7 +479,7 @@ def test_an_outlier_is_rejected_and_counted():
         fuser.correct((0.0, 0.0, 0.0), heading=(0.0, DEG / 10), offset=(0.0, 0.005))
     before = fuser.pose
     after = fuser.correct((0.0, 0.0, 0.0), offset=(0.5, 0.005))
-    assert after == before and fuser.rejected == 1
+    assert after.pose == before and not after.offset_used and fuser.rejected == 1
 
 
 def test_vision_that_keeps_disagreeing_is_believed_in_the_end():
@@ -484,28 +489,65 @@ def test_vision_that_keeps_disagreeing_is_believed_in_the_end():
     for _ in range(5):
         fuser.correct((0.0, 0.0, 0.0), heading=(0.0, DEG / 10), offset=(0.0, 0.005))
     for _ in range(3):
-        assert fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10)).yaw_rad == 0
+        fix = fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10))
+        assert fix.pose.yaw_rad == 0 and not fix.heading_used
     assert fuser.rejected == 3
-    pose = fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10))
-    assert math.degrees(pose.yaw_rad) == pytest.approx(8.0, abs=0.01)
+    fix = fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(8.0), DEG / 10))
+    assert fix.heading_used and math.degrees(fix.pose.yaw_rad) == pytest.approx(8.0, abs=0.01)
     assert fuser.rejected == 3
     # an outlier among good frames only: the count starts again
     fuser.correct((0.0, 0.0, 0.0), heading=(math.radians(30.0), DEG / 10))
     assert fuser.rejected == 4
 
 
+def test_the_gate_is_sds_plus_a_floor():
+    # converged: the estimate's sd is well under the floors, the measurements' too
+    p = FusionParams()
+    tight = (0.0, 1e-4)
+
+    def converged() -> PoseFuser:
+        fuser = PoseFuser((0.6, 0.0, 0.0), FusionParams(heading_step_rad=1e-9))
+        for _ in range(20):
+            fuser.correct((0.0, 0.0, 0.0), heading=tight, offset=(0.0, 1e-4))
+        return fuser
+
+    fuser = converged()
+    spread_y = math.hypot(fuser.sd.y_m, 1e-4)
+    gate_y = p.gate_sigma * spread_y + 0.02  # 2 cm and a hair
+    assert converged().correct((0.0, 0.0, 0.0), offset=(gate_y - 1e-4, 1e-4)).offset_used
+    assert not converged().correct((0.0, 0.0, 0.0), offset=(gate_y + 1e-4, 1e-4)).offset_used
+    spread_yaw = math.hypot(fuser.sd.yaw_rad, 1e-4)
+    gate_yaw = p.gate_sigma * spread_yaw + math.radians(0.5)
+    assert converged().correct((0.0, 0.0, 0.0), heading=(gate_yaw - 1e-4, 1e-4)).heading_used
+    assert not converged().correct((0.0, 0.0, 0.0), heading=(gate_yaw + 1e-4, 1e-4)).heading_used
+    # each measurement is gated on its own
+    fix = converged().correct((0.0, 0.0, 0.0), heading=tight, offset=(0.1, 1e-4))
+    assert fix.heading_used and not fix.offset_used
+
+
+def test_the_gate_may_be_off():
+    fuser = PoseFuser((0.6, 0.0, 0.0), FusionParams(gate_sigma=math.inf))
+    for _ in range(5):
+        fuser.correct((0.0, 0.0, 0.0), heading=(0.0, DEG / 10), offset=(0.0, 0.005))
+    fix = fuser.correct((0.0, 0.0, 0.0), offset=(0.5, 0.005))
+    assert fix.offset_used and fuser.rejected == 0
+    # taken with the weight of one frame against five like it: a sixth of the way
+    assert fix.pose.y_m == pytest.approx(0.5 / 6, rel=0.01)
+
+
 def test_vision_facing_back_home_and_facing_a_wall():
     # facing -x: measurements in the map frame, the heading's innovation wrapped across +-pi
     fuser = PoseFuser((4.0, 0.0, math.pi))
     yaw = wrap_angle(math.pi + math.radians(2.0))  # -178 deg
-    pose = fuser.correct((0.0, 0.0, 0.0), heading=(yaw, 1e-3), offset=(-0.1, 1e-3))
+    pose = fuser.correct((0.0, 0.0, 0.0), heading=(yaw, 1e-3), offset=(-0.1, 1e-3)).pose
     assert math.degrees(pose.yaw_rad) == pytest.approx(-178.0, abs=0.01)
     assert pose.y_m == pytest.approx(-0.1, abs=1e-4)
     assert fuser.rejected == 0
     # facing a side wall, vision is not used
     fuser = PoseFuser((2.0, 0.0, math.pi / 2))
     before = fuser.pose
-    assert fuser.correct((0.0, 0.0, 0.0), heading=(0.0, 1e-3), offset=(0.0, 1e-3)) == before
+    fix = fuser.correct((0.0, 0.0, 0.0), heading=(0.0, 1e-3), offset=(0.0, 1e-3))
+    assert fix.pose == before and not fix.heading_used and not fix.offset_used
     assert fuser.rejected == 2
 
 
@@ -526,8 +568,9 @@ def test_bad_inputs_to_the_fuser():
 def test_vision_measurements_from_a_corridor_view_in_si():
     view = SimpleNamespace(heading_deg=Estimate(2.0, 0.5), offset_m=Estimate(-0.1, 0.01))
     heading, offset = vision_measurements(view)
+    assert isinstance(heading, Measurement) and isinstance(offset, Measurement)
     assert heading == pytest.approx((math.radians(2.0), math.radians(0.5)))
-    assert offset == (-0.1, 0.01)
+    assert (offset.value, offset.sd) == (-0.1, 0.01)
     assert vision_measurements(SimpleNamespace(heading_deg=None, offset_m=None)) == (None, None)
 
 
@@ -559,10 +602,39 @@ def test_centring_on_the_fused_pose_meets_the_mission_bar(heading_deg, offset_m,
             if k > centred_at + 30:
                 break
         assert abs(truth.y_m) < 1.0
-        v, w = wire(centring_command(fuser.pose, P))
+        v, w = wire(crawl(fuser.pose))
         truth = move(truth, v, w)
         odom = move(odom, v * 1.01, w * 1.01)
     assert centred_at is not None and centred_at * DT <= 15.0
+
+
+# --- legs ----------------------------------------------------------------------------------
+
+
+def test_a_route_turns_drives_and_turns_and_backs_up_when_that_turns_less():
+    assert route(Pose(1.0, 0.0, 0.0), (1.5, 0.0), 0.0, P) == [Turn(0.0), Drive(1.5, 0.0), Turn(0.0)]
+    # the point behind, facing away from it at the end: back up there instead of turning twice
+    legs = route(Pose(1.0, 0.0, 0.0), (0.5, 0.0), 0.0, P)
+    assert legs == [Turn(0.0), Drive(0.5, 0.0), Turn(0.0)]
+    # within two position tolerances: only the final turn
+    assert route(Pose(1.0, 0.0, 0.0), (1.015, 0.0), math.pi / 2, P) == [Turn(math.pi / 2)]
+
+
+def test_legs_are_followed_in_order_until_each_is_done():
+    legs: list = [Turn(math.pi / 2), Spin(0.1, 5.0), Follow(2.0), Drive(2.0, 0.5)]
+    assert follow_legs(legs, Pose(1.0, 0.0, 0.0), 0.0, P) == turn_command(0.0, math.pi / 2, P)
+    # facing: the turn is done, the spin runs until its time
+    facing = Pose(1.0, 0.0, math.pi / 2)
+    assert follow_legs(legs, facing, 4.0, P) == VelocityCommand(0.0, 0.1) and len(legs) == 3
+    along = Pose(1.0, 0.0, 0.0)
+    assert follow_legs(legs, along, 5.0, P) == line_follow_command(along, P, stop_x_m=2.0)
+    back = Pose(3.0, 0.0, math.pi)  # facing home, the centre line is followed that way
+    assert follow_legs([Follow(2.0)], back, 0.0, P) == line_follow_command(
+        back, P, stop_x_m=2.0, direction=-1
+    )
+    at_two = Pose(2.0, 0.0, math.pi / 2)
+    assert follow_legs(legs, at_two, 5.0, P) == drive_to_command(at_two, (2.0, 0.5), P)
+    assert follow_legs(legs, Pose(2.0, 0.5, math.pi / 2), 5.0, P) is None and legs == []
 
 
 # --- doors -------------------------------------------------------------------------------------

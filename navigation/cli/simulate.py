@@ -164,9 +164,10 @@ def mission_doc() -> str:
     from navigation.mission.fsm import mermaid
 
     return (
-        "# The delivery mission\n\nGenerated from `navigation/mission_fsm.py` by "
+        "# The delivery mission\n\nGenerated from `navigation/mission/fsm.py` by "
         "`mailbot mission diagram --out docs/mission.md`; a test keeps it equal to the "
-        "table.\n\n```mermaid\n" + mermaid() + "```\n"
+        "table. How the mission runs it: [mission-design.md](mission-design.md)."
+        "\n\n```mermaid\n" + mermaid() + "```\n"
     )
 
 
