@@ -6,7 +6,8 @@ The tree::
      ├── ConfigError(NavigationError, ValueError)    a bad mailbot.toml key or value
      ├── UsageError(NavigationError, ValueError)     a command-line or call argument out of range
      ├── DatasetError(NavigationError, ValueError)   a data set to evaluate that cannot be used
-     ├── DatasetWriteError(NavigationError, OSError) a simulated data set that cannot be written
+     ├── DatasetWriteError(NavigationError, OSError) a data set, run folder or report that
+     │                                               cannot be written
      ├── WorldError(NavigationError, ValueError)     a map file that cannot be used
      └── InvalidTransition(NavigationError, ValueError)  an event the mission's table does not
                                                          allow in its state (a bug, not input)
@@ -27,7 +28,8 @@ class DatasetError(NavigationError, ValueError):
 
 
 class DatasetWriteError(NavigationError, OSError):
-    """A simulated data set cannot be written where it was asked to go."""
+    """A file or folder that navigation writes (a simulated data set, a run folder, a report)
+    cannot be written where it was asked to go."""
 
 
 class UsageError(NavigationError, ValueError):

@@ -19,7 +19,11 @@ def results(tmp_path_factory):
     data = tmp_path_factory.mktemp("plates")
     write_render_dataset("doorplates", data, 12, 3)
     out = tmp_path_factory.mktemp("eval")
-    return data, out, evaluate_doorplates(data, out, default_world(), ("template",), workers=2)
+    return (
+        data,
+        out,
+        evaluate_doorplates(data, out, default_world(), engines=("template",), workers=2),
+    )
 
 
 def test_summary_against_the_labels(results):
@@ -56,4 +60,24 @@ def test_malformed_corners_are_refused(tmp_path):
     from navigation.errors import DatasetError
 
     with pytest.raises(DatasetError, match=r"a\.png: corners = "):
-        evaluate_doorplates(tmp_path, tmp_path / "o", default_world(), ("template",), workers=1)
+        evaluate_doorplates(
+            tmp_path, tmp_path / "o", default_world(), engines=("template",), workers=1
+        )
+
+
+def test_the_report_is_utf8_with_the_names_as_they_are(results):
+    _, out, _ = results
+    text = (out / "results.json").read_bytes().decode("utf-8")
+    assert "\\u00" not in text and any(c in text for c in "ÁÍÑÚ")
+
+
+def test_a_picture_that_cannot_be_written_is_an_error_not_a_gap(tmp_path, monkeypatch):
+    import cv2
+
+    from navigation.errors import DatasetWriteError
+
+    data = tmp_path / "plates"
+    write_render_dataset("doorplates", data, 1, 3)
+    monkeypatch.setattr(cv2, "imwrite", lambda *a, **k: False)
+    with pytest.raises(DatasetWriteError, match=r"doorplates_0000\.\w+: OpenCV could not write"):
+        evaluate_doorplates(data, tmp_path / "o", default_world(), engines=("template",), workers=1)

@@ -265,7 +265,7 @@ def test_an_image_of_another_size(tmp_path):
 
 def test_an_output_folder_that_cannot_be_made(dataset, tmp_path):
     (tmp_path / "file").write_text("in the way")
-    with pytest.raises(DatasetWriteError, match="cannot create the output folder"):
+    with pytest.raises(DatasetWriteError, match="cannot create the folder"):
         evaluate_positioning(dataset, tmp_path / "file" / "out")
 
 

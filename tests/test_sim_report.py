@@ -1,4 +1,4 @@
-"""Tests of navigation.sim_report: the run folder and the trials folder."""
+"""Tests of navigation.report: the run folder, the trials folder and the markdown helper."""
 
 import dataclasses
 import json
@@ -11,6 +11,7 @@ import pytest
 
 from navigation.errors import DatasetWriteError, UsageError
 from navigation.mission.records import ReadRecord, TransitionRecord
+from navigation.report.markdown import num, pct, table
 from navigation.report.mission import annotate_keyframe, write_run, write_trials
 from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint, summarise
 from navigation.world import default_world
@@ -288,3 +289,26 @@ def test_write_trials_errors(tmp_path):
     blocker.write_text("x")
     with pytest.raises(DatasetWriteError, match="is a file"):
         write_trials(trials(), blocker)
+
+
+# --- the markdown helper ---------------------------------------------------------------------
+
+
+def test_a_markdown_table_by_hand():
+    text = table(("measure", "value"), [("a|b", 1), ("two\nlines", None)], align="lr")
+    assert text == "| measure | value |\n|---|---:|\n| a\\|b | 1 |\n| two lines | None |"
+    assert table(("x",), [], align="c") == "| x |\n|:---:|"
+
+
+def test_markdown_table_errors():
+    with pytest.raises(UsageError, match="align = 'l' for 2 columns"):
+        table(("a", "b"), [], align="l")
+    with pytest.raises(UsageError, match="align = 'lx'"):
+        table(("a", "b"), [], align="lx")
+    with pytest.raises(UsageError, match="give 2 cells"):
+        table(("a", "b"), [(1,)])
+
+
+def test_percentages_and_numbers():
+    assert pct(None) == "-" and pct(0.5) == "50.0 %" and pct(2 / 3, 0) == "67 %"
+    assert num(None, ".2f") == "-" and num(1.234, ".1f", " s") == "1.2 s"

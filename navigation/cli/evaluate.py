@@ -56,12 +56,12 @@ def _positioning(args: argparse.Namespace) -> int:
     results = evaluate_positioning(
         args.dir,
         args.out,
-        camera,
-        mount,
-        corridor,
-        params,
-        args.workers,
-        progress_bar("positioning"),
+        camera=camera,
+        mount=mount,
+        corridor=corridor,
+        params=params,
+        workers=args.workers,
+        progress=progress_bar("positioning"),
     )
     s = results["summary"]
     if args.json:

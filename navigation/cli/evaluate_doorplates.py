@@ -14,7 +14,12 @@ def _doorplates(args: argparse.Namespace) -> int:
     world = load_world(args.map) if args.map else default_world()
     engines = tuple(args.engine) if args.engine else ("tesseract", "template")
     results = evaluate_doorplates(
-        args.dir, args.out, world, engines, args.workers, progress_bar("doorplates")
+        args.dir,
+        args.out,
+        world,
+        engines=engines,
+        workers=args.workers,
+        progress=progress_bar("doorplates"),
     )
     s = results["summary"]
     if args.json:

@@ -14,8 +14,8 @@ the directory's person for the label's text) over the plates to find that are no
 """
 
 import html
-import json
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,9 +24,10 @@ import numpy as np
 
 from navigation.errors import DatasetError
 from navigation.eval.dataset import Field, Labelled, read_dataset
-from navigation.io import read_image
+from navigation.io import RunFolder, read_image
 from navigation.parallel import run_all
-from navigation.perception.plates import PlateReader, directory_from_world
+from navigation.perception.plates import PlateReader, Reading, directory_from_world
+from navigation.report.markdown import num, pct, table
 from navigation.world import World
 from vision.directory import canonical
 from vision.plate.detect import rectify_plate
@@ -78,7 +79,7 @@ class _Job:
     item: Labelled
     world: World
     engines: tuple[str, ...]
-    out_dir: Path
+    out: RunFolder
     match_px: float
 
 
@@ -138,25 +139,37 @@ def _evaluate(job: _Job) -> dict:
         record["detection_right"] = bool(np.median(err) <= job.match_px)
     elif first.found:
         record["detection_right"] = False if labels.get("visible") is not False else None
+    stem = Path(item.name).stem
     if first.found and first.corners_px is not None:
-        crop = rectify_plate(image, np.array(first.corners_px), (300, 120))
-        crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR) if crop.ndim == 2 else crop
-        band = np.full((26, crop.shape[1], 3), 255, np.uint8)
-        shown = first.text if not first.glare else f"glare: {first.advice}"
-        cv2.putText(
-            band,
-            shown.encode("ascii", "replace").decode()[:40],
-            (4, 19),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.5,
-            (0, 0, 0),
-            1,
-            cv2.LINE_AA,
-        )
-        (job.out_dir / "crops").mkdir(parents=True, exist_ok=True)
-        crop_name = f"crops/{Path(item.name).stem}.png"
-        cv2.imwrite(str(job.out_dir / crop_name), np.vstack([crop, band]))
-        record["crop"] = crop_name
+        record["crop"] = f"crops/{stem}.png"
+        job.out.image(record["crop"], _crop(image, first))
+    record["annotated"] = f"annotated/{stem}.jpg"
+    job.out.image(record["annotated"], _annotated(image, truth_corners, first))
+    return record
+
+
+def _crop(image: np.ndarray, reading: Reading) -> np.ndarray:
+    """The plate rectified, with what was read (or the glare advice) written below it."""
+    crop = rectify_plate(image, np.array(reading.corners_px), (300, 120))
+    crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR) if crop.ndim == 2 else crop
+    band = np.full((26, crop.shape[1], 3), 255, np.uint8)
+    shown = reading.text if not reading.glare else f"glare: {reading.advice}"
+    cv2.putText(
+        band,
+        shown.encode("ascii", "replace").decode()[:40],
+        (4, 19),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.5,
+        (0, 0, 0),
+        1,
+        cv2.LINE_AA,
+    )
+    return np.vstack([crop, band])
+
+
+def _annotated(image: np.ndarray, truth_corners, reading: Reading) -> np.ndarray:
+    """A copy of the view with the labelled plate in green and the one found in blue (red
+    when flagged for glare)."""
     annotated = image.copy()
     if truth_corners is not None:
         cv2.polylines(
@@ -167,19 +180,16 @@ def _evaluate(job: _Job) -> dict:
             1,
             cv2.LINE_AA,
         )
-    if first.corners_px is not None:
+    if reading.corners_px is not None:
         cv2.polylines(
             annotated,
-            [np.round(np.array(first.corners_px)).astype(np.int32)],
+            [np.round(np.array(reading.corners_px)).astype(np.int32)],
             True,
-            (0, 0, 255) if first.glare else (255, 0, 0),
+            (0, 0, 255) if reading.glare else (255, 0, 0),
             2,
             cv2.LINE_AA,
         )
-    (job.out_dir / "annotated").mkdir(parents=True, exist_ok=True)
-    record["annotated"] = f"annotated/{Path(item.name).stem}.jpg"
-    cv2.imwrite(str(job.out_dir / record["annotated"]), annotated)
-    return record
+    return annotated
 
 
 def _rate(n: int, d: int) -> float | None:
@@ -226,40 +236,39 @@ def _summary(records: list[dict], engines: tuple[str, ...], match_px: float) -> 
     return out
 
 
-def _pct(x: float | None) -> str:
-    return "-" if x is None else f"{100 * x:.1f} %"
-
-
 def _report(results: dict, folder: Path) -> str:
     s = results["summary"]
+    detection = [
+        ("recall", pct(s["recall"])),
+        ("precision", pct(s["precision"])),
+        ("median corner error", num(s["median_corner_error_px"], ".2f", " px")),
+        ("glared plates flagged", pct(s["glare_flagged"])),
+    ]
+    engines = [
+        (
+            e,
+            num(m["cer"], ".3f"),
+            num(m["cer_folded"], ".3f"),
+            pct(m["exact_reads"]),
+            pct(m["name_match_accuracy"]),
+            m["wrong_person"],
+            num(m["median_ms"], ".0f"),
+        )
+        for e, m in s["engines"].items()
+    ]
+    header = ("engine", "CER", "CER (case, accents folded)", "exact reads", "name match")
     lines = [
         "# Doorplate evaluation",
         "",
         f"{s['views']} views from `{folder}`; {s['plates_to_find']} plates fully in view and "
         f"not glared, {s['glared_plates']} glared.",
         "",
-        "| detection | value |",
-        "|---|---:|",
-        f"| recall | {_pct(s['recall'])} |",
-        f"| precision | {_pct(s['precision'])} |",
-        "| median corner error | "
-        + ("-" if s["median_corner_error_px"] is None else f"{s['median_corner_error_px']:.2f} px")
-        + " |",
-        f"| glared plates flagged | {_pct(s['glare_flagged'])} |",
+        table(("detection", "value"), detection, align="lr"),
         "",
-        "| engine | CER | CER (case, accents folded) | exact reads | name match | wrong person "
-        "| median ms per plate |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        table((*header, "wrong person", "median ms per plate"), engines, align="lrrrrrr"),
+        "",
+        "Per image: results.json; pictures: index.html.",
     ]
-    for e, m in s["engines"].items():
-        ms = "-" if m["median_ms"] is None else f"{m['median_ms']:.0f}"
-        cer_txt = "-" if m["cer"] is None else f"{m['cer']:.3f}"
-        folded = "-" if m["cer_folded"] is None else f"{m['cer_folded']:.3f}"
-        lines.append(
-            f"| {e} | {cer_txt} | {folded} | {_pct(m['exact_reads'])} | "
-            f"{_pct(m['name_match_accuracy'])} | {m['wrong_person']} | {ms} |"
-        )
-    lines += ["", "Per image: results.json; pictures: index.html."]
     return "\n".join(lines) + "\n"
 
 
@@ -286,26 +295,40 @@ def evaluate_doorplates(
     folder: Path,
     out_dir: Path,
     world: World,
+    *,
     engines: tuple[str, ...] = ("tesseract", "template"),
     workers: int | None = None,
-    progress=None,
+    progress: Callable[[Iterable, int], Iterable] | None = None,
     match_px: float = 10.0,
 ) -> dict:
     """Evaluate every view of a folder; write results.json, report.md, index.html, pictures.
 
+    Args:
+        folder: the views, with or without ``labels.jsonl``.
+        out_dir: the report's folder (created).
+        world: whose directory the plates are matched against.
+        engines: the OCR engines to compare.
+        workers: processes (default: one per core).
+        progress: wraps the views' iterable, given their count (a progress bar).
+        match_px: a detection is right when its corners lie, on median, this close to the
+            labelled ones.
+
+    Returns:
+        The content of ``results.json``: ``{"images": [...], "summary": {...}}``.
+
     Raises:
         DatasetError: a missing or empty folder, or labels that are malformed or name missing
-            files (from :func:`navigation.eval_common.read_dataset`).
+            files (from :func:`navigation.eval.dataset.read_dataset`), workers < 1.
         ImageError: an image that cannot be read.
+        DatasetWriteError: ``out_dir`` or a file in it cannot be written.
     """
     items = read_dataset(folder, FIELDS)
     _check_corners(items)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = RunFolder(out_dir)
     jobs = [_Job(i, world, engines, out, match_px) for i in items]
     records = run_all(_evaluate, jobs, workers, progress)
     results = {"images": records, "summary": _summary(records, engines, match_px)}
-    (out / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n")
-    (out / "report.md").write_text(_report(results, Path(folder)))
-    (out / "index.html").write_text(_html(results))
+    out.json("results.json", results, allow_nan=True)
+    out.text("report.md", _report(results, Path(folder)))
+    out.text("index.html", _html(results))
     return results

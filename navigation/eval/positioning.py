@@ -4,7 +4,7 @@ folder of corridor images.
 For every image: the door edges' angles (90 = vertical), the verdict, the estimates of roll,
 pitch, heading and offset with their standard deviations (:func:`vision.positioning.
 corridor_view`) and, where the labels give the truth, their errors. The labels
-(``labels.jsonl``, see :mod:`navigation.eval_common`) may carry ``heading_deg``, ``roll_deg``,
+(``labels.jsonl``, see :mod:`navigation.eval.dataset`) may carry ``heading_deg``, ``roll_deg``,
 ``pitch_deg``, ``offset_m`` and ``verdict``; every field is optional. The true verdict is the
 label's ``verdict`` when given, else the verdict of the labelled heading, roll and pitch by the
 same rules and tolerances that judge the estimates (:func:`vision.positioning.verdict_for`),
@@ -21,7 +21,6 @@ Writes to OUT:
 """
 
 import html
-import json
 import os
 import time
 from collections import Counter
@@ -32,10 +31,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navigation.errors import DatasetWriteError
 from navigation.eval.dataset import Field, Labelled, error_stats, read_dataset
-from navigation.io import read_image
+from navigation.io import RunFolder, read_image
 from navigation.parallel import run_all
+from navigation.report.markdown import pct, table
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.mount import CameraMount
 from vision.positioning.corridor import (
@@ -154,7 +153,7 @@ def annotate(image: np.ndarray, view: CorridorView) -> np.ndarray:
 @dataclass(frozen=True)
 class _Job:
     item: Labelled
-    out: Path
+    out: RunFolder
     camera: CameraModel
     mount: CameraMount
     corridor: CorridorGeometry
@@ -163,12 +162,6 @@ class _Job:
 
 def _estimate(e: Estimate | None) -> dict | None:
     return None if e is None else {"value": e.value, "sd": e.sd}
-
-
-def _write(path: Path, image: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), image):
-        raise DatasetWriteError(f"{path}: OpenCV could not write the image")
 
 
 def _evaluate(job: _Job) -> dict:
@@ -182,9 +175,9 @@ def _evaluate(job: _Job) -> dict:
     annotated = Path("annotated") / f"{stem}.png"
     thumb = Path("thumbs") / f"{stem}.jpg"
     drawn = annotate(image, view)
-    _write(job.out / annotated, drawn)
+    job.out.image(annotated.as_posix(), drawn)
     size = (_THUMB_W, round(_THUMB_W * drawn.shape[0] / drawn.shape[1]))
-    _write(job.out / thumb, cv2.resize(drawn, size, interpolation=cv2.INTER_AREA))
+    job.out.image(thumb.as_posix(), cv2.resize(drawn, size, interpolation=cv2.INTER_AREA))
     truth = {k: item.labels[k] for k in ESTIMATES if k in item.labels}
     errors = {}
     for k in ESTIMATES:
@@ -254,6 +247,7 @@ def _summary(records: list[dict], tolerances: Tolerances, workers: int) -> dict:
 def evaluate_positioning(
     folder: Path,
     out: Path,
+    *,
     camera: CameraModel = THESIS_CAMERA,
     mount: CameraMount = CameraMount(),
     corridor: CorridorGeometry = _CORRIDOR,
@@ -263,34 +257,35 @@ def evaluate_positioning(
 ) -> dict:
     """Evaluate the positioning on every image of ``folder`` and write the report to ``out``.
 
+    Args:
+        folder: the images, with or without ``labels.jsonl``.
+        out: the report's folder (created).
+        camera: the camera model the images were taken with.
+        mount: where the camera sits on the robot.
+        corridor: the corridor's width and height.
+        params: the positioning's parameters and tolerances.
+        workers: processes (default: one per core).
+        progress: wraps the images' iterable, given their count (a progress bar).
+
     Returns:
         The content of ``results.json``: ``{"images": [...], "summary": {...}}``.
 
     Raises:
-        DatasetError: an unusable folder or labels file (:func:`navigation.eval_common.
+        DatasetError: an unusable folder or labels file (:func:`navigation.eval.dataset.
             read_dataset`), workers < 1.
         ImageError: an image that cannot be read, is not 8-bit or not the camera's size.
         DatasetWriteError: OUT or a file in it cannot be written.
     """
     items = read_dataset(folder, FIELDS)
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise DatasetWriteError(f"{out}: cannot create the output folder ({err})") from err
-    jobs = [_Job(item, out, camera, mount, corridor, params) for item in items]
+    run = RunFolder(out)
+    jobs = [_Job(item, run, camera, mount, corridor, params) for item in items]
     camera.distort_maps()  # built once here, inherited by forked workers
     used = min(len(jobs), workers if workers is not None else os.cpu_count() or 1)
-    try:
-        records = run_all(_evaluate, jobs, workers, progress)
-        results = {"images": records, "summary": _summary(records, params.tolerances, used)}
-        (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
-        (out / "report.md").write_text(_report_md(results, folder))
-        (out / "index.html").write_text(_index_html(results, folder))
-    except OSError as err:
-        if isinstance(err, DatasetWriteError):
-            raise
-        raise DatasetWriteError(f"{out}: cannot write the report ({err})") from err
+    records = run_all(_evaluate, jobs, workers, progress)
+    results = {"images": records, "summary": _summary(records, params.tolerances, used)}
+    run.json("results.json", results, indent=1, allow_nan=True)
+    run.text("report.md", _report_md(results, folder))
+    run.text("index.html", _index_html(results, folder))
     return results
 
 
@@ -304,7 +299,7 @@ _NAMES = {
 }
 
 
-def _cell(record: dict, key: str) -> str:
+def _estimate_text(record: dict, key: str) -> str:
     est = record[key]
     if est is None:
         return "-"
@@ -326,22 +321,11 @@ def _report_md(results: dict, folder: Path) -> str:
         "",
         "## Errors of the estimates",
         "",
-        "| estimate | labelled | median abs | 90 % abs | largest abs | mean | within 2 sd "
-        "| not measured |",
-        "|---|---|---|---|---|---|---|---|",
+        _errors_table(s),
+        "",
+        "## Verdicts",
+        "",
     ]
-    for key, (name, unit, scale) in _NAMES.items():
-        st = s["errors"][key]
-        miss = s["not_measured"][key]
-        if st is None:
-            lines.append(f"| {name} ({unit}) | 0 | - | - | - | - | - | {miss} |")
-            continue
-        lines.append(
-            f"| {name} ({unit}) | {st['n']} | {st['median_abs'] * scale:.3f} | "
-            f"{st['p90_abs'] * scale:.3f} | {st['max_abs'] * scale:.3f} | "
-            f"{st['mean'] * scale:+.3f} | {100 * st['within_2sd']:.0f} % | {miss} |"
-        )
-    lines += ["", "## Verdicts", ""]
     tol = s["tolerances"]
     lines.append(
         f"Tolerances: heading {tol['heading_deg']} deg, roll {tol['roll_deg']} deg, pitch "
@@ -355,16 +339,17 @@ def _report_md(results: dict, folder: Path) -> str:
         ]
     else:
         right = round(s["verdict_accuracy"] * s["verdict_scored"])
+        found = [v.value for v in Verdict]
+        confusion = [
+            (truth, *(row.get(v, 0) for v in found))
+            for truth, row in s["verdict_confusion"].items()
+        ]
         lines += [
             "",
-            f"Right in **{100 * s['verdict_accuracy']:.1f} %** ({right} of {s['verdict_scored']}).",
+            f"Right in **{pct(s['verdict_accuracy'])}** ({right} of {s['verdict_scored']}).",
             "",
-            "| true \\ found | " + " | ".join(v.value for v in Verdict) + " |",
-            "|---|" + "---|" * len(Verdict),
+            table(("true \\ found", *found), confusion),
         ]
-        for truth, row in s["verdict_confusion"].items():
-            cells = " | ".join(str(row.get(v.value, 0)) for v in Verdict)
-            lines.append(f"| {truth} | {cells} |")
     lines += [
         "",
         "## The images, as the thesis's Table 5.3",
@@ -372,19 +357,57 @@ def _report_md(results: dict, folder: Path) -> str:
         "Angles of the door edges in the undistorted image (90 = vertical); estimates ± one "
         "standard deviation, (error) where labelled; offset in cm, left positive.",
         "",
-        "| image | angles of the detected edges | verdict | true verdict | heading (deg) | "
-        "offset (cm) | roll (deg) | pitch (deg) |",
-        "|---|---|---|---|---|---|---|---|",
+        _images_table(results["images"]),
     ]
-    for r in results["images"]:
+    return "\n".join(lines) + "\n"
+
+
+def _errors_table(s: dict) -> str:
+    """Per estimate: how many labelled, the errors' median, 90 % and largest, mean, within 2 sd
+    and how many not measured."""
+    rows = []
+    for key, (name, unit, scale) in _NAMES.items():
+        st = s["errors"][key]
+        miss = s["not_measured"][key]
+        if st is None:
+            rows.append((f"{name} ({unit})", 0, "-", "-", "-", "-", "-", miss))
+            continue
+        rows.append(
+            (
+                f"{name} ({unit})",
+                st["n"],
+                f"{st['median_abs'] * scale:.3f}",
+                f"{st['p90_abs'] * scale:.3f}",
+                f"{st['max_abs'] * scale:.3f}",
+                f"{st['mean'] * scale:+.3f}",
+                pct(st["within_2sd"], 0),
+                miss,
+            )
+        )
+    header = ("estimate", "labelled", "median abs", "90 % abs", "largest abs", "mean")
+    return table((*header, "within 2 sd", "not measured"), rows)
+
+
+def _images_table(records: list[dict]) -> str:
+    """One row per image: its edges' angles, the verdicts and the estimates."""
+    rows = []
+    for r in records:
         angles = ", ".join(f"{a:.0f}" for a in r["edge_angles_deg"][:8])
         more = ", ..." if len(r["edge_angles_deg"]) > 8 else ""
-        lines.append(
-            f"| [{r['image']}]({r['annotated']}) | [{angles}{more}] | {r['verdict']} | "
-            f"{r['verdict_truth'] or '-'} | {_cell(r, 'heading_deg')} | {_cell(r, 'offset_m')} | "
-            f"{_cell(r, 'roll_deg')} | {_cell(r, 'pitch_deg')} |"
+        rows.append(
+            (
+                f"[{r['image']}]({r['annotated']})",
+                f"[{angles}{more}]",
+                r["verdict"],
+                r["verdict_truth"] or "-",
+                *(
+                    _estimate_text(r, k)
+                    for k in ("heading_deg", "offset_m", "roll_deg", "pitch_deg")
+                ),
+            )
         )
-    return "\n".join(lines) + "\n"
+    header = ("image", "angles of the detected edges", "verdict", "true verdict")
+    return table((*header, "heading (deg)", "offset (cm)", "roll (deg)", "pitch (deg)"), rows)
 
 
 def _index_html(results: dict, folder: Path) -> str:
@@ -403,8 +426,8 @@ def _index_html(results: dict, folder: Path) -> str:
             f'<img src="{html.escape(r["thumb"])}" width="{_THUMB_W}" loading="lazy" '
             f'alt="{html.escape(r["image"])}"></a><figcaption>{html.escape(r["image"])}<br>'
             f"<b>{html.escape(r['verdict'])}</b>{truth}<br>heading "
-            f"{html.escape(_cell(r, 'heading_deg'))} deg, offset "
-            f"{html.escape(_cell(r, 'offset_m'))} cm</figcaption></figure>"
+            f"{html.escape(_estimate_text(r, 'heading_deg'))} deg, offset "
+            f"{html.escape(_estimate_text(r, 'offset_m'))} cm</figcaption></figure>"
         )
     style = (
         "body{font-family:sans-serif;margin:1em}figure{display:inline-block;margin:4px;"

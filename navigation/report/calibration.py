@@ -13,7 +13,6 @@ extrinsics camera-centred and board-centred in 3-D (Figs. 5.3-5.4), and the repr
 of every view with the scatter of all corner residuals.
 """
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -25,6 +24,9 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from navigation.errors import UsageError
+from navigation.io import RunFolder
+from navigation.report.markdown import table
 from vision.calibration import Calibration, Verification
 from vision.camera import CameraModel
 
@@ -86,6 +88,9 @@ def distortion_field(
 
     Returns:
         u, v (ideal pixels, 2-D grids) and du, dv (displacement to the distorted pixel, px).
+
+    Raises:
+        UsageError: another component.
     """
     k1, k2, p1, p2, k3 = camera.dist
     keep = {
@@ -94,7 +99,7 @@ def distortion_field(
         "complete": camera.dist,
     }
     if component not in keep:
-        raise ValueError(f"component {component!r}: use radial, tangential or complete")
+        raise UsageError(f"component {component!r}: use radial, tangential or complete")
     part = CameraModel(
         camera.fx,
         camera.fy,
@@ -114,7 +119,7 @@ def distortion_field(
     return u, v, moved[:, 0].reshape(u.shape), moved[:, 1].reshape(u.shape)
 
 
-def _plot_distortion(cal: Calibration, component: str, path: Path) -> Path:
+def _plot_distortion(cal: Calibration, component: str) -> plt.Figure:
     cam, std = cal.camera, cal.std
     u, v, du, dv = distortion_field(cam, component, step_px=40)
     uc, vc, duc, dvc = distortion_field(cam, component, step_px=8)
@@ -158,7 +163,7 @@ def _plot_distortion(cal: Calibration, component: str, path: Path) -> Path:
         f"c = [{cam.cx:.1f}, {cam.cy:.1f}] ± [{std.cx:.2f}, {std.cy:.2f}]\n{coeffs} (± 1 std)",
         fontsize=8,
     )
-    return _save(fig, path)
+    return fig
 
 
 # --- extrinsics (Figs. 5.3-5.4) -----------------------------------------------------------
@@ -198,7 +203,7 @@ def _equal_3d(ax, points: np.ndarray) -> None:
     ax.set_zlim(centre[2] - half, centre[2] + half)
 
 
-def _plot_extrinsics_camera(cal: Calibration, path: Path) -> Path:
+def _plot_extrinsics_camera(cal: Calibration) -> plt.Figure:
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     outline = _board_outline(cal)
@@ -220,10 +225,10 @@ def _plot_extrinsics_camera(cal: Calibration, path: Path) -> Path:
     ax.set_ylabel("z (m)")
     ax.set_zlabel("-y (m)")
     ax.set_title("Extrinsic parameters (camera-centred)", fontsize=10)
-    return _save(fig, path)
+    return fig
 
 
-def _plot_extrinsics_world(cal: Calibration, path: Path) -> Path:
+def _plot_extrinsics_world(cal: Calibration) -> plt.Figure:
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     outline = _board_outline(cal)
@@ -246,7 +251,7 @@ def _plot_extrinsics_world(cal: Calibration, path: Path) -> Path:
     ax.set_ylabel("Y board (m)")
     ax.set_zlabel("Z board (m)")
     ax.set_title("Extrinsic parameters (board-centred)", fontsize=10)
-    return _save(fig, path)
+    return fig
 
 
 # --- reprojection errors ------------------------------------------------------------------
@@ -260,7 +265,7 @@ def _residuals(cal: Calibration) -> list[np.ndarray]:
     ]
 
 
-def _plot_errors(cal: Calibration, path: Path) -> Path:
+def _plot_errors(cal: Calibration) -> plt.Figure:
     fig, (bars, scatter) = plt.subplots(1, 2, figsize=(11, 4.2))
     index = np.arange(1, len(cal.views) + 1)
     errors = [v.error_px if v.used else 0.0 for v in cal.views]
@@ -281,31 +286,14 @@ def _plot_errors(cal: Calibration, path: Path) -> Path:
     scatter.set_xlabel("x residual (px)")
     scatter.set_ylabel("y residual (px)")
     scatter.set_title("Reprojection error of every corner (one colour per view)", fontsize=10)
-    return _save(fig, path)
-
-
-def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 # --- the report ---------------------------------------------------------------------------
 
 
 def _markdown(cal: Calibration, check: Verification, figures: list[Path]) -> str:
-    cam, std = cal.camera, cal.std
-    rows = [
-        ("Focal length (f)", (cam.fx, cam.fy), (std.fx, std.fy), 3),
-        ("Principal point", (cam.cx, cam.cy), (std.cx, std.cy), 3),
-        ("Skew coefficient", (cam.skew,), None, 5),
-        ("Distortions (k1 k2 p1 p2 k3)", cam.dist, std.dist, 5),
-    ]
-
-    def vec(values, decimals: int) -> str:
-        return "[" + " ".join(f"{v:.{decimals}f}" for v in values) + "]"
-
+    cam = cal.camera
     lines = [
         "# Camera calibration",
         "",
@@ -315,16 +303,7 @@ def _markdown(cal: Calibration, check: Verification, figures: list[Path]) -> str
         "",
         "## Internal parameters (as the thesis's Table 5.1)",
         "",
-        "| Parameter | Value | ± 1 std | ± 3 std (Bouguet's, Table 5.1's column) |",
-        "|---|---|---|---|",
-    ]
-    for name, values, errs, decimals in rows:
-        if errs is None:
-            one = three = "[0.00000] (not estimated)"
-        else:
-            one, three = vec(errs, decimals), vec([3 * e for e in errs], decimals)
-        lines.append(f"| {name} | {vec(values, decimals)} | {one} | {three} |")
-    lines += [
+        _parameters(cal),
         "",
         STD_NOTE,
         "",
@@ -333,29 +312,70 @@ def _markdown(cal: Calibration, check: Verification, figures: list[Path]) -> str
         "Each detected corner, undistorted, on its ray at the depth its view's extrinsics give it "
         "(eq. 2.22-2.24), compared with the board:",
         "",
-        "| Check | RMS (mm) | Max (mm) |",
-        "|---|---|---|",
-        f"| adjacent corners vs the {cal.pattern.square_m * 1000:g} mm square | "
-        f"{check.adjacent_rms_mm:.4f} | {check.adjacent_max_mm:.4f} |",
-        f"| the two board diagonals | {check.diagonal_rms_mm:.4f} | {check.diagonal_max_mm:.4f} |",
-        f"| distance from a plane fitted per view | {check.plane_rms_mm:.4f} | "
-        f"{check.plane_max_mm:.4f} |",
+        table(
+            ("Check", "RMS (mm)", "Max (mm)"),
+            [
+                (
+                    f"adjacent corners vs the {cal.pattern.square_m * 1000:g} mm square",
+                    f"{check.adjacent_rms_mm:.4f}",
+                    f"{check.adjacent_max_mm:.4f}",
+                ),
+                (
+                    "the two board diagonals",
+                    f"{check.diagonal_rms_mm:.4f}",
+                    f"{check.diagonal_max_mm:.4f}",
+                ),
+                (
+                    "distance from a plane fitted per view",
+                    f"{check.plane_rms_mm:.4f}",
+                    f"{check.plane_max_mm:.4f}",
+                ),
+            ],
+        ),
         "",
         "## Views",
         "",
-        "| # | File | Used | Error (px) | Distance (m) | Reason |",
-        "|---|---|---|---|---|---|",
+        _views(cal),
+        "",
+        "## Figures",
+        "",
     ]
+    lines += [f"![{p.stem}]({p.name})" for p in figures]
+    return "\n".join(lines) + "\n"
+
+
+def _parameters(cal: Calibration) -> str:
+    """The table of internal parameters with one and three standard deviations."""
+    cam, std = cal.camera, cal.std
+    params = [
+        ("Focal length (f)", (cam.fx, cam.fy), (std.fx, std.fy), 3),
+        ("Principal point", (cam.cx, cam.cy), (std.cx, std.cy), 3),
+        ("Skew coefficient", (cam.skew,), None, 5),
+        ("Distortions (k1 k2 p1 p2 k3)", cam.dist, std.dist, 5),
+    ]
+
+    def vec(values, decimals: int) -> str:
+        return "[" + " ".join(f"{v:.{decimals}f}" for v in values) + "]"
+
+    rows = []
+    for name, values, errs, decimals in params:
+        if errs is None:
+            one = three = "[0.00000] (not estimated)"
+        else:
+            one, three = vec(errs, decimals), vec([3 * e for e in errs], decimals)
+        rows.append((name, vec(values, decimals), one, three))
+    header = ("Parameter", "Value", "± 1 std", "± 3 std (Bouguet's, Table 5.1's column)")
+    return table(header, rows)
+
+
+def _views(cal: Calibration) -> str:
+    """The table of views: used or not, error, distance and the reason."""
+    rows = []
     for v in cal.views:
         err = f"{v.error_px:.4f}" if v.error_px is not None else ""
         dist = f"{np.linalg.norm(v.tvec_m):.3f}" if v.tvec_m is not None else ""
-        lines.append(
-            f"| {v.index + 1} | {v.name} | {'yes' if v.used else 'no'} | {err} | {dist} | "
-            f"{v.reason} |"
-        )
-    lines += ["", "## Figures", ""]
-    lines += [f"![{p.stem}]({p.name})" for p in figures]
-    return "\n".join(lines) + "\n"
+        rows.append((v.index + 1, v.name, "yes" if v.used else "no", err, dist, v.reason))
+    return table(("#", "File", "Used", "Error (px)", "Distance (m)", "Reason"), rows)
 
 
 def write_calibration_report(out_dir: Path, cal: Calibration, check: Verification) -> list[Path]:
@@ -365,22 +385,20 @@ def write_calibration_report(out_dir: Path, cal: Calibration, check: Verificatio
         The paths written.
 
     Raises:
-        OSError: when the folder or a file cannot be written.
+        DatasetWriteError: when the folder or a file cannot be written.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    camera_json = out / "camera.json"
-    camera_json.write_text(json.dumps(calibration_dict(cal, check), indent=2) + "\n")
+    out = RunFolder(out_dir)
+    # NaN stays allowed as before: a standard deviation of a degenerate set of views may be one
+    camera_json = out.json("camera.json", calibration_dict(cal, check), allow_nan=True)
     camera_yml = out / "camera.yml"
     cal.camera.save_opencv_yaml(camera_yml)
     figures = [
-        _plot_distortion(cal, "radial", out / "distortion_radial.png"),
-        _plot_distortion(cal, "tangential", out / "distortion_tangential.png"),
-        _plot_distortion(cal, "complete", out / "distortion_complete.png"),
-        _plot_extrinsics_camera(cal, out / "extrinsics_camera.png"),
-        _plot_extrinsics_world(cal, out / "extrinsics_world.png"),
-        _plot_errors(cal, out / "reprojection_errors.png"),
+        out.figure("distortion_radial.png", _plot_distortion(cal, "radial")),
+        out.figure("distortion_tangential.png", _plot_distortion(cal, "tangential")),
+        out.figure("distortion_complete.png", _plot_distortion(cal, "complete")),
+        out.figure("extrinsics_camera.png", _plot_extrinsics_camera(cal)),
+        out.figure("extrinsics_world.png", _plot_extrinsics_world(cal)),
+        out.figure("reprojection_errors.png", _plot_errors(cal)),
     ]
-    report = out / "report.md"
-    report.write_text(_markdown(cal, check, figures))
+    report = out.text("report.md", _markdown(cal, check, figures))
     return [camera_json, camera_yml, report, *figures]

@@ -8,15 +8,14 @@ A run folder (:func:`write_run`)::
     timeline.png          the mission state over time, the events labelled
     keyframes/NN_kind.png each key frame with what perception found drawn on it
 
-A trials folder (:func:`write_trials`): ``trials.json`` (``{"summary": ..., "trials": [...]}``),
-``trials.md`` (the summary, failures by cause, one row per trial) and ``trials.png``.
+The report of many trials: :mod:`navigation.report.trials` (:func:`write_trials`, also
+importable from here).
 
 Figures are drawn with matplotlib's Agg backend (no window); text on key frames with PIL in
 DejaVu Sans, so names with accents (Ñ, Á) show as they are.
 """
 
 import functools
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,12 +32,13 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from PIL import Image, ImageDraw, ImageFont
 
-from navigation.errors import DatasetWriteError, UsageError
+from navigation.io import RunFolder
 from navigation.mission.fsm import State
-from navigation.sim.records import KeyFrame, MissionRecord, TrialsSummary, summarise
+from navigation.report.trials import write_trials
+from navigation.sim.records import KeyFrame, MissionRecord
 from navigation.world import Door, World
 
-__all__ = ["annotate_keyframe", "write_run", "write_trials"]
+__all__ = ["annotate_keyframe", "write_run", "write_trials"]  # write_trials: report.trials
 
 _TRACKS = (  # attribute, label, colour, line style
     ("true", "true", "black", "-"),
@@ -47,53 +47,6 @@ _TRACKS = (  # attribute, label, colour, line style
 )
 _END_COLOURS = {State.DONE: "tab:green", State.FAILED: "tab:red", State.CANCELLED: "tab:gray"}
 _MIN_KEYFRAME_WIDTH_PX = 320
-
-
-# --- files ----------------------------------------------------------------------------------
-
-
-def _folder(out: Path) -> Path:
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise DatasetWriteError(f"{out}: is a file, not a folder; give a folder to write into")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise DatasetWriteError(f"{out}: cannot create the folder ({err})") from err
-    return out
-
-
-def _write_text(path: Path, text: str) -> Path:
-    try:
-        path.write_text(text, encoding="utf-8")
-    except OSError as err:
-        raise DatasetWriteError(f"{path}: cannot write ({err})") from err
-    return path
-
-
-def _write_json(path: Path, data: dict) -> Path:
-    return _write_text(path, json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n")
-
-
-def _write_image(path: Path, image: np.ndarray) -> Path:
-    try:
-        ok = cv2.imwrite(str(path), image)
-    except cv2.error as err:
-        raise DatasetWriteError(f"{path}: OpenCV could not write the image ({err})") from err
-    if not ok:
-        raise DatasetWriteError(f"{path}: OpenCV could not write the image")
-    return path
-
-
-def _save(fig: plt.Figure, path: Path) -> Path:
-    try:
-        fig.tight_layout()
-        fig.savefig(path, dpi=110, bbox_inches="tight")
-    except OSError as err:
-        raise DatasetWriteError(f"{path}: cannot write the figure ({err})") from err
-    finally:
-        plt.close(fig)
-    return path
 
 
 # --- states ---------------------------------------------------------------------------------
@@ -213,9 +166,37 @@ def _arrow(ax: plt.Axes, pose: Sequence[float], colour: str, length: float = 0.3
     )
 
 
-def _plot_trajectory(record: MissionRecord, world: World, path: Path) -> Path:
-    L, W = world.length_m, world.width_m
+def _plot_trajectory(record: MissionRecord, world: World) -> plt.Figure:
+    """The corridor from above: walls, doors, home and start, the three tracks and the state
+    changes along the true one, the outcome in the title."""
     fig, ax = plt.subplots(figsize=(10, 5.6))
+    handles = _draw_corridor(ax, record, world)
+    xs, ys = [0.0, world.length_m], [-world.width_m / 2, world.width_m / 2]
+    if record.track:
+        more, track_xs, track_ys = _draw_tracks(ax, record)
+        handles, xs, ys = handles + more, xs + track_xs, ys + track_ys
+    ax.set_xlim(min(xs) - 0.3, max(xs) + 1.2)
+    ax.set_ylim(min(ys) - 0.6, max(ys) + 0.6)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m), along the corridor")
+    ax.set_ylabel("y (m), left")
+    ax.grid(alpha=0.3)
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.14),
+        ncol=5,
+        fontsize=7,
+        frameon=False,
+    )
+    ax.set_title(_trajectory_title(record), fontsize=9)
+    return fig
+
+
+def _draw_corridor(ax: plt.Axes, record: MissionRecord, world: World) -> list:
+    """Walls, doors (the one stopped at green or red, the expected one boxed), home and start;
+    the legend's handles for them."""
+    L, W = world.length_m, world.width_m
     wall = {"color": "dimgray", "lw": 2.5, "solid_capstyle": "butt"}
     ax.plot([0, L], [W / 2, W / 2], **wall)
     ax.plot([0, L], [-W / 2, -W / 2], **wall)
@@ -254,59 +235,56 @@ def _plot_trajectory(record: MissionRecord, world: World, path: Path) -> Path:
         ax.plot(*record.start_pose[:2], "^", color="tab:cyan", ms=8, zorder=5)
         _arrow(ax, record.start_pose, "tab:cyan")
         handles.append(Line2D([], [], color="tab:cyan", marker="^", ls="", label="start"))
-    xs, ys = [0.0, L], [-W / 2, W / 2]
-    if record.track:
-        t = np.array([p.t_s for p in record.track])
-        for attr, label, colour, style in _TRACKS:
-            poses = np.array([getattr(p, attr) for p in record.track])
-            ax.plot(poses[:, 0], poses[:, 1], color=colour, ls=style, lw=1.3, zorder=6)
-            ax.plot(poses[-1, 0], poses[-1, 1], "o", color=colour, ms=4, zorder=6)
-            handles.append(Line2D([], [], color=colour, ls=style, label=label))
-            xs += [poses[:, 0].min(), poses[:, 0].max()]
-            ys += [poses[:, 1].min(), poses[:, 1].max()]
-        true = np.array([p.true for p in record.track])
-        _arrow(ax, true[-1], "black", 0.2)
-        changes = _changes(record)
-        for number, (when, state) in enumerate(changes, 1):
-            x, y = np.interp(when, t, true[:, 0]), np.interp(when, t, true[:, 1])
-            ax.plot(x, y, "o", mfc=_state_colour(state), mec="black", ms=6, zorder=7)
-            # alternate above and below: changes often come at one place (turning in place)
-            ax.annotate(
-                str(number),
-                (x, y),
-                xytext=(0, 6 if number % 2 else -6),
-                textcoords="offset points",
-                ha="center",
-                va="bottom" if number % 2 else "top",
-                fontsize=6,
-                zorder=8,
+    return handles
+
+
+def _draw_tracks(ax: plt.Axes, record: MissionRecord) -> tuple[list, list, list]:
+    """The true, odometry and estimated tracks and the numbered state changes; the legend's
+    handles for them and the tracks' extremes in x and in y."""
+    handles: list = []
+    xs: list = []
+    ys: list = []
+    t = np.array([p.t_s for p in record.track])
+    for attr, label, colour, style in _TRACKS:
+        poses = np.array([getattr(p, attr) for p in record.track])
+        ax.plot(poses[:, 0], poses[:, 1], color=colour, ls=style, lw=1.3, zorder=6)
+        ax.plot(poses[-1, 0], poses[-1, 1], "o", color=colour, ms=4, zorder=6)
+        handles.append(Line2D([], [], color=colour, ls=style, label=label))
+        xs += [poses[:, 0].min(), poses[:, 0].max()]
+        ys += [poses[:, 1].min(), poses[:, 1].max()]
+    true = np.array([p.true for p in record.track])
+    _arrow(ax, true[-1], "black", 0.2)
+    changes = _changes(record)
+    for number, (when, state) in enumerate(changes, 1):
+        x, y = np.interp(when, t, true[:, 0]), np.interp(when, t, true[:, 1])
+        ax.plot(x, y, "o", mfc=_state_colour(state), mec="black", ms=6, zorder=7)
+        # alternate above and below: changes often come at one place (turning in place)
+        ax.annotate(
+            str(number),
+            (x, y),
+            xytext=(0, 6 if number % 2 else -6),
+            textcoords="offset points",
+            ha="center",
+            va="bottom" if number % 2 else "top",
+            fontsize=6,
+            zorder=8,
+        )
+    if changes:
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="o",
+                mfc="white",
+                mec="black",
+                ls="",
+                label="state change (numbered as in timeline.png)",
             )
-        if changes:
-            handles.append(
-                Line2D(
-                    [],
-                    [],
-                    marker="o",
-                    mfc="white",
-                    mec="black",
-                    ls="",
-                    label="state change (numbered as in timeline.png)",
-                )
-            )
-    ax.set_xlim(min(xs) - 0.3, max(xs) + 1.2)
-    ax.set_ylim(min(ys) - 0.6, max(ys) + 0.6)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m), along the corridor")
-    ax.set_ylabel("y (m), left")
-    ax.grid(alpha=0.3)
-    ax.legend(
-        handles=handles,
-        loc="upper center",
-        bbox_to_anchor=(0.5, -0.14),
-        ncol=5,
-        fontsize=7,
-        frameon=False,
-    )
+        )
+    return handles, xs, ys
+
+
+def _trajectory_title(record: MissionRecord) -> str:
     outcome = "delivered" if record.success else f"failed: {record.reason}"
     lines = [
         f"Mail for {record.recipient}: {outcome} "
@@ -324,14 +302,13 @@ def _plot_trajectory(record: MissionRecord, world: World, path: Path) -> Path:
             f"; final estimate error {math.hypot(dx, dy) * 100:.1f} cm, "
             f"{math.degrees(dyaw):.1f} deg"
         )
-    ax.set_title("\n".join(lines), fontsize=9)
-    return _save(fig, path)
+    return "\n".join(lines)
 
 
 # --- timeline -------------------------------------------------------------------------------
 
 
-def _plot_timeline(record: MissionRecord, path: Path) -> Path:
+def _plot_timeline(record: MissionRecord) -> plt.Figure:
     segments = _segments(record)
     rows = _state_rows([s for s, _, _ in segments])
     fig, ax = plt.subplots(figsize=(10, max(3.2, 0.42 * len(rows) + 2.4)))
@@ -393,7 +370,7 @@ def _plot_timeline(record: MissionRecord, path: Path) -> Path:
     ax.grid(axis="x", alpha=0.3)
     outcome = "delivered" if record.success else f"failed: {record.reason}"
     ax.set_title(f"Mission states for {record.recipient} ({outcome})", fontsize=9)
-    return _save(fig, path)
+    return fig
 
 
 # --- key frames -----------------------------------------------------------------------------
@@ -461,131 +438,13 @@ def write_run(record: MissionRecord, world: World, out: Path) -> dict[str, Path]
     Raises:
         DatasetWriteError: ``out`` is a file, or a folder or file cannot be written.
     """
-    out = _folder(out)
-    paths = {"summary": _write_json(out / "summary.json", record.to_json())}
-    paths["trajectory"] = _plot_trajectory(record, world, out / "trajectory.png")
-    paths["timeline"] = _plot_timeline(record, out / "timeline.png")
-    if record.keyframes:
-        _folder(out / "keyframes")
+    folder = RunFolder(out)
+    paths = {"summary": folder.json("summary.json", record.to_json())}
+    paths["trajectory"] = folder.figure(
+        "trajectory.png", _plot_trajectory(record, world), bbox_inches="tight"
+    )
+    paths["timeline"] = folder.figure("timeline.png", _plot_timeline(record), bbox_inches="tight")
     for i, frame in enumerate(record.keyframes):
         name = frame.file_name(i)
-        paths[name] = _write_image(out / name, annotate_keyframe(frame))
+        paths[name] = folder.image(name, annotate_keyframe(frame))
     return paths
-
-
-def _cell(value: object) -> str:
-    return str(value).replace("|", "\\|").replace("\n", " ")
-
-
-def _rate(count: int, n: int, ci: tuple[float, float]) -> str:
-    return f"{count} / {n} ({100 * count / n:.1f} %; 95 % CI {100 * ci[0]:.1f}-{100 * ci[1]:.1f} %)"
-
-
-def _num(value: float | None, fmt: str, unit: str = "") -> str:
-    return "-" if value is None else f"{value:{fmt}}{unit}"
-
-
-def _markdown(summary: TrialsSummary, records: Sequence[MissionRecord]) -> str:
-    s, n = summary, summary.trials
-    rows = [
-        ("trials", str(n)),
-        ("delivered", _rate(s.successes, n, s.success_ci)),
-        ("right door", _rate(s.right_doors, n, s.right_door_ci)),
-        ("time per delivery, median", _num(s.time_median_s, ".1f", " s")),
-        ("time per delivery, p90", _num(s.time_p90_s, ".1f", " s")),
-        ("speed-up over real time, median", _num(s.speedup_median, ".1f", "x")),
-        (
-            "\\|heading\\| after centring, median / max",
-            f"{_num(s.heading_median_deg, '.2f')} / {_num(s.heading_max_deg, '.2f')} deg",
-        ),
-        (
-            "\\|offset\\| after centring, median / max",
-            f"{_num(s.offset_median_cm, '.1f')} / {_num(s.offset_max_cm, '.1f')} cm",
-        ),
-    ]
-    text = [f"# Simulated deliveries: {n} trials", "", "| measure | value |", "|---|---|"]
-    text += [f"| {a} | {b} |" for a, b in rows]
-    text += ["", "## Failures by cause", ""]
-    if s.failures_by_cause:
-        text += ["| cause | trials |", "|---|---:|"]
-        text += [f"| {_cell(cause)} | {count} |" for cause, count in s.failures_by_cause]
-    else:
-        text.append("No failures.")
-    head = "| # | seed | recipient | expected door | stopped at | outcome | time (s) | speed-up |"
-    text += ["", "## Trials", "", head, "|---:|---:|---|---|---|---|---:|---:|"]
-    for i, r in enumerate(records):
-        outcome = "delivered" if r.success else f"failed: {r.reason}"
-        speedup = f"{r.speedup:.1f}x" if math.isfinite(r.speedup) else "-"
-        text.append(
-            f"| {i} | {'-' if r.seed is None else r.seed} | {_cell(r.recipient)} | "
-            f"{r.expected_door or '-'} | {r.door_id or '-'} | {_cell(outcome)} | "
-            f"{r.time_s:.1f} | {speedup} |"
-        )
-    return "\n".join(text) + "\n"
-
-
-def _plot_trials(summary: TrialsSummary, records: Sequence[MissionRecord], path: Path) -> Path:
-    fig, (a, b, c) = plt.subplots(1, 3, figsize=(13, 4))
-    times = [r.time_s for r in records if r.success]
-    if times:
-        a.hist(times, bins=min(20, max(5, len(times) // 2)), color="tab:blue", ec="white")
-        for value, label, style in (
-            (summary.time_median_s, "median", "-"),
-            (summary.time_p90_s, "p90", "--"),
-        ):
-            a.axvline(value, color="black", ls=style, lw=1, label=f"{label} {value:.1f} s")
-        a.legend(fontsize=7)
-    else:
-        a.text(0.5, 0.5, "no deliveries", ha="center", va="center", transform=a.transAxes)
-    a.yaxis.get_major_locator().set_params(integer=True)
-    a.set_xlabel("simulated time per delivery (s)")
-    a.set_ylabel("deliveries")
-    a.set_title(f"Time per delivery ({len(times)} of {summary.trials} delivered)", fontsize=9)
-    for ok, colour, label in ((True, "tab:green", "delivered"), (False, "tab:red", "failed")):
-        pts = [r.centring_error for r in records if r.centring_error and r.success == ok]
-        if pts:
-            h, o = np.degrees([p[0] for p in pts]), 100 * np.array([p[1] for p in pts])
-            b.scatter(h, o, s=18, color=colour, alpha=0.8, label=label)
-    if summary.centring_n:
-        b.legend(fontsize=7)
-    else:
-        b.text(0.5, 0.5, "no centring errors", ha="center", va="center", transform=b.transAxes)
-    b.set_xlabel("|heading| after centring (deg)")
-    b.set_ylabel("|offset| after centring (cm)")
-    b.set_title("Centring errors (true)", fontsize=9)
-    b.grid(alpha=0.3)
-    if summary.failures_by_cause:
-        causes = [cause for cause, _ in summary.failures_by_cause][::-1]
-        counts = [count for _, count in summary.failures_by_cause][::-1]
-        c.barh(range(len(causes)), counts, color="tab:red")
-        c.set_yticks(range(len(causes)), causes, fontsize=7)
-        c.xaxis.get_major_locator().set_params(integer=True)
-    else:
-        c.text(0.5, 0.5, "no failures", ha="center", va="center", transform=c.transAxes)
-        c.set_yticks([])
-    c.set_xlabel("trials")
-    c.set_title("Failures by cause", fontsize=9)
-    return _save(fig, path)
-
-
-def write_trials(records: Sequence[MissionRecord], out: Path) -> dict[str, Path]:
-    """Write the summary of many deliveries to the folder ``out`` (created).
-
-    Returns:
-        The paths written: "json" (trials.json), "markdown" (trials.md), "figure" (trials.png).
-
-    Raises:
-        UsageError: no records.
-        DatasetWriteError: ``out`` is a file, or a folder or file cannot be written.
-    """
-    records = list(records)
-    if not all(isinstance(r, MissionRecord) for r in records):
-        raise UsageError("write_trials takes a list of MissionRecord")
-    summary = summarise(records)
-    out = _folder(out)
-    data = {"summary": summary.to_json(), "trials": [r.to_json(compact=True) for r in records]}
-    return {
-        "json": _write_json(out / "trials.json", data),
-        "markdown": _write_text(out / "trials.md", _markdown(summary, records)),
-        "figure": _plot_trials(summary, records, out / "trials.png"),
-    }
