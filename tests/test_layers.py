@@ -28,7 +28,8 @@ ALLOWED = {
 NAVIGATION_LAYERS = (
     ("cli", "api"),
     ("daemon",),
-    ("config", "report", "eval"),
+    ("config", "eval"),
+    ("report",),  # eval writes its reports with report's helpers (report.markdown)
     ("sim",),
     ("mission", "record"),
     ("perception",),
@@ -161,7 +162,7 @@ def test_the_cycle_finder_finds_cycles_and_only_cycles():
         (("navigation.sim.render", "navigation.cli.main"), True),  # upwards
         (("navigation.mission.runner", "navigation.sim.records"), True),  # upwards
         (("navigation.sim.delivery", "navigation.eval.dataset"), True),  # sideways, same layer
-        (("navigation.report.mission", "navigation.eval.dataset"), True),  # sideways
+        (("navigation.report.mission", "navigation.eval.dataset"), True),  # upwards
         (("vision.camera", "navigation.world"), True),  # a package into navigation
         (("mbase_driver.driver", "vision.camera"), True),
         (("texture.glcm", "vision.camera"), True),
