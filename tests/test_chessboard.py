@@ -19,8 +19,8 @@ from navigation.sim.chessboard import (
     chessboard_view,
     random_board_pose,
     render_chessboard,
-    write_chessboard_dataset,
 )
+from navigation.sim.datasets.chessboard import write_chessboard_dataset
 from vision.camera import THESIS_CAMERA, CameraModel
 
 FRONTAL = BoardPose(np.array([0.0, 0.0, 0.0]), np.array([-0.1, -0.0625, 0.6]))
@@ -226,7 +226,7 @@ def test_dataset_seed_must_be_non_negative(tmp_path):
 def test_dataset_unwritable_destination(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    with pytest.raises(DatasetWriteError, match="cannot write the data set"):
+    with pytest.raises(DatasetWriteError, match="file/out: cannot create the folder"):
         write_chessboard_dataset(blocker / "out", frames=1, seed=0)
 
 

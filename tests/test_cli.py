@@ -417,16 +417,19 @@ def test_error_bad_config_key(capsys, tmp_path):
     assert_error(capsys, ["--config", str(cfg), "config"], "m.toml", "unknown key 'blok'")
 
 
-def test_error_bad_frames(capsys, tmp_path):
+def test_error_unwritable_dataset_folder(capsys, tmp_path):
+    (tmp_path / "file").write_text("in the way")
+    out = str(tmp_path / "file" / "out")
     assert_error(
         capsys,
-        ["sim", "dataset", "--kind", "texture", "--frames", "0", "--out", str(tmp_path)],
-        "frames = 0",
+        ["sim", "dataset", "--kind", "texture", "--frames", "1", "--out", out],
+        "cannot create the folder",
     )
 
 
 def test_debug_shows_the_traceback(tmp_path):
-    with pytest.raises(Exception, match="frames = 0"):
+    (tmp_path / "file").write_text("in the way")
+    with pytest.raises(Exception, match="cannot create the folder"):
         main(
             [
                 "--debug",
@@ -435,9 +438,9 @@ def test_debug_shows_the_traceback(tmp_path):
                 "--kind",
                 "texture",
                 "--frames",
-                "0",
+                "1",
                 "--out",
-                str(tmp_path),
+                str(tmp_path / "file" / "out"),
             ]
         )
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from navigation.cli.main import main
-from navigation.sim.chessboard import write_chessboard_dataset
+from navigation.sim.datasets.chessboard import write_chessboard_dataset
 from vision.camera import THESIS_CAMERA, CameraModel
 
 N_BOARDS = 12

@@ -35,7 +35,8 @@ def records(labels):
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("photoplates")
-    labels, n = write_photo_dataset(out, FRAMES, 5)
+    summary = write_photo_dataset(out, FRAMES, 5)
+    labels, n = summary.labels, summary.images
     return out, records(labels), n
 
 
@@ -55,8 +56,8 @@ def at(image, h, s, t):
 
 def test_same_seed_same_bytes(tmp_path, dataset):
     out, _, _ = dataset
-    again, _ = write_photo_dataset(tmp_path / "a", FRAMES, 5)
-    other, _ = write_photo_dataset(tmp_path / "b", 2, 6)
+    again = write_photo_dataset(tmp_path / "a", FRAMES, 5).labels
+    other = write_photo_dataset(tmp_path / "b", 2, 6).labels
     assert again.read_bytes() == (out / "labels.jsonl").read_bytes() != other.read_bytes()
     for rec in records(again):
         assert (again.parent / rec["image"]).read_bytes() == (out / rec["image"]).read_bytes()
@@ -142,19 +143,19 @@ def test_every_photograph_loads_without_a_download():
 
 
 def test_bad_frames():
-    with pytest.raises(UsageError, match="frames = 0: ask for at least 1 view"):
+    with pytest.raises(UsageError, match="frames = 0: use a whole number of at least 1"):
         write_photo_dataset("/tmp/never", 0, 1)
 
 
 def test_bad_seed():
-    with pytest.raises(UsageError, match="seed = -3: use a non-negative integer"):
+    with pytest.raises(UsageError, match="seed = -3: use a whole number of at least 0"):
         write_photo_dataset("/tmp/never", 1, -3)
 
 
 def test_a_world_without_people():
     world = dataclasses.replace(default_world(), people=())
     with pytest.raises(UsageError, match="no people"):
-        write_photo_dataset("/tmp/never", 1, 0, world)
+        write_photo_dataset("/tmp/never", 1, 0, world=world)
 
 
 def test_a_plate_out_of_view_or_a_bad_image():
@@ -193,9 +194,15 @@ def test_sim_dataset_command(capsys, tmp_path):
     assert len(records(tmp_path / "labels.jsonl")) == 2
 
 
-def test_sim_dataset_command_bad_frames(capsys, tmp_path):
-    code = main(
-        ["sim", "dataset", "--kind", "photoplates", "--frames", "0", "--out", str(tmp_path)]
-    )
-    err = capsys.readouterr().err
-    assert code == 1 and err.startswith("error: ") and "frames = 0" in err
+@pytest.mark.parametrize(
+    ("option", "value", "words"),
+    [("--frames", "0", "0: give at least 1 image"), ("--seed", "-1", "-1: give a non-negative")],
+)
+def test_sim_dataset_command_bad_frames_or_seed_is_a_usage_error(
+    capsys, tmp_path, option, value, words
+):
+    with pytest.raises(SystemExit) as stop:
+        main(["sim", "dataset", "--kind", "photoplates", option, value, "--out", str(tmp_path)])
+    assert stop.value.code == 2
+    assert f"argument {option}: {words}" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # nothing written

@@ -19,16 +19,17 @@ def records(labels):
 
 
 def test_same_seed_same_bytes(tmp_path):
-    a, _ = write_render_dataset("corridor", tmp_path / "a", 2, 9)
-    b, _ = write_render_dataset("corridor", tmp_path / "b", 2, 9)
-    c, _ = write_render_dataset("corridor", tmp_path / "c", 2, 10)
+    a = write_render_dataset("corridor", tmp_path / "a", 2, 9).labels
+    b = write_render_dataset("corridor", tmp_path / "b", 2, 9).labels
+    c = write_render_dataset("corridor", tmp_path / "c", 2, 10).labels
     assert a.read_text() == b.read_text() != c.read_text()
     for name in ("corridor_0000.png", "corridor_0001.png"):
         assert (a.parent / name).read_bytes() == (b.parent / name).read_bytes()
 
 
 def test_doorplate_labels_are_the_plate_seen_from_the_pose(tmp_path):
-    labels, n = write_render_dataset("doorplates", tmp_path, 6, 4)
+    summary = write_render_dataset("doorplates", tmp_path, 6, 4)
+    labels, n = summary.labels, summary.images
     world = default_world()
     recs = records(labels)
     assert n == len(recs) == 6
@@ -51,7 +52,7 @@ def test_doorplate_labels_are_the_plate_seen_from_the_pose(tmp_path):
 
 
 def test_positioning_labels_are_within_the_ranges(tmp_path):
-    labels, _ = write_render_dataset("positioning", tmp_path, 12, 2)
+    labels = write_render_dataset("positioning", tmp_path, 12, 2).labels
     for r in records(labels):
         assert abs(r["heading_deg"]) <= 15 and abs(r["offset_m"]) <= 0.4
         assert abs(r["roll_deg"]) <= 4 and abs(r["pitch_deg"]) <= 4
@@ -112,7 +113,8 @@ def test_sim_dataset_with_a_bad_map(capsys, tmp_path):
 
 
 def test_doorplate_sets_have_views_without_a_plate_and_the_same_plate_views(tmp_path):
-    labels, n = write_render_dataset("doorplates", tmp_path / "a", 20, 4)
+    summary = write_render_dataset("doorplates", tmp_path / "a", 20, 4)
+    labels, n = summary.labels, summary.images
     recs = records(labels)
     assert n == len(recs) == 22  # one in ten more, without a plate
     none = [r for r in recs if r["image"].startswith("doorplates_none_")]
@@ -124,7 +126,41 @@ def test_doorplate_sets_have_views_without_a_plate_and_the_same_plate_views(tmp_
             assert not any(p["visible"] or p["cut_off"] for p in r["truth"]["plates"])
     # the views with a plate are those of a set made before negatives existed: their own
     # seed streams, untouched by the extra views
-    few, _ = write_render_dataset("doorplates", tmp_path / "b", 9, 4)
+    few = write_render_dataset("doorplates", tmp_path / "b", 9, 4).labels
     first = [r for r in records(few) if not r["image"].startswith("doorplates_none_")]
     assert [r["image"] for r in first] == [f"doorplates_{i:04d}.png" for i in range(9)]
     assert [r["truth"]["pose"] for r in first] == [r["truth"]["pose"] for r in recs[:9]]
+
+
+def test_the_commands_kinds_are_the_librarys(capsys):
+    from navigation.cli.main import build_parser
+    from navigation.sim.datasets import KINDS
+
+    parser = build_parser()
+    for kind in KINDS:
+        assert parser.parse_args(["sim", "dataset", "--kind", kind, "--out", "o"]).kind == kind
+    with pytest.raises(SystemExit):
+        parser.parse_args(["sim", "dataset", "--kind", "attic", "--out", "o"])
+    choices = ", ".join(repr(k) for k in KINDS)
+    assert f"(choose from {choices})" in capsys.readouterr().err
+
+
+def test_the_dataset_command_imports_no_library_at_module_level():
+    import ast
+    from pathlib import Path
+
+    import navigation.cli.datasets as module
+
+    tree = ast.parse(Path(module.__file__).read_text(encoding="utf-8"))
+    names = {a.name for n in tree.body if isinstance(n, ast.Import) for a in n.names}
+    names |= {n.module for n in tree.body if isinstance(n, ast.ImportFrom)}
+    assert names == {"argparse", "pathlib", "navigation.cli._common"}
+
+
+def test_the_dataset_command_prints_one_line_for_every_kind(capsys, tmp_path):
+    assert (
+        main(["sim", "dataset", "--kind", "doorplates", "--frames", "10", "--out", str(tmp_path)])
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert out == f"wrote 11 doorplates images and labels.jsonl to {tmp_path}\n"

@@ -1,4 +1,4 @@
-"""Tests of navigation.sim_datasets: reproducible labelled texture images."""
+"""Tests of the simulated data sets: the texture set, the one writer, every kind through it."""
 
 import json
 
@@ -6,8 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.errors import DatasetWriteError
+from navigation.errors import DatasetWriteError, UsageError
+from navigation.sim.datasets import KINDS, write_dataset
 from navigation.sim.datasets.texture import texture_image, write_texture_dataset
+from navigation.sim.datasets.writer import DatasetSummary, DatasetWriter
 
 
 def test_same_seed_same_bytes_other_seed_other_images(tmp_path):
@@ -56,7 +58,7 @@ def test_seed_must_be_non_negative(tmp_path):
 def test_unwritable_destination(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    with pytest.raises(DatasetWriteError, match="cannot write the data set"):
+    with pytest.raises(DatasetWriteError, match="file/out: cannot create the folder"):
         write_texture_dataset(blocker / "out", frames=1, seed=0)
 
 
@@ -65,3 +67,95 @@ def test_a_second_run_replaces_the_first_runs_images(tmp_path):
     write_texture_dataset(tmp_path, frames=1, seed=2)
     assert sorted(p.name for p in (tmp_path / "floor").iterdir()) == ["floor_0000.png"]
     assert len((tmp_path / "labels.jsonl").read_text().splitlines()) == 2
+
+
+# --- the one writer, and every kind through it ----------------------------------------------
+
+
+def test_the_writer_writes_images_and_utf8_labels(tmp_path):
+    image = np.full((4, 6), 7, np.uint8)
+    with DatasetWriter(tmp_path, "plates", frames=2, seed=0) as w:
+        w.add("plates_0000.png", image, {"image": "plates_0000.png", "text": "DR. ÁLVARO MUÑOZ"})
+        w.add("sub/p.png", image, {"image": "sub/p.png"}, count_as="other")
+    s = w.summary
+    assert s == DatasetSummary(tmp_path, tmp_path / "labels.jsonl", {"plates": 1, "other": 1})
+    assert s.images == 2
+    text = s.labels.read_bytes().decode("utf-8")
+    assert "DR. ÁLVARO MUÑOZ" in text and "\\u00" not in text
+    assert [json.loads(line)["image"] for line in text.splitlines()] == [
+        "plates_0000.png",
+        "sub/p.png",
+    ]
+    assert np.array_equal(cv2.imread(str(tmp_path / "sub/p.png"), cv2.IMREAD_UNCHANGED), image)
+
+
+def test_the_writer_deletes_an_earlier_runs_images_only(tmp_path):
+    for name in ("k_0000.png", "k_0001.png", "k_none_0000.png", "keep.png", "k_0000.jpg"):
+        (tmp_path / name).write_bytes(b"old")
+    with DatasetWriter(tmp_path, "k", 1, 0) as w:
+        w.add("k_0000.png", np.zeros((2, 2), np.uint8), {"image": "k_0000.png"})
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == ["k_0000.jpg", "k_0000.png", "keep.png", "labels.jsonl"]
+
+
+def test_an_error_in_the_block_writes_no_labels_and_passes_through(tmp_path):
+    with pytest.raises(UsageError, match="a bug"), DatasetWriter(tmp_path, "k", 1, 0):
+        raise UsageError("a bug")
+    assert not (tmp_path / "labels.jsonl").exists()
+    writer = DatasetWriter(tmp_path, "k", 1, 0)
+    with pytest.raises(DatasetWriteError, match="cannot write the data set") as e, writer:
+        raise PermissionError("no")
+    assert isinstance(e.value.__cause__, PermissionError)
+
+
+@pytest.mark.parametrize(
+    ("frames", "seed", "match"),
+    [(0, 0, "frames = 0"), (1.5, 0, "frames = 1.5"), (1, -1, "seed = -1"), (1, True, "seed")],
+)
+def test_the_writer_checks_frames_and_seed_before_touching_the_disk(tmp_path, frames, seed, match):
+    with pytest.raises(UsageError, match=match):
+        DatasetWriter(tmp_path / "out", "k", frames, seed)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_writer_is_used_inside_its_block_only(tmp_path):
+    w = DatasetWriter(tmp_path, "k", 1, 0)
+    with pytest.raises(UsageError, match="inside `with"):
+        w.add("k_0000.png", np.zeros((2, 2), np.uint8), {"image": "k_0000.png"})
+    with pytest.raises(UsageError, match="after the `with` block"):
+        w.summary  # noqa: B018
+    with w, pytest.raises(UsageError, match="make them one"):
+        w.add("k_0000.png", np.zeros((2, 2), np.uint8), {"image": "k_0001.png"})
+
+
+def test_the_writers_seeds_are_the_seed_sequences_children():
+    w = DatasetWriter("/tmp/never", "k", 3, 7)
+    states = [c.generate_state(1)[0] for c in w.seeds()]
+    assert states == [c.generate_state(1)[0] for c in np.random.SeedSequence(7).spawn(3)]
+    extra = [c.generate_state(1)[0] for c in w.seeds(2, 1)]
+    assert extra == [c.generate_state(1)[0] for c in np.random.SeedSequence([7, 1]).spawn(2)]
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_every_kind_returns_a_summary_through_write_dataset(tmp_path, kind):
+    summary = write_dataset(kind, tmp_path, 1, 3)
+    assert isinstance(summary, DatasetSummary)
+    assert summary.out_dir == tmp_path and summary.labels == tmp_path / "labels.jsonl"
+    lines = summary.labels.read_text(encoding="utf-8").splitlines()
+    assert len(lines) == summary.images == sum(summary.counts.values())
+    for line in lines:
+        assert (tmp_path / json.loads(line)["image"]).is_file()
+
+
+def test_write_dataset_refuses_unknown_kinds_and_options(tmp_path):
+    with pytest.raises(UsageError, match="kind 'attic': use one of corridor, doorplates"):
+        write_dataset("attic", tmp_path, 1, 0)
+    with pytest.raises(UsageError, match="texture data sets take no world; they take progress"):
+        write_dataset("texture", tmp_path, 1, 0, world=None)
+    assert not any(tmp_path.iterdir())
+
+
+def test_corridor_labels_keep_accents_as_characters(tmp_path):
+    summary = write_dataset("doorplates", tmp_path, 3, 4)
+    text = summary.labels.read_bytes().decode("utf-8")
+    assert "\\u00" not in text and any(c in text for c in "ÁÍÑÚ")

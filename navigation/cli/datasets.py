@@ -3,16 +3,13 @@
 import argparse
 from pathlib import Path
 
-from navigation.cli._common import print_json, progress_bar
-from navigation.sim.chessboard import write_chessboard_dataset
-from navigation.sim.datasets.corridor import write_render_dataset
-from navigation.sim.datasets.photoplates import write_photo_dataset
-from navigation.sim.datasets.texture import write_texture_dataset
-from navigation.world import default_world, load_world
+from navigation.cli._common import SEED, positive, print_json, progress_bar, whole
 
 __all__ = ["add_parsers"]
 
-KINDS = ("corridor", "doorplates", "positioning", "texture", "chessboard", "photoplates")
+# the kinds' names, for --kind, without importing the library: a test checks they are the
+# names of navigation.sim.datasets.KINDS, in its order
+_KINDS = ("corridor", "doorplates", "positioning", "texture", "chessboard", "photoplates")
 
 
 def _pattern(text: str) -> tuple[int, int]:
@@ -25,41 +22,30 @@ def _pattern(text: str) -> tuple[int, int]:
 
 
 def _dataset(args: argparse.Namespace) -> int:
-    bar = progress_bar(f"sim {args.kind}")
-    if args.kind == "texture":
-        summary = write_texture_dataset(args.out, args.frames, args.seed, bar)
-        labels, counts = summary.labels, summary.counts
-    elif args.kind == "chessboard":
-        summary = write_chessboard_dataset(
-            args.out,
-            args.frames,
-            args.seed,
-            pattern=args.pattern,
-            square_mm=args.square_mm,
-            progress=bar,
-        )
-        labels, counts = summary.labels, summary.counts
-    else:
-        world = load_world(args.map) if args.map else default_world()
-        if args.kind == "photoplates":
-            labels, n = write_photo_dataset(args.out, args.frames, args.seed, world, bar)
-        else:
-            labels, n = write_render_dataset(
-                args.kind, args.out, args.frames, args.seed, world, bar
-            )
-        counts = {args.kind: n}
-    result = {
-        "kind": args.kind,
-        "out": str(args.out),
-        "labels": str(labels),
-        "images": counts,
-        "seed": args.seed,
-    }
+    # the library only here: `mailbot` starts without OpenCV and NumPy
+    from navigation.sim.datasets import KINDS, write_dataset
+    from navigation.world import default_world, load_world
+
+    takes = KINDS[args.kind].options
+    options: dict = {"progress": progress_bar(f"sim {args.kind}")}
+    if "world" in takes:
+        options["world"] = load_world(args.map) if args.map else default_world()
+    if "pattern" in takes:
+        options.update(pattern=args.pattern, square_mm=args.square_mm)
+    summary = write_dataset(args.kind, args.out, args.frames, args.seed, **options)
     if args.json:
-        print_json(result)
+        print_json(
+            {
+                "kind": args.kind,
+                "out": str(args.out),
+                "labels": str(summary.labels),
+                "images": summary.counts,
+                "seed": args.seed,
+            }
+        )
     else:
-        what = ", ".join(f"{n} {c}" for c, n in counts.items())
-        print(f"wrote {what} images and {Path(labels).name} to {args.out}")
+        what = ", ".join(f"{n} {c}" for c, n in summary.counts.items())
+        print(f"wrote {what} images and {summary.labels.name} to {args.out}")
     return 0
 
 
@@ -82,11 +68,14 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         "photographs (scikit-image's), every fifth view a bare photograph, with text and "
         "corners as for doorplates.",
     )
-    ds.add_argument("--kind", choices=KINDS, required=True, help="what to simulate")
+    ds.add_argument("--kind", choices=_KINDS, required=True, help="what to simulate")
     ds.add_argument(
-        "--frames", type=int, default=20, help="images (per class for texture; default 20)"
+        "--frames",
+        type=whole(1, "give at least 1 image"),
+        default=20,
+        help="images (per class for texture; default 20)",
     )
-    ds.add_argument("--seed", type=int, default=0, help="random seed, >= 0 (default 0)")
+    ds.add_argument("--seed", type=SEED, default=0, help="random seed, >= 0 (default 0)")
     ds.add_argument("--out", type=Path, required=True, help="output folder")
     ds.add_argument(
         "--map",
@@ -100,6 +89,6 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         default=(9, 6),
         help="chessboard inner corners, COLSxROWS (default 9x6)",
     )
-    ds.add_argument("--square-mm", type=float, default=25.0, help="chessboard square, mm")
+    ds.add_argument("--square-mm", type=positive, default=25.0, help="chessboard square, mm")
     ds.add_argument("--json", action="store_true", help="print a JSON summary")
     ds.set_defaults(handler=_dataset)

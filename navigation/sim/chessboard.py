@@ -23,21 +23,16 @@ picture as long as the whole sheet stays in view. The first corner stays the one
 image's top left, as OpenCV's detector (and :func:`vision.calibration.detect_corners`) orders
 them.
 
-:func:`write_chessboard_dataset` writes such views as PNGs plus ``labels.jsonl``; the same seed
-gives the same bytes.
+Data sets of such views (PNGs plus ``labels.jsonl``): :mod:`navigation.sim.datasets.chessboard`.
 """
 
-import json
 import math
-from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-from navigation.errors import DatasetWriteError, UsageError
-from navigation.sim.datasets.texture import DatasetSummary
+from navigation.errors import UsageError
 from vision.camera import THESIS_CAMERA, CameraModel
 
 __all__ = [
@@ -45,10 +40,10 @@ __all__ = [
     "ChessboardView",
     "Imaging",
     "board_points",
+    "check_pattern",
     "chessboard_view",
     "random_board_pose",
     "render_chessboard",
-    "write_chessboard_dataset",
 ]
 
 _BLACK = 0.06  # reflectance of the printed squares
@@ -146,7 +141,13 @@ class ChessboardView:
     imaging: Imaging
 
 
-def _check_pattern(pattern: tuple[int, int], square_mm: float) -> tuple[int, int]:
+def check_pattern(pattern: tuple[int, int], square_mm: float) -> tuple[int, int]:
+    """``pattern`` as (cols, rows) ints, checked with the square size.
+
+    Raises:
+        UsageError: not a pair of whole numbers, fewer than 2 x 2 inner corners, or a square
+            size that is not a positive finite number of millimetres.
+    """
     try:
         cols, rows = (int(v) for v in pattern)
     except (TypeError, ValueError) as err:
@@ -162,7 +163,7 @@ def _check_pattern(pattern: tuple[int, int], square_mm: float) -> tuple[int, int
 
 def board_points(pattern: tuple[int, int], square_mm: float) -> np.ndarray:
     """Inner corners in the board frame, OpenCV's order, (cols * rows, 3) metres."""
-    cols, rows = _check_pattern(pattern, square_mm)
+    cols, rows = check_pattern(pattern, square_mm)
     r, c = np.divmod(np.arange(cols * rows), cols)
     return np.stack([c, r, np.zeros_like(c)], axis=1) * (square_mm / 1000.0)
 
@@ -203,7 +204,7 @@ def random_board_pose(
         UsageError: when no pose in ``_POSE_ATTEMPTS`` tries keeps the sheet in view (a board
             too large for the camera at these distances).
     """
-    cols, rows = _check_pattern(pattern, square_mm)
+    cols, rows = check_pattern(pattern, square_mm)
     s = square_mm / 1000.0
     centre_board = np.array([(cols - 1) * s / 2, (rows - 1) * s / 2, 0.0])
     outline = _sheet_outline((cols, rows), square_mm)
@@ -353,7 +354,7 @@ def render_chessboard(
     Raises:
         UsageError: for a bad pattern, square size or supersampling factor, or noise without rng.
     """
-    cols, rows = _check_pattern(pattern, square_mm)
+    cols, rows = check_pattern(pattern, square_mm)
     if supersample < 1:
         raise UsageError(f"supersample = {supersample}: use at least 1 sample per pixel")
     imaging = imaging or Imaging.exact()
@@ -387,72 +388,3 @@ def chessboard_view(
     rng = np.random.default_rng(seed)
     pose = random_board_pose(camera, rng, pattern, square_mm)
     return render_chessboard(camera, pose, pattern, square_mm, Imaging.random(rng), rng)
-
-
-def _label(rel: str, view: ChessboardView, camera: CameraModel, seed: int) -> dict:
-    cols, rows = view.pattern
-    return {
-        "image": rel,
-        "pattern": f"{cols}x{rows}",
-        "square_mm": view.square_mm,
-        "corner_order": f"index r * {cols} + c is the inner corner (c, r, 0) * square_mm in the "
-        "board frame (x along a row, y down the columns, z into the board)",
-        "camera": camera.to_dict(),
-        "board_pose": {
-            "frame": "camera (x right, y down, z forward); p_cam = R(rvec) p_board + tvec_m",
-            "rvec": [float(v) for v in view.pose.rvec],
-            "tvec_m": [float(v) for v in view.pose.tvec_m],
-        },
-        "corners_px": [[float(x), float(y)] for x, y in view.corners_px],
-        "imaging": {
-            "blur_sigma_px": view.imaging.blur_sigma_px,
-            "noise_sigma": view.imaging.noise_sigma,
-        },
-        "seed": seed,
-    }
-
-
-def write_chessboard_dataset(
-    out_dir: Path,
-    frames: int,
-    seed: int,
-    camera: CameraModel = THESIS_CAMERA,
-    pattern: tuple[int, int] = (9, 6),
-    square_mm: float = 25.0,
-    progress: Callable[[Iterable, int], Iterable] | None = None,
-) -> DatasetSummary:
-    """Write ``frames`` chessboard views as ``out_dir/chessboard_NNNN.png`` plus ``labels.jsonl``.
-
-    Each label line holds the image, ``pattern`` ("9x6", inner corners), ``square_mm``, the
-    true camera (intrinsics, distortion, image size), the board pose (``rvec``, ``tvec_m``,
-    camera frame), the true corners in pixels (OpenCV's order) and the view's seed, which
-    regenerates it with :func:`chessboard_view`.
-
-    Raises:
-        DatasetWriteError: when the folder or a file cannot be written.
-        UsageError: for frames < 1, a negative seed, or a bad pattern or square size.
-    """
-    if frames < 1:
-        raise UsageError(f"frames = {frames}: ask for at least 1 image")
-    if seed < 0:
-        raise UsageError(f"seed = {seed}: use a non-negative integer")
-    pattern = _check_pattern(pattern, square_mm)
-    out = Path(out_dir)
-    seeds = [int(c.generate_state(1)[0]) for c in np.random.SeedSequence(seed).spawn(frames)]
-    jobs = list(enumerate(seeds))
-    labels = []
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        for old in out.glob("chessboard_[0-9][0-9][0-9][0-9].png"):
-            old.unlink()  # an earlier run's images: the labels will list only these
-        for i, view_seed in progress(jobs, len(jobs)) if progress else jobs:
-            rel = f"chessboard_{i:04d}.png"
-            view = chessboard_view(view_seed, camera, pattern, square_mm)
-            if not cv2.imwrite(str(out / rel), view.image):
-                raise DatasetWriteError(f"{out / rel}: OpenCV could not write the image")
-            labels.append(_label(rel, view, camera, view_seed))
-        label_path = out / "labels.jsonl"
-        label_path.write_text("".join(json.dumps(rec) + "\n" for rec in labels))
-    except OSError as err:
-        raise DatasetWriteError(f"{out}: cannot write the data set ({err})") from err
-    return DatasetSummary(out, label_path, {"chessboard": frames})

@@ -21,16 +21,15 @@ Headings and offsets are the camera's: heading = robot yaw + mount yaw (degrees,
 positive, 0 along the corridor), offset = the camera's y in the map (metres, left positive).
 """
 
-import json
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import asdict
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from navigation.errors import DatasetWriteError, UsageError
+from navigation.errors import UsageError
+from navigation.sim.datasets.writer import DatasetSummary, DatasetWriter
 from navigation.sim.render import Frame, Renderer, RenderOptions
 from navigation.world import World, default_world
 from vision.mount import CameraMount
@@ -180,13 +179,23 @@ def write_render_dataset(
     out_dir: Path,
     frames: int,
     seed: int,
+    *,
     world: World | None = None,
     progress: Callable[[Iterable, int], Iterable] | None = None,
-) -> tuple[Path, int]:
-    """Render ``frames`` labelled images of one kind into ``out_dir``.
+) -> DatasetSummary:
+    """Render ``frames`` labelled images of one kind into ``out_dir`` (and, for doorplates, one
+    view without a plate per ten more).
+
+    Args:
+        kind: one of :data:`RENDER_KINDS`.
+        out_dir: the folder; an earlier run's ``KIND_*.png`` there are removed.
+        frames: images, >= 1.
+        seed: >= 0; the same seed gives the same bytes.
+        world: the corridor (default: the thesis corridor).
+        progress: wraps the images' iterable, given their count (a progress bar).
 
     Returns:
-        (labels path, number of images).
+        The folder, its labels and the number of images under the kind's name.
 
     Raises:
         UsageError: an unknown kind, frames < 1, a negative seed.
@@ -194,41 +203,22 @@ def write_render_dataset(
     """
     if kind not in RENDER_KINDS:
         raise UsageError(f"kind {kind!r}: use one of {', '.join(RENDER_KINDS)}")
-    if frames < 1:
-        raise UsageError(f"frames = {frames}: ask for at least 1 image")
-    if seed < 0:
-        raise UsageError(f"seed = {seed}: use a non-negative integer")
+    writer = DatasetWriter(out_dir, kind, frames, seed, progress=progress)
     world = world or default_world()
     renderer = Renderer(world, seed=seed)
-    out = Path(out_dir)
-    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(frames)]
-    records = []
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        for pattern in (f"{kind}_[0-9][0-9][0-9][0-9].png", f"{kind}_none_*.png"):
-            for old in out.glob(pattern):
-                old.unlink()  # an earlier run's images: the labels will list only these
-        for i in progress(range(frames), frames) if progress else range(frames):
+    streams = [np.random.default_rng(s) for s in writer.seeds()]
+    with writer as w:
+        for i in w.progress(range(frames)):
             rng = streams[i]
             pose, mount, options, extra = _sample(kind, world, rng)
             frame = renderer.render(pose, rng, options, mount)
             name = f"{kind}_{i:04d}.png"
-            if not cv2.imwrite(str(out / name), frame.image):
-                raise DatasetWriteError(f"{out / name}: OpenCV could not write the image")
-            records.append(_label(kind, name, frame, extra, options))
+            w.add(name, frame.image, _label(kind, name, frame, extra, options))
         if kind == "doorplates":  # views without a plate, from streams of their own
-            negatives = frames // _NEGATIVE_EVERY
-            extra_streams = np.random.SeedSequence([seed, 1]).spawn(negatives)
-            for i, ss in enumerate(extra_streams):
+            for i, ss in enumerate(w.seeds(frames // _NEGATIVE_EVERY, 1)):
                 rng = np.random.default_rng(ss)
                 pose, options = _sample_negative(world, rng)
                 frame = renderer.render(pose, rng, options)
                 name = f"{kind}_none_{i:04d}.png"
-                if not cv2.imwrite(str(out / name), frame.image):
-                    raise DatasetWriteError(f"{out / name}: OpenCV could not write the image")
-                records.append(_negative_label(name, frame))
-        labels = out / "labels.jsonl"
-        labels.write_text("".join(json.dumps(r) + "\n" for r in records))
-    except OSError as err:
-        raise DatasetWriteError(f"{out}: cannot write the data set ({err})") from err
-    return labels, len(records)
+                w.add(name, frame.image, _negative_label(name, frame))
+    return w.summary

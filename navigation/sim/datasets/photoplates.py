@@ -4,7 +4,7 @@ Plate detection and reading are judged on the simulator's corridor and also here
 are not tuned to the renderer's look: a name plate drawn in fonts other than the renderer's
 (DejaVu Sans Bold), warped in perspective onto the photographs that ship with scikit-image,
 written in the folder + ``labels.jsonl`` form that ``mailbot eval doorplates`` reads (the
-fields of :mod:`navigation.render_datasets`)::
+fields of :mod:`navigation.sim.datasets.corridor`)::
 
     {"image": "photoplates_0000.png", "text": "DR. ÁLVARO MUÑOZ",
      "corners": [[x, y], ...  TL, TR, BR, BL in pixels], "glare": false, "visible": true,
@@ -31,7 +31,6 @@ bytes, with the same library versions.
 """
 
 import functools
-import json
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
@@ -43,7 +42,8 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 from skimage import data as skimage_data
 
-from navigation.errors import DatasetWriteError, UsageError
+from navigation.errors import UsageError
+from navigation.sim.datasets.writer import DatasetSummary, DatasetWriter
 from navigation.world import World, default_world
 
 __all__ = [
@@ -369,9 +369,10 @@ def write_photo_dataset(
     out_dir: Path,
     frames: int,
     seed: int,
+    *,
     world: World | None = None,
     progress: Callable[[Iterable, int], Iterable] | None = None,
-) -> tuple[Path, int]:
+) -> DatasetSummary:
     """Write ``frames`` views (every fifth without a plate) and ``labels.jsonl`` to ``out_dir``.
 
     Args:
@@ -382,34 +383,17 @@ def write_photo_dataset(
         progress: wraps the views' iterable, given their count (a progress bar).
 
     Returns:
-        (labels path, number of views).
+        The folder, its labels and the number of views under ``"photoplates"``.
 
     Raises:
         UsageError: frames < 1, a negative seed, a world without people.
         DatasetWriteError: the folder or a file cannot be written.
     """
-    if frames < 1:
-        raise UsageError(f"frames = {frames}: ask for at least 1 view")
-    if seed < 0:
-        raise UsageError(f"seed = {seed}: use a non-negative integer")
+    writer = DatasetWriter(out_dir, KIND, frames, seed, progress=progress)
     texts = plate_texts(world or default_world())
-    out = Path(out_dir)
-    streams = np.random.SeedSequence(seed).spawn(frames)
-    records = []
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        for pattern in (f"{KIND}_[0-9][0-9][0-9][0-9].png", f"{KIND}_none_*.png"):
-            for old in out.glob(pattern):
-                old.unlink()  # an earlier run's views: the labels will list only these
-        for i in progress(range(frames), frames) if progress else range(frames):
+    streams = writer.seeds()
+    with writer as w:
+        for i in w.progress(range(frames)):
             image, record = _view(i, np.random.default_rng(streams[i]), texts)
-            if not cv2.imwrite(str(out / record["image"]), image):
-                raise DatasetWriteError(f"{out / record['image']}: OpenCV could not write it")
-            records.append(record)
-        labels = out / "labels.jsonl"
-        labels.write_text(
-            "".join(json.dumps(r, ensure_ascii=False) + "\n" for r in records), encoding="utf-8"
-        )
-    except OSError as err:
-        raise DatasetWriteError(f"{out}: cannot write the data set ({err})") from err
-    return labels, len(records)
+            w.add(record["image"], image, record)
+    return w.summary
