@@ -10,7 +10,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -24,10 +24,11 @@ from mbase_driver import (
     SimulatedBoard,
 )
 from mbase_driver.clock import Clock, VirtualClock
+from navigation.errors import UsageError
 from navigation.geometry import Pose, compose
 from navigation.mission.fsm import State
 from navigation.mission.records import TransitionRecord
-from navigation.mission.runner import Mission, MissionObserver, MissionParams
+from navigation.mission.runner import Mission, MissionObserver, MissionOutcome, MissionParams
 from navigation.perception.plates import PlateReader, Reading, directory_from_world
 from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint
 from navigation.sim.render import Renderer
@@ -35,7 +36,7 @@ from navigation.sim.scenario import Scenario
 from navigation.world import Door
 from vision.positioning.corridor import CorridorView
 
-__all__ = ["run_delivery"]
+__all__ = ["FaultScript", "Recorder", "run_delivery"]
 
 log = logging.getLogger(__name__)
 
@@ -63,14 +64,31 @@ class _Camera:
         return self.renderer.render((p.x_m, p.y_m, p.yaw_rad), self.rng, options).image
 
 
-def _ir_source(scenario: Scenario, clock: Clock, t0: list[float]) -> Callable:
+class _ScenarioClock:
+    """Time since the scenario started: its zero is set when the driver is up, and the
+    obstacle's times and the record's duration count from there."""
+
+    def __init__(self, clock: Clock) -> None:
+        self._clock = clock
+        self._zero_s = 0.0
+
+    def start(self) -> None:
+        """Now is the scenario's zero."""
+        self._zero_s = self._clock.now()
+
+    def now_s(self) -> float:
+        """Seconds since the scenario's zero (the clock's own time before :meth:`start`)."""
+        return self._clock.now() - self._zero_s
+
+
+def _ir_source(scenario: Scenario, since_start: _ScenarioClock) -> Callable:
     """The IR sensors: an obstacle within range ahead (+-25 deg) reads high."""
     ob = scenario.obstacle
 
     def read(pose: Pose2D) -> IrReading:
         if ob is None:
             return IrReading()
-        t = clock.now() - t0[0]
+        t = since_start.now_s()
         dx, dy = ob.x_m - pose.x_m, ob.y_m - pose.y_m
         bearing = math.remainder(math.atan2(dy, dx) - pose.yaw_rad, math.tau)
         ahead = math.hypot(dx, dy) <= ob.range_m and abs(bearing) <= math.radians(25)
@@ -81,22 +99,71 @@ def _ir_source(scenario: Scenario, clock: Clock, t0: list[float]) -> Callable:
     return read
 
 
-class _Recorder(MissionObserver):
-    """Keeps the track (true, odometry, estimate), key frames and progress lines; silences the
-    board during the scenario's link outage, cancels or stops the mission when it says."""
+class FaultScript(MissionObserver):
+    """What goes wrong during a scenario, at mission time: the board falls silent for the
+    link outage, someone cancels the mission, someone presses the emergency stop.
+
+    The mission takes its observers when it is made, and the script presses the mission's
+    buttons, so one of the two is bound after the other: the script is made complete but for
+    the buttons, which :meth:`connect` hands it once the mission exists and before it runs.
+
+    Args:
+        board: the simulated board (its faults are set every tick while there is an outage).
+        outage: (from_s, seconds) of the link outage, or None.
+        cancel_at_s: mission time of the cancel, or None.
+        estop_at_s: mission time of the emergency stop, or None.
+    """
 
     def __init__(
         self,
         board: SimulatedBoard,
-        start: Pose,
-        progress: Callable[[str], None] | None,
         outage: tuple[float, float] | None = None,
+        cancel_at_s: float | None = None,
+        estop_at_s: float | None = None,
     ) -> None:
         self.board = board
         self.outage = outage
-        self.mission: Mission | None = None
-        self.cancel_at_s: float | None = None
-        self.estop_at_s: float | None = None
+        self._cancel_at_s = cancel_at_s
+        self._estop_at_s = estop_at_s
+        self._cancel: Callable[[], None] | None = None
+        self._estop: Callable[[], None] | None = None
+
+    def connect(self, cancel: Callable[[], None], estop: Callable[[], None]) -> None:
+        """The buttons to press: the mission's ``cancel`` and ``emergency_stop``."""
+        self._cancel, self._estop = cancel, estop
+
+    def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None:
+        if self.outage is not None:  # the board falls silent for a while
+            start, length = self.outage
+            self.board.set_faults(Faults(silent=start <= t_s < start + length))
+        if self._cancel_at_s is not None and t_s >= self._cancel_at_s:
+            self._cancel_at_s = None
+            self._press(self._cancel, "cancel")
+        if self._estop_at_s is not None and t_s >= self._estop_at_s:
+            self._estop_at_s = None
+            self._press(self._estop, "emergency stop")
+
+    @staticmethod
+    def _press(button: Callable[[], None] | None, name: str) -> None:
+        if button is None:
+            raise UsageError(f"FaultScript: the {name} is due but unconnected; call connect()")
+        button()
+
+
+class Recorder(MissionObserver):
+    """Keeps the track (true, odometry, estimate), the key frames, the true centring error and
+    the progress lines of a simulated delivery.
+
+    Args:
+        board: the simulated board, for the true pose.
+        start: the start pose in the map (the odometry's origin).
+        progress: called with a line of text at every transition and read, or None.
+    """
+
+    def __init__(
+        self, board: SimulatedBoard, start: Pose, progress: Callable[[str], None] | None
+    ) -> None:
+        self.board = board
         self.start = start
         self.progress = progress
         self.track: list[TrackPoint] = []
@@ -119,15 +186,6 @@ class _Recorder(MissionObserver):
         )
 
     def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None:
-        if self.outage is not None:  # the board falls silent for a while
-            start, length = self.outage
-            self.board.set_faults(Faults(silent=start <= t_s < start + length))
-        if self.cancel_at_s is not None and t_s >= self.cancel_at_s:
-            self.cancel_at_s = None
-            self.mission.cancel()
-        if self.estop_at_s is not None and t_s >= self.estop_at_s:
-            self.estop_at_s = None
-            self.mission.emergency_stop()
         p = self.board.true_pose()
         o = compose(self.start, odom)
         self.track.append(
@@ -174,6 +232,34 @@ class _Recorder(MissionObserver):
         self.keyframes.append(KeyFrame(t_s, kind, caption, image, segments=segs))
 
 
+class _Observers(MissionObserver):
+    """Several observers as one, each hook called on each in order (the fault script first:
+    an outage, cancel or stop due at a tick happens before the tick is recorded)."""
+
+    def __init__(self, *observers: MissionObserver) -> None:
+        self.observers = observers
+
+    def on_transition(self, record: TransitionRecord) -> None:
+        for o in self.observers:
+            o.on_transition(record)
+
+    def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None:
+        for o in self.observers:
+            o.on_tick(t_s, state, estimate, odom)
+
+    def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None:
+        for o in self.observers:
+            o.on_view(t_s, state, image, view)
+
+    def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None:
+        for o in self.observers:
+            o.on_read(t_s, door, image, reading)
+
+    def on_centred(self, t_s: float, estimate: Pose) -> None:
+        for o in self.observers:
+            o.on_centred(t_s, estimate)
+
+
 def _describe(view: CorridorView) -> str:
     h = view.heading_deg
     o = view.offset_m
@@ -211,53 +297,85 @@ def run_delivery(
     """
     clock: Clock = Clock() if realtime else VirtualClock()
     sim_cfg = replace(board_config, seed=scenario.seed)
-    t0 = [0.0]
-    start = scenario.start_pose
     wall0 = time.perf_counter()
     own_reader = reader is None
     reader = reader or PlateReader(directory_from_world(scenario.world), engine)
     try:
-        with contextlib.ExitStack() as stack:
-            if isinstance(clock, VirtualClock):
-                stack.enter_context(clock)
-            stack.enter_context(clock.participant())
-            board = SimulatedBoard(
-                sim_cfg, _ir_source(scenario, clock, t0), Pose2D(*scenario.start_pose), clock=clock
-            )
-            stack.enter_context(board)
-            base = stack.enter_context(MBase.open(board.port, base_config, clock=clock))
-            t0[0] = clock.now()
-            recorder = _Recorder(board, start, progress, scenario.link_outage)
-            recorder.cancel_at_s, recorder.estop_at_s = scenario.cancel_at_s, scenario.estop_at_s
-            taken = _Taker(scenario, clock)
-            camera = _Camera(scenario, board)
-            mission = Mission(
-                scenario.world,
-                scenario.recipient,
-                base,
-                camera,
-                reader,
-                clock,
-                params,
-                taken,
-                recorder,
-                start_pose=scenario.start_pose,
-            )
-            recorder.mission = mission
-            outcome = mission.run()
-            end = board.true_pose()
-            est = mission.fuser.pose
-            sim_time = clock.now() - t0[0]
+        run = _run(scenario, clock, reader, params, base_config, sim_cfg, progress)
     finally:
         if own_reader:
             reader.close()
-    track = tuple(recorder.track)
+    return _record(scenario, run, wall0)
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What a delivery left: the mission's outcome, the recorder, the true and estimated
+    poses at the end, and the scenario's duration."""
+
+    outcome: MissionOutcome
+    recorder: Recorder
+    end: Pose2D
+    estimate: Pose
+    time_s: float
+
+
+def _run(
+    scenario: Scenario,
+    clock: Clock,
+    reader: PlateReader,
+    params: MissionParams,
+    base_config: BaseConfig,
+    board_config: SimBoardConfig,
+    progress: Callable[[str], None] | None,
+) -> _Run:
+    """Start the board, the driver and the camera, run the mission to its end, stop them."""
+    with contextlib.ExitStack() as stack:
+        if isinstance(clock, VirtualClock):
+            stack.enter_context(clock)
+        stack.enter_context(clock.participant())
+        since_start = _ScenarioClock(clock)
+        board = SimulatedBoard(
+            board_config,
+            _ir_source(scenario, since_start),
+            Pose2D(*scenario.start_pose),
+            clock=clock,
+        )
+        stack.enter_context(board)
+        base = stack.enter_context(MBase.open(board.port, base_config, clock=clock))
+        since_start.start()
+        recorder = Recorder(board, scenario.start_pose, progress)
+        faults = FaultScript(board, scenario.link_outage, scenario.cancel_at_s, scenario.estop_at_s)
+        taken = _Taker(scenario, clock)
+        camera = _Camera(scenario, board)
+        mission = Mission(
+            scenario.world,
+            scenario.recipient,
+            base,
+            camera,
+            reader,
+            clock,
+            params,
+            taken,
+            _Observers(faults, recorder),
+            start_pose=scenario.start_pose,
+        )
+        faults.connect(mission.cancel, mission.emergency_stop)
+        outcome = mission.run()
+        end = board.true_pose()
+        return _Run(outcome, recorder, end, mission.fuser.pose, since_start.now_s())
+
+
+def _record(scenario: Scenario, run: _Run, wall0: float) -> MissionRecord:
+    """The record of a delivery: its outcome, distance, final pose error and track."""
+    track = tuple(run.recorder.track)
     distance = float(
         sum(
             math.hypot(b.true[0] - a.true[0], b.true[1] - a.true[1])
             for a, b in itertools.pairwise(track)
         )
     )
+    end, est, outcome = run.end, run.estimate, run.outcome
     error = (
         est.x_m - end.x_m,
         est.y_m - end.y_m,
@@ -269,15 +387,15 @@ def run_delivery(
         success=outcome.success,
         reason=outcome.reason,
         door_id=outcome.door_id,
-        time_s=sim_time,
+        time_s=run.time_s,
         wall_time_s=time.perf_counter() - wall0,
         distance_m=distance,
         final_pose_error=error,
-        centring_error=recorder.centring_error,
+        centring_error=run.recorder.centring_error,
         transitions=outcome.transitions,
         track=track,
         readings=outcome.readings,
-        keyframes=tuple(recorder.keyframes),
+        keyframes=tuple(run.recorder.keyframes),
         seed=scenario.seed,
         start_pose=scenario.start_pose,
     )
