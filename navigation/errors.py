@@ -5,6 +5,7 @@ The tree::
     NavigationError
      ├── ConfigError(NavigationError, ValueError)    a bad mailbot.toml key or value
      ├── UsageError(NavigationError, ValueError)     a command-line or call argument out of range
+     │    └── ArgumentTypeError(UsageError, TypeError)  an argument of the wrong type
      ├── DatasetError(NavigationError, ValueError)   a data set to evaluate that cannot be used
      ├── DatasetWriteError(NavigationError, OSError) a data set, run folder or report that
      │                                               cannot be written
@@ -34,6 +35,12 @@ class DatasetWriteError(NavigationError, OSError):
 
 class UsageError(NavigationError, ValueError):
     """An argument out of range: a frame count, a seed, a duration."""
+
+
+class ArgumentTypeError(UsageError, TypeError):
+    """An argument of the wrong type: a float where a whole number of pixels is needed, a
+    legacy ``RandomState`` where a ``numpy.random.Generator`` is. Also a :class:`TypeError`,
+    so callers that catch that still do."""
 
 
 class WorldError(NavigationError, ValueError):

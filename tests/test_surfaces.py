@@ -1,12 +1,11 @@
-"""Tests of navigation.surfaces: the procedural carpet and ceiling textures and the photo model."""
-
-from __future__ import annotations
+"""Tests of navigation.sim.surfaces: procedural carpet and ceiling textures, the photo model."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from navigation.errors import ArgumentTypeError, NavigationError, UsageError
 from navigation.sim.surfaces import SURFACES, carpet, ceiling_tiles, photograph
 
 GENERATORS = [carpet, ceiling_tiles]
@@ -298,3 +297,24 @@ def test_photograph_parameter_errors(kwargs, error, match):
 def test_photograph_rejects_anything_but_a_generator():
     with pytest.raises(TypeError, match=r"default_rng"):
         photograph(flat(10), np.random.RandomState(0))
+
+
+@pytest.mark.parametrize(
+    ("call", "error"),
+    [
+        (lambda: carpet(0, 10, rng(0)), UsageError),
+        (lambda: carpet(4.0, 10, rng(0)), ArgumentTypeError),
+        (lambda: ceiling_tiles(10, 10, rng(0), tile_m=0.01), UsageError),
+        (lambda: ceiling_tiles(10, 10, np.random.RandomState(0)), ArgumentTypeError),
+        (lambda: photograph([[1]], rng(0)), ArgumentTypeError),
+        (lambda: photograph(flat(10), rng(0), vignette=2.0), UsageError),
+        (lambda: photograph(flat(10), rng(0), gain_range=1.0), ArgumentTypeError),
+    ],
+)
+def test_the_errors_are_the_packages(call, error):
+    """UsageError is a ValueError; ArgumentTypeError also a TypeError, as before."""
+    with pytest.raises(error) as info:
+        call()
+    assert isinstance(info.value, NavigationError)
+    assert isinstance(info.value, TypeError) == (error is ArgumentTypeError)
+    assert isinstance(info.value, ValueError)

@@ -26,25 +26,26 @@ in, so the same generator state gives the same image. Between calls the appearan
 surfaces do (brightness, pile scale, streak direction, fissure density, tile offset), so a
 classifier has real work to do. Images are ``uint8`` grey arrays of shape ``(height, width)``.
 
-Errors: :class:`ValueError` for a bad value (a size below one pixel, a negative scale),
-:class:`TypeError` for an argument of the wrong type (a float size, a legacy ``RandomState``).
+Errors: :class:`~navigation.errors.UsageError` (a ``ValueError``) for a bad value (a size
+below one pixel, a negative scale), :class:`~navigation.errors.ArgumentTypeError` (a
+``UsageError`` and a ``TypeError``) for an argument of the wrong type (a float size, a legacy
+``RandomState``).
 
-Examples
---------
->>> rng = np.random.default_rng(7)
->>> floor = carpet(480, 640, rng)
->>> floor.shape, floor.dtype
-((480, 640), dtype('uint8'))
->>> photo = photograph(ceiling_tiles(480, 640, rng), rng)
+::
+
+    rng = np.random.default_rng(7)
+    floor = carpet(480, 640, rng)                      # uint8 (480, 640)
+    photo = photograph(ceiling_tiles(480, 640, rng), rng)
 """
-
-from __future__ import annotations
 
 import math
 from collections.abc import Callable
 from statistics import NormalDist
 
 import numpy as np
+
+from navigation._validate import is_number, is_whole
+from navigation.errors import ArgumentTypeError, UsageError
 
 __all__ = ["SURFACES", "carpet", "ceiling_tiles", "photograph"]
 
@@ -89,26 +90,19 @@ def carpet(
     across gives the wear. Level, pile pitch, contrasts and streak direction vary between calls.
     The image is periodic: it tiles seamlessly.
 
-    Parameters
-    ----------
-    height_px, width_px : int
-        Size of the image in pixels, each at least 1.
-    rng : numpy.random.Generator
-        Source of all randomness; the same state gives the same image.
-    px_per_m : float, optional
-        Scale of the image on the floor, pixels per metre; positive.
+    Args:
+        height_px: height of the image in pixels, at least 1.
+        width_px: width of the image in pixels, at least 1.
+        rng: source of all randomness; the same state gives the same image.
+        px_per_m: scale of the image on the floor, pixels per metre; positive.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``uint8`` array of shape ``(height_px, width_px)``.
+    Returns:
+        uint8 grey image, shape (height_px, width_px).
 
-    Raises
-    ------
-    ValueError
-        If a size is below 1 or ``px_per_m`` is not a positive finite number.
-    TypeError
-        If a size is not an integer, ``px_per_m`` not a number, or ``rng`` not a Generator.
+    Raises:
+        UsageError: a size below 1, or ``px_per_m`` not a positive finite number.
+        ArgumentTypeError: a size that is not an integer, ``px_per_m`` not a number, or
+            ``rng`` not a ``numpy.random.Generator``.
     """
     shape = (_check_size("height_px", height_px), _check_size("width_px", width_px))
     _check_rng(rng)
@@ -156,40 +150,32 @@ def ceiling_tiles(
     slightly different level. The image is periodic along a side that is a whole number of tiles
     long.
 
-    Parameters
-    ----------
-    height_px, width_px : int
-        Size of the image in pixels, each at least 1.
-    rng : numpy.random.Generator
-        Source of all randomness; the same state gives the same image.
-    px_per_m : float, optional
-        Scale of the image on the ceiling, pixels per metre; positive.
-    tile_m : float, optional
-        Side of a square tile in metres; ``tile_m * px_per_m`` must be at least 8 pixels.
+    Args:
+        height_px: height of the image in pixels, at least 1.
+        width_px: width of the image in pixels, at least 1.
+        rng: source of all randomness; the same state gives the same image.
+        px_per_m: scale of the image on the ceiling, pixels per metre; positive.
+        tile_m: side of a square tile in metres; ``tile_m * px_per_m`` must be at least 8
+            pixels.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``uint8`` array of shape ``(height_px, width_px)``.
+    Returns:
+        uint8 grey image, shape (height_px, width_px).
 
-    Raises
-    ------
-    ValueError
-        If a size is below 1, ``px_per_m`` or ``tile_m`` is not a positive finite number, or a
-        tile is under 8 pixels.
-    TypeError
-        If a size is not an integer, a scale not a number, or ``rng`` not a Generator.
+    Raises:
+        UsageError: a size below 1, ``px_per_m`` or ``tile_m`` not a positive finite number,
+            or a tile under 8 pixels.
+        ArgumentTypeError: a size that is not an integer, a scale not a number, or ``rng``
+            not a ``numpy.random.Generator``.
     """
     shape = (_check_size("height_px", height_px), _check_size("width_px", width_px))
     _check_rng(rng)
     px_per_m = _check_positive("px_per_m", px_per_m, "400.0")
     tile_px = _check_positive("tile_m", tile_m, "0.6") * px_per_m
     if tile_px < _MIN_TILE_PX:
-        raise ValueError(
+        raise UsageError(
             f"tile_m * px_per_m = {tile_px:g} px is too small for the seams to show; a tile needs"
             f" at least {_MIN_TILE_PX:g} px, so increase tile_m or px_per_m"
         )
-
     level = rng.uniform(*_CEILING_LEVEL)
     stipple_px = rng.uniform(*_CEILING_STIPPLE_M) * px_per_m
     stipple_contrast = rng.uniform(*_CEILING_STIPPLE_CONTRAST)
@@ -204,33 +190,73 @@ def ceiling_tiles(
     seam_px = rng.uniform(*_CEILING_SEAM_M) * px_per_m
     seam_depth = rng.uniform(*_CEILING_SEAM_DEPTH)
     tile_jitter = rng.uniform(*_CEILING_TILE_JITTER)
-    offset_y_px, offset_x_px = rng.uniform(0.0, tile_px, size=2)
+    offset_px = rng.uniform(0.0, tile_px, size=2)  # of the seams, y then x
 
     stipple = _random_field(rng, shape, stipple_px)
     shading = _random_field(rng, shape, _CEILING_SHADING_M * px_per_m)
     face = level + stipple_contrast * stipple + shading_contrast * shading
+    face -= _fissures(rng, shape, wiggle_px, fissure_px, fissure_cover, fissure_depth)
+    face -= _pinholes(rng, shape, pinholes_per_px, pinhole_px, pinhole_depth)
+    levels, seams = _tiles(rng, shape, tile_px, offset_px, seam_px, tile_jitter, seam_depth)
+    face += levels
+    face -= seams
+    return _to_uint8(face)
 
-    # Fissures: the zero-crossings of a smooth field are long, winding, branching lines. Dividing
-    # by the field's typical slope (1 / wiggle_px per pixel) makes them fissure_px wide.
+
+def _fissures(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    wiggle_px: float,
+    fissure_px: float,
+    cover: float,
+    depth: float,
+) -> np.ndarray:
+    """How much darker the fissures make the face (float32, ``shape``).
+
+    The zero-crossings of a smooth field are long, winding, branching lines. Dividing by the
+    field's typical slope (1 / wiggle_px per pixel) makes them fissure_px wide; a second field
+    keeps them to patches that cover the fraction ``cover`` of the face.
+    """
     carrier = _random_field(rng, shape, wiggle_px)
     fissure_px, fissure_contrast = _drawable(fissure_px)
     lines = np.exp(-np.square(carrier * (2.0 * wiggle_px / fissure_px)))
     where = _random_field(rng, shape, 2.0 * wiggle_px)
-    threshold = _STANDARD_NORMAL.inv_cdf(1.0 - fissure_cover)
+    threshold = _STANDARD_NORMAL.inv_cdf(1.0 - cover)
     patches = np.clip((where - threshold) / 0.3, 0.0, 1.0)
-    face -= (fissure_contrast * fissure_depth) * lines * patches
+    return (fissure_contrast * depth) * lines * patches
 
-    holes = (rng.random(shape, dtype=np.float32) < pinholes_per_px).astype(np.float32)
-    face -= (min(1.0, pinhole_px) * pinhole_depth) * _spread(holes)
 
+def _pinholes(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    per_px: float,
+    pinhole_px: float,
+    depth: float,
+) -> np.ndarray:
+    """How much darker the pinholes make the face: isolated dots, ``per_px`` of them per pixel,
+    spread by the optics (finer than a pixel: fainter)."""
+    holes = (rng.random(shape, dtype=np.float32) < per_px).astype(np.float32)
+    return (min(1.0, pinhole_px) * depth) * _spread(holes)
+
+
+def _tiles(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    tile_px: float,
+    offset_px: np.ndarray,
+    seam_px: float,
+    jitter: float,
+    seam_depth: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """What the tiles add to the face, each its own level (std ``jitter``), and how much darker
+    the seams between them make it, on the grid of ``tile_px`` shifted by ``offset_px`` (y, x);
+    both (``shape``)."""
     seam_px, seam_contrast = _drawable(seam_px)
-    row_seam, row_tile = _seam_profile(shape[0], tile_px, offset_y_px, seam_px)
-    col_seam, col_tile = _seam_profile(shape[1], tile_px, offset_x_px, seam_px)
-    levels = tile_jitter * rng.standard_normal((row_tile.max() + 1, col_tile.max() + 1))
-    face += levels[np.ix_(row_tile, col_tile)]
+    row_seam, row_tile = _seam_profile(shape[0], tile_px, offset_px[0], seam_px)
+    col_seam, col_tile = _seam_profile(shape[1], tile_px, offset_px[1], seam_px)
+    levels = jitter * rng.standard_normal((row_tile.max() + 1, col_tile.max() + 1))
     seams = np.maximum(row_seam[:, None], col_seam[None, :])
-    face -= (seam_contrast * seam_depth) * seams
-    return _to_uint8(face)
+    return levels[np.ix_(row_tile, col_tile)], (seam_contrast * seam_depth) * seams
 
 
 def photograph(
@@ -248,59 +274,49 @@ def photograph(
     the distance from the centre; the exposure gain is drawn uniformly from ``gain_range``;
     Gaussian sensor noise is added and the result rounded and clipped to ``uint8``.
 
-    Parameters
-    ----------
-    surface : numpy.ndarray
-        ``uint8`` grey image of shape ``(height, width)``, e.g. from :func:`carpet`.
-    rng : numpy.random.Generator
-        Source of all randomness; the same state gives the same photo.
-    vignette : float, optional
-        Fraction of the light lost in the image corners, in ``[0, 1]``.
-    noise_sigma : float, optional
-        Standard deviation of the sensor noise in grey levels; at least 0.
-    gain_range : tuple of float, optional
-        ``(low, high)`` of the exposure gain, ``0 < low <= high``.
+    Args:
+        surface: uint8 grey image, shape (height, width), e.g. from :func:`carpet`.
+        rng: source of all randomness; the same state gives the same photo.
+        vignette: fraction of the light lost in the image corners, in [0, 1].
+        noise_sigma: standard deviation of the sensor noise in grey levels; at least 0.
+        gain_range: (low, high) of the exposure gain, ``0 < low <= high``.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``uint8`` array of the shape of ``surface``.
+    Returns:
+        uint8 grey image of the shape of ``surface``.
 
-    Raises
-    ------
-    ValueError
-        If ``surface`` is not a non-empty 2-D ``uint8`` array, or a parameter is out of range.
-    TypeError
-        If ``surface`` is not an array, a parameter not a number, or ``rng`` not a Generator.
+    Raises:
+        UsageError: ``surface`` not a non-empty 2-D uint8 array, or a parameter out of range.
+        ArgumentTypeError: ``surface`` not an array, a parameter not a number, or ``rng`` not
+            a ``numpy.random.Generator``.
     """
-    if not isinstance(surface, np.ndarray):
-        raise TypeError(
-            f"surface must be a numpy array, got {type(surface).__name__}; pass an image from"
-            " carpet() or ceiling_tiles()"
-        )
-    if surface.ndim != 2 or surface.size == 0:
-        raise ValueError(
-            f"surface must be a non-empty grey image of shape (height, width), got shape"
-            f" {surface.shape}; convert colour images with cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)"
-        )
-    if surface.dtype != np.uint8:
-        raise ValueError(
-            f"surface must be uint8, got {surface.dtype}; convert it first, e.g. with"
-            " np.clip(image, 0, 255).astype(np.uint8)"
-        )
+    _check_surface(surface)
     _check_rng(rng)
     vignette = _check_number("vignette", vignette)
     if not 0.0 <= vignette <= 1.0:
-        raise ValueError(f"vignette must be in [0, 1], got {vignette:g}; use 0 for no vignette")
+        raise UsageError(f"vignette must be in [0, 1], got {vignette:g}; use 0 for no vignette")
     noise_sigma = _check_number("noise_sigma", noise_sigma)
     if noise_sigma < 0.0:
-        raise ValueError(
+        raise UsageError(
             f"noise_sigma must be at least 0 grey levels, got {noise_sigma:g}; use 0 for no noise"
         )
     gain_low, gain_high = _check_gain_range(gain_range)
 
-    height, width = surface.shape
-    gain = rng.uniform(gain_low, gain_high)
+    photo = surface * _light(surface.shape, rng, (gain_low, gain_high), vignette)
+    if noise_sigma > 0.0:
+        photo += noise_sigma * rng.standard_normal(surface.shape, dtype=np.float32)
+    return _to_uint8(photo)
+
+
+def _light(
+    shape: tuple[int, int],
+    rng: np.random.Generator,
+    gain_range: tuple[float, float],
+    vignette: float,
+) -> np.ndarray:
+    """The light on every pixel (float32, ``shape``): a random exposure gain, a linear gradient
+    in a random direction and the vignette."""
+    height, width = shape
+    gain = rng.uniform(*gain_range)
     gradient = rng.uniform(0.0, _MAX_LIGHT_GRADIENT)
     gradient_angle_rad = rng.uniform(0.0, 2.0 * math.pi)
 
@@ -310,12 +326,7 @@ def photograph(
     x = (np.arange(width, dtype=np.float32) - 0.5 * (width - 1)) / half_diagonal_px
     along = math.cos(gradient_angle_rad) * x[None, :] + math.sin(gradient_angle_rad) * y[:, None]
     radius_sq = np.square(x)[None, :] + np.square(y)[:, None]
-    light = (gain * (1.0 + gradient * along)) * (1.0 - vignette * radius_sq)
-
-    photo = surface * light
-    if noise_sigma > 0.0:
-        photo += noise_sigma * rng.standard_normal(surface.shape, dtype=np.float32)
-    return _to_uint8(photo)
+    return (gain * (1.0 + gradient * along)) * (1.0 - vignette * radius_sq)
 
 
 SURFACES: dict[str, Callable[..., np.ndarray]] = {"floor": carpet, "ceiling": ceiling_tiles}
@@ -329,25 +340,18 @@ def _random_field(
     sigma_across_px: float | None = None,
     angle_rad: float = 0.0,
 ) -> np.ndarray:
-    """Return periodic Gaussian noise smoothed by a Gaussian, with zero mean and unit std.
+    """Periodic Gaussian noise smoothed by a Gaussian, with zero mean and unit std.
 
-    Parameters
-    ----------
-    rng : numpy.random.Generator
-        Source of the noise.
-    shape : tuple of int
-        ``(height, width)`` of the field in pixels.
-    sigma_px : float
-        Sigma of the smoothing kernel along ``angle_rad``, pixels.
-    sigma_across_px : float, optional
-        Sigma across ``angle_rad``; ``sigma_px`` if omitted (an isotropic kernel).
-    angle_rad : float, optional
-        Direction of ``sigma_px`` from the image x axis towards y.
+    Args:
+        rng: source of the noise.
+        shape: (height, width) of the field in pixels.
+        sigma_px: sigma of the smoothing kernel along ``angle_rad``, pixels.
+        sigma_across_px: sigma across ``angle_rad``; ``sigma_px`` if None (an isotropic
+            kernel).
+        angle_rad: direction of ``sigma_px`` from the image x axis towards y.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``float32`` array of ``shape``; zeros where the field would be constant (a 1 x 1 image).
+    Returns:
+        float32 array of ``shape``; zeros where the field would be constant (a 1 x 1 image).
     """
     if sigma_across_px is None:
         sigma_across_px = sigma_px
@@ -376,7 +380,7 @@ def _random_field(
 def _seam_profile(
     length_px: int, tile_px: float, offset_px: float, seam_px: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Return the seam strength (0..1) and the tile index of each pixel along one axis.
+    """The seam strength (0..1) and the tile index of each pixel along one axis.
 
     Seams are at ``offset_px + k * tile_px``. Tile indices wrap every ``ceil(length / tile)``
     tiles, so that an image a whole number of tiles long tiles seamlessly.
@@ -392,7 +396,7 @@ def _seam_profile(
 
 
 def _drawable(width_px: float) -> tuple[float, float]:
-    """Return the width to draw a line of ``width_px`` with, and the factor for its contrast.
+    """The width to draw a line of ``width_px`` with, and the factor for its contrast.
 
     A line narrower than a pixel cannot be drawn narrower, but a pixel that averages over it
     sees it fainter; so it is drawn ``_MIN_LINE_PX`` wide with proportionally less contrast.
@@ -415,29 +419,47 @@ def _to_uint8(image: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(image), 0, 255).astype(np.uint8)
 
 
+def _check_surface(surface: object) -> None:
+    if not isinstance(surface, np.ndarray):
+        raise ArgumentTypeError(
+            f"surface must be a numpy array, got {type(surface).__name__}; pass an image from"
+            " carpet() or ceiling_tiles()"
+        )
+    if surface.ndim != 2 or surface.size == 0:
+        raise UsageError(
+            f"surface must be a non-empty grey image of shape (height, width), got shape"
+            f" {surface.shape}; convert colour images with cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)"
+        )
+    if surface.dtype != np.uint8:
+        raise UsageError(
+            f"surface must be uint8, got {surface.dtype}; convert it first, e.g. with"
+            " np.clip(image, 0, 255).astype(np.uint8)"
+        )
+
+
 def _check_size(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(
+    if not is_whole(value):
+        raise ArgumentTypeError(
             f"{name} must be an integer number of pixels, got {value!r}; pass e.g. {name}=480"
         )
-    if value < 1:
-        raise ValueError(f"{name} must be at least 1 pixel, got {value}; pass e.g. {name}=480")
-    return int(value)
+    if value < 1:  # type: ignore[operator]
+        raise UsageError(f"{name} must be at least 1 pixel, got {value}; pass e.g. {name}=480")
+    return int(value)  # type: ignore[call-overload]
 
 
 def _check_number(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {value!r}; pass a float")
-    number = float(value)
+    if not is_number(value):
+        raise ArgumentTypeError(f"{name} must be a number, got {value!r}; pass a float")
+    number = float(value)  # type: ignore[arg-type]
     if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {number}; pass a finite float")
+        raise UsageError(f"{name} must be finite, got {number}; pass a finite float")
     return number
 
 
 def _check_positive(name: str, value: object, example: str) -> float:
     number = _check_number(name, value)
     if number <= 0.0:
-        raise ValueError(f"{name} must be positive, got {number:g}; pass e.g. {name}={example}")
+        raise UsageError(f"{name} must be positive, got {number:g}; pass e.g. {name}={example}")
     return number
 
 
@@ -445,13 +467,13 @@ def _check_gain_range(gain_range: object) -> tuple[float, float]:
     try:
         low, high = gain_range  # type: ignore[misc]
     except (TypeError, ValueError) as err:
-        raise TypeError(
+        raise ArgumentTypeError(
             f"gain_range must be a pair (low, high), got {gain_range!r}; pass e.g. (0.7, 1.2)"
         ) from err
     low = _check_number("gain_range[0]", low)
     high = _check_number("gain_range[1]", high)
     if not 0.0 < low <= high:
-        raise ValueError(
+        raise UsageError(
             f"gain_range must satisfy 0 < low <= high, got ({low:g}, {high:g});"
             " pass e.g. (0.7, 1.2), or (1, 1) for a fixed gain"
         )
@@ -460,7 +482,7 @@ def _check_gain_range(gain_range: object) -> tuple[float, float]:
 
 def _check_rng(rng: object) -> None:
     if not isinstance(rng, np.random.Generator):
-        raise TypeError(
+        raise ArgumentTypeError(
             f"rng must be a numpy.random.Generator, got {type(rng).__name__};"
             " pass np.random.default_rng(seed)"
         )
