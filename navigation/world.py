@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from navigation._validate import positive
 from navigation.errors import WorldError
 from navigation.geometry import Pose
 
@@ -140,10 +141,8 @@ def _need(table: dict, key: str, kind: type, where: str) -> Any:
     return float(value) if kind is float else value
 
 
-def _positive(value: float, key: str, where: str) -> float:
-    if not value > 0:
-        raise WorldError(f"{where}: {key} = {value} must be positive")
-    return value
+def _positive(value: object, key: str, where: str) -> float:
+    return positive(value, f"{where}: {key}", error=WorldError)
 
 
 def _parse(data: dict, source: str) -> World:
@@ -161,44 +160,66 @@ def _parse(data: dict, source: str) -> World:
     if not (0 < hx < length and abs(hy) < width / 2):
         raise WorldError(f"{where}: home ({hx}, {hy}) is outside the corridor")
     lights = tuple(float(v) for v in c.get("lights_x_m", []))
-    doors = []
-    for i, d in enumerate(data.get("doors", [])):
-        w = f"{source} doors[{i}]"
-        door_id = _need(d, "id", str, w)
-        w = f"{source} door {door_id!r}"
-        wall = _need(d, "wall", str, w)
-        if wall not in WALLS:
-            raise WorldError(f"{w}: wall = {wall!r}; use one of {', '.join(WALLS)}")
-        center = _need(d, "center_m", float, w)
-        dw = _positive(_need(d, "width_m", float, w), "width_m", w)
-        dh = _positive(_need(d, "height_m", float, w), "height_m", w)
-        frame = float(d.get("frame_m", 0.07))
-        span = width if wall == "end" else length
-        lo, hi = (-width / 2, width / 2) if wall == "end" else (0.0, length)
-        if center - dw / 2 - frame < lo or center + dw / 2 + frame > hi:
-            raise WorldError(f"{w}: center_m = {center} puts the door outside its wall ({span} m)")
-        if dh + frame > height:
-            raise WorldError(f"{w}: height_m = {dh} (+ frame) is higher than the ceiling")
-        kind = d.get("kind", "office")
-        if kind not in ("office", "exit"):
-            raise WorldError(f"{w}: kind = {kind!r}; use office or exit")
-        plate = None
-        if "plate" in d:
-            p = _need(d, "plate", dict, w)
-            pw = f"{w} plate"
-            plate = Plate(
-                _need(p, "text", str, pw),
-                _positive(float(p.get("width_m", 0.30)), "width_m", pw),
-                _positive(float(p.get("height_m", 0.12)), "height_m", pw),
-                float(p.get("center_height_m", 1.55)),
-            )
-            if plate.width_m > dw or plate.center_height_m + plate.height_m / 2 > dh:
-                raise WorldError(f"{pw}: the plate does not fit on the door")
-            if not plate.text.strip():
-                raise WorldError(f"{pw}: text is empty")
-        doors.append(
-            Door(door_id, wall, center, dw, dh, frame, str(d.get("room", "")), kind, plate)
-        )
+    doors = [
+        _door(d, f"{source} doors[{i}]", source, (length, width, height))
+        for i, d in enumerate(data.get("doors", []))
+    ]
+    _check_doors(doors, source)
+    return World(
+        str(c.get("name", "corridor")),
+        length,
+        width,
+        height,
+        Pose(hx, hy, hyaw),
+        lights,
+        tuple(doors),
+        _people(data, source, {d.room for d in doors if d.room}),
+        source,
+    )
+
+
+def _door(d: dict, where: str, source: str, box: tuple[float, float, float]) -> Door:
+    """One ``[[doors]]`` table, checked against the corridor's (length, width, height)."""
+    length, width, height = box
+    door_id = _need(d, "id", str, where)
+    w = f"{source} door {door_id!r}"
+    wall = _need(d, "wall", str, w)
+    if wall not in WALLS:
+        raise WorldError(f"{w}: wall = {wall!r}; use one of {', '.join(WALLS)}")
+    center = _need(d, "center_m", float, w)
+    dw = _positive(_need(d, "width_m", float, w), "width_m", w)
+    dh = _positive(_need(d, "height_m", float, w), "height_m", w)
+    frame = float(d.get("frame_m", 0.07))
+    span = width if wall == "end" else length
+    lo, hi = (-width / 2, width / 2) if wall == "end" else (0.0, length)
+    if center - dw / 2 - frame < lo or center + dw / 2 + frame > hi:
+        raise WorldError(f"{w}: center_m = {center} puts the door outside its wall ({span} m)")
+    if dh + frame > height:
+        raise WorldError(f"{w}: height_m = {dh} (+ frame) is higher than the ceiling")
+    kind = d.get("kind", "office")
+    if kind not in ("office", "exit"):
+        raise WorldError(f"{w}: kind = {kind!r}; use office or exit")
+    plate = _plate(_need(d, "plate", dict, w), f"{w} plate", dw, dh) if "plate" in d else None
+    return Door(door_id, wall, center, dw, dh, frame, str(d.get("room", "")), kind, plate)
+
+
+def _plate(p: dict, where: str, door_width_m: float, door_height_m: float) -> Plate:
+    """A door's ``plate`` table, checked to fit on the door."""
+    plate = Plate(
+        _need(p, "text", str, where),
+        _positive(float(p.get("width_m", 0.30)), "width_m", where),
+        _positive(float(p.get("height_m", 0.12)), "height_m", where),
+        float(p.get("center_height_m", 1.55)),
+    )
+    if plate.width_m > door_width_m or plate.center_height_m + plate.height_m / 2 > door_height_m:
+        raise WorldError(f"{where}: the plate does not fit on the door")
+    if not plate.text.strip():
+        raise WorldError(f"{where}: text is empty")
+    return plate
+
+
+def _check_doors(doors: list[Door], source: str) -> None:
+    """Door ids are unique, and the doors of a wall do not overlap."""
     ids = [d.id for d in doors]
     for dup in {i for i in ids if ids.count(i) > 1}:
         raise WorldError(f"{source}: door id {dup!r} is used twice")
@@ -209,7 +230,10 @@ def _parse(data: dict, source: str) -> World:
                 raise WorldError(
                     f"{source}: doors {a.id!r} and {b.id!r} overlap on the {wall} wall"
                 )
-    rooms = {d.room for d in doors if d.room}
+
+
+def _people(data: dict, source: str, rooms: set[str]) -> tuple[Person, ...]:
+    """The ``[[people]]``, each in a room that has a door."""
     people = []
     for i, p in enumerate(data.get("people", [])):
         w = f"{source} people[{i}]"
@@ -217,17 +241,7 @@ def _parse(data: dict, source: str) -> World:
         if person.room not in rooms:
             raise WorldError(f"{w}: room {person.room!r} of {person.name!r} has no door")
         people.append(person)
-    return World(
-        str(c.get("name", "corridor")),
-        length,
-        width,
-        height,
-        Pose(hx, hy, hyaw),
-        lights,
-        tuple(doors),
-        tuple(people),
-        source,
-    )
+    return tuple(people)
 
 
 def load_world(path: Path) -> World:

@@ -101,8 +101,13 @@ def bad(tmp_path, text):
         ),
         (
             lambda s: s.replace("height_m = 2.5", "height_m = -1.0"),
-            "height_m = -1.0 must be positive",
+            "height_m = -1.0: use a positive finite number",
         ),
+        (
+            lambda s: s.replace("length_m = 6.0", "length_m = inf"),
+            "length_m = inf: use a positive finite number",
+        ),
+        (lambda s: s.replace("width_m = 2.5", "width_m = nan"), "width_m = nan: use a positive"),
         (lambda s: s.replace("x_m = 0.6", "x_m = 9.0"), "home (9.0, 0.0) is outside the corridor"),
         (lambda s: s.replace('wall = "left"', 'wall = "roof"'), "wall = 'roof'"),
         (lambda s: s.replace("center_m = 2.0", "center_m = 5.9"), "outside its wall"),

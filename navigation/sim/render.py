@@ -5,8 +5,9 @@ the lens distortion is exact and straight edges curve as they do in a real photo
 leaves the corridor (a box: floor, ceiling, two side walls, the end wall and the home wall)
 through one face; the face's texture (carpet, ceiling tiles, painted walls with doors and their
 frames painted in, doorplates with their names in a real font) is sampled from one texture atlas
-by a single ``cv2.remap``. Then the light of the ceiling fixtures, the lens's vignetting, an
-exposure gain, optional glare on plates and motion blur, and sensor noise.
+(:mod:`navigation.sim.atlas`) by a single ``cv2.remap``. Then the light of the ceiling fixtures,
+the lens's vignetting, an exposure gain, optional glare on plates and motion blur, and sensor
+noise.
 
 Ground truth comes with each frame: the pose, the image segments of every door edge (leaf and
 frame, where they are in view), the pixel corners of every plate, its text, and what is visible
@@ -14,35 +15,28 @@ or cut off.
 """
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import cv2
 import numpy as np
-from matplotlib import font_manager
-from PIL import Image, ImageDraw, ImageFont
 
 from navigation.geometry import Pose
-from navigation.sim.surfaces import carpet, ceiling_tiles
+from navigation.sim.atlas import PAD, PLATE_PPM, build_atlas, plate_texture
 from navigation.world import Door, World
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.mount import CameraMount
 
-__all__ = ["DoorEdgeTruth", "Frame", "FrameTruth", "PlateTruth", "RenderOptions", "Renderer"]
-
-_WALL_PPM = 300.0  # texels per metre on walls
-_FLOOR_PPM = 220.0
-_PLATE_PPM = (1400.0, 470.0)  # two detail levels for plates
-_PAD = 2
-
-# BGR colours
-_WALL = (178, 200, 214)
-_FRAME = (52, 48, 46)
-_LEAF = (58, 96, 138)
-_EXIT_LEAF = (70, 110, 80)
-_PLATE = (236, 238, 240)
-_PLATE_BORDER = (28, 28, 28)
-_TEXT = (18, 18, 18)
+__all__ = [
+    "DoorEdgeTruth",
+    "Frame",
+    "FrameTruth",
+    "PlateTruth",
+    "RenderOptions",
+    "Renderer",
+    "plate_texture",  # from navigation.sim.atlas, where the textures are drawn
+    "pose_facing",
+]
 
 
 @dataclass(frozen=True)
@@ -123,48 +117,6 @@ class Frame:
     truth: FrameTruth
 
 
-@dataclass
-class _Region:
-    x0: int
-    y0: int
-    w: int
-    h: int
-    ppm: float
-    wrap: bool
-
-
-@dataclass
-class _Atlas:
-    image: np.ndarray
-    regions: dict[str, _Region] = field(default_factory=dict)
-
-
-def _font_path() -> str:
-    return font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans", weight="bold"))
-
-
-def plate_texture(text: str, width_m: float, height_m: float, ppm: float) -> np.ndarray:
-    """A doorplate (BGR): light face, dark border, the name centred in a real font."""
-    w, h = max(8, round(width_m * ppm)), max(4, round(height_m * ppm))
-    img = Image.new("RGB", (w, h), _PLATE[::-1])
-    draw = ImageDraw.Draw(img)
-    border = max(1, round(0.006 * ppm))
-    draw.rectangle([0, 0, w - 1, h - 1], outline=_PLATE_BORDER[::-1], width=border)
-    margin = 0.12 * w
-    size = int(h * 0.42)
-    font = ImageFont.truetype(_font_path(), size)
-    while size > 6 and draw.textlength(text, font=font) > w - 2 * margin:
-        size -= 1
-        font = ImageFont.truetype(_font_path(), size)
-    draw.text((w / 2, h / 2), text, fill=_TEXT[::-1], font=font, anchor="mm")
-    return np.ascontiguousarray(np.array(img)[:, :, ::-1])
-
-
-def _grain(h: int, w: int, rng: np.random.Generator, scale_px: float, amp: float) -> np.ndarray:
-    small = rng.standard_normal((max(2, int(h / scale_px)), max(2, int(w / scale_px))))
-    return cv2.resize(small.astype(np.float32), (w, h), interpolation=cv2.INTER_CUBIC) * amp
-
-
 class Renderer:
     """Renders the world through a camera on a mount. Build once; render many frames.
 
@@ -185,8 +137,7 @@ class Renderer:
         self.world = world
         self.camera = camera
         self.mount = mount
-        self._rng = np.random.default_rng(seed)
-        self._atlas = self._build_atlas()
+        self._atlas = build_atlas(world, np.random.default_rng(seed))
         n = camera.width_px * camera.height_px
         self._noise = (
             np.random.default_rng(seed + 7).standard_normal(int(n * 3 * 1.5)).astype(np.float32)
@@ -207,80 +158,6 @@ class Renderer:
         cos = 1.0 / np.sqrt((r * r).sum(axis=1))
         return (cos**3).astype(np.float32)  # natural vignetting ~ cos^3..cos^4
 
-    def _wall_texture(self, length_m: float, wall: str) -> np.ndarray:
-        world, rng = self.world, self._rng
-        w, h = round(length_m * _WALL_PPM), round(world.height_m * _WALL_PPM)
-        base = np.empty((h, w, 3), np.float32)
-        base[:] = _WALL
-        base += _grain(h, w, rng, 40, 5.0)[..., None] + _grain(h, w, rng, 3, 2.0)[..., None]
-        # a darker skirting board
-        skirt = round(0.08 * _WALL_PPM)
-        base[h - skirt :] *= 0.7
-        for door in (d for d in world.doors if d.wall == wall):
-            a = door.center_m + (length_m / 2 if wall in ("end", "home") else 0.0)
-            half = door.width_m / 2
-            f = door.frame_m
-
-            def cols(lo, hi):
-                return slice(max(0, round(lo * _WALL_PPM)), min(w, round(hi * _WALL_PPM)))
-
-            def rows(z_lo, z_hi):
-                return slice(
-                    max(0, round((world.height_m - z_hi) * _WALL_PPM)),
-                    min(h, round((world.height_m - z_lo) * _WALL_PPM)),
-                )
-
-            base[rows(0, door.height_m + f), cols(a - half - f, a + half + f)] = _FRAME
-            leaf = _LEAF if door.kind == "office" else _EXIT_LEAF
-            r, c = rows(0, door.height_m), cols(a - half, a + half)
-            region = base[r, c]
-            region[:] = leaf
-            gh, gw = region.shape[:2]
-            region += _grain(gh, gw, rng, 6, 6.0)[..., None] * np.array([0.6, 0.8, 1.0])
-            # a handle
-            side = 1 if wall != "right" else -1
-            hx = a + side * (half - 0.08)
-            base[rows(1.0, 1.04), cols(hx - 0.06, hx + 0.06)] = (160, 165, 170)
-        return np.clip(base, 0, 255).astype(np.uint8)
-
-    def _build_atlas(self) -> _Atlas:
-        world, rng = self.world, self._rng
-        pieces: list[tuple[str, np.ndarray, float, bool]] = []
-        floor_n = round(5.12 * _FLOOR_PPM / 16) * 16
-        grey = carpet(floor_n, floor_n, rng, px_per_m=_FLOOR_PPM).astype(np.float32)
-        pieces.append(
-            ("floor", np.stack([grey * 1.0, grey * 0.92, grey * 0.82], -1), _FLOOR_PPM, True)
-        )
-        tiles = 8
-        ceil_n = round(tiles * 0.6 * _FLOOR_PPM)
-        grey = ceiling_tiles(ceil_n, ceil_n, rng, px_per_m=ceil_n / (tiles * 0.6), tile_m=0.6)
-        grey = grey.astype(np.float32)
-        pieces.append(
-            ("ceiling", np.stack([grey, grey, grey * 0.98], -1), ceil_n / (tiles * 0.6), True)
-        )
-        pieces.append(("left", self._wall_texture(world.length_m, "left"), _WALL_PPM, False))
-        pieces.append(("right", self._wall_texture(world.length_m, "right"), _WALL_PPM, False))
-        pieces.append(("end", self._wall_texture(world.width_m, "end"), _WALL_PPM, False))
-        pieces.append(("home", self._wall_texture(world.width_m, "home"), _WALL_PPM, False))
-        for door in world.doors:
-            if door.plate is None:
-                continue
-            for level, ppm in enumerate(_PLATE_PPM):
-                tex = plate_texture(door.plate.text, door.plate.width_m, door.plate.height_m, ppm)
-                pieces.append((f"plate:{door.id}:{level}", tex, ppm, False))
-        width = max(p[1].shape[1] for p in pieces) + 2 * _PAD
-        height = sum(p[1].shape[0] + 2 * _PAD for p in pieces)
-        atlas = _Atlas(np.zeros((height, width, 3), np.uint8))
-        y = 0
-        for name, tex, ppm, wrap in pieces:
-            tex = np.clip(tex, 0, 255).astype(np.uint8)
-            mode = cv2.BORDER_WRAP if wrap else cv2.BORDER_REPLICATE
-            padded = cv2.copyMakeBorder(tex, _PAD, _PAD, _PAD, _PAD, mode)
-            atlas.image[y : y + padded.shape[0], : padded.shape[1]] = padded
-            atlas.regions[name] = _Region(0, y, tex.shape[1], tex.shape[0], ppm, wrap)
-            y += padded.shape[0]
-        return atlas
-
     # --- a frame ---------------------------------------------------------------------------
 
     @cached_property
@@ -295,8 +172,8 @@ class Renderer:
         big = np.float32(1e9)
         return {
             "ppm": np.array([r.ppm for r in regs], np.float32),
-            "x0": np.array([r.x0 + _PAD for r in regs], np.float32),
-            "y0": np.array([r.y0 + _PAD for r in regs], np.float32),
+            "x0": np.array([r.x0 + PAD for r in regs], np.float32),
+            "y0": np.array([r.y0 + PAD for r in regs], np.float32),
             "wu": np.array([r.w if r.wrap else big for r in regs], np.float32),
             "wv": np.array([r.h if r.wrap else big for r in regs], np.float32),
         }
@@ -318,11 +195,43 @@ class Renderer:
         """
         rng = rng or np.random.default_rng(0)
         mount = mount or self.mount
-        world, cam = self.world, self.camera
+        cam = self.camera
         h, w = cam.height_px, cam.width_px
         T = mount.T_map_cam(*pose)
         o = T[:3, 3].astype(np.float32)
         d = T[:3, :3].astype(np.float32) @ self._rays_3n  # (3, N) ray directions in the map
+        face, t, mx, my = self._cast(o, d)
+
+        plates = self._plate_truth(pose, mount, options)
+        glare = np.zeros((h, w), np.float32) if any(t_.glare for _, t_ in plates) else None
+        for door, truth in plates:
+            self._paint_plate(door, truth, o, d, face, mx, my, glare, rng)
+
+        img = cv2.remap(
+            self._atlas.image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        ).astype(np.float32)
+        light = self._light(o, d, t, options)
+        img *= light[..., None]
+        if glare is not None:
+            img += (options.glare_strength * glare)[..., None]
+        if options.motion_blur_px >= 1:
+            img = _motion_blur(img, options.motion_blur_px, options.motion_blur_deg)
+        if options.noise_sigma > 0:
+            n = h * w * 3
+            start = int(rng.integers(0, len(self._noise) - n))
+            img += options.noise_sigma * self._noise[start : start + n].reshape(h, w, 3)
+        image = np.clip(img, 0, 255).astype(np.uint8)
+        truth = FrameTruth(
+            Pose(*pose), mount, self._edge_truth(pose, mount), tuple(t_ for _, t_ in plates)
+        )
+        return Frame(image, truth)
+
+    def _cast(self, o: np.ndarray, d: np.ndarray):
+        """Where every ray leaves the corridor (a box): the face it crosses (0 home, 1 end,
+        2 right, 3 left, 4 floor, 5 ceiling; uint8, N), its distance along the ray (N), and the
+        atlas texel it samples there (float32, (H, W) each)."""
+        world, cam = self.world, self.camera
+        h, w = cam.height_px, cam.width_px
         W2, H = world.width_m / 2, world.height_m
         lo = (0.0, -W2, 0.0)
         hi = (world.length_m, W2, H)
@@ -349,31 +258,7 @@ class Renderer:
         ppm = lut["ppm"][face]
         mx = np.mod(s_m * ppm, lut["wu"][face]) - np.float32(0.5) + lut["x0"][face]
         my = np.mod(t_m * ppm, lut["wv"][face]) - np.float32(0.5) + lut["y0"][face]
-        mx, my = mx.reshape(h, w), my.reshape(h, w)
-
-        plates = self._plate_truth(pose, mount, options)
-        glare = np.zeros((h, w), np.float32) if any(t_.glare for _, t_ in plates) else None
-        for door, truth in plates:
-            self._paint_plate(door, truth, o, d, face, mx, my, glare, rng)
-
-        img = cv2.remap(
-            self._atlas.image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-        ).astype(np.float32)
-        light = self._light(o, d, t, options)
-        img *= light[..., None]
-        if glare is not None:
-            img += (options.glare_strength * glare)[..., None]
-        if options.motion_blur_px >= 1:
-            img = _motion_blur(img, options.motion_blur_px, options.motion_blur_deg)
-        if options.noise_sigma > 0:
-            n = h * w * 3
-            start = int(rng.integers(0, len(self._noise) - n))
-            img += options.noise_sigma * self._noise[start : start + n].reshape(h, w, 3)
-        image = np.clip(img, 0, 255).astype(np.uint8)
-        truth = FrameTruth(
-            Pose(*pose), mount, self._edge_truth(pose, mount), tuple(t_ for _, t_ in plates)
-        )
-        return Frame(image, truth)
+        return face, t, mx.reshape(h, w), my.reshape(h, w)
 
     def _light(self, o: np.ndarray, d: np.ndarray, t: np.ndarray, options: RenderOptions):
         """Light on every pixel's surface point: ambient plus the ceiling fixtures, computed on
@@ -423,11 +308,11 @@ class Renderer:
         inside &= (sp >= 0) & (sp < plate.width_m) & (tp >= 0) & (tp < plate.height_m)
         if not inside.any():
             return
-        level = 0 if truth.width_px > 0.35 * plate.width_m * _PLATE_PPM[1] else 1
+        level = 0 if truth.width_px > 0.35 * plate.width_m * PLATE_PPM[1] else 1
         r = self._atlas.regions[f"plate:{door.id}:{level}"]
         sub_x, sub_y = mx[r0:r1, c0:c1], my[r0:r1, c0:c1]
-        sub_x[inside] = r.x0 + _PAD + sp[inside] * r.ppm - 0.5
-        sub_y[inside] = r.y0 + _PAD + tp[inside] * r.ppm - 0.5
+        sub_x[inside] = r.x0 + PAD + sp[inside] * r.ppm - 0.5
+        sub_y[inside] = r.y0 + PAD + tp[inside] * r.ppm - 0.5
         if glare is not None and truth.glare:
             gx = rng.uniform(0.3, 0.7) * plate.width_m
             gy = rng.uniform(0.3, 0.7) * plate.height_m

@@ -3,7 +3,6 @@ camera, the mission; in virtual time (faster than real time, the same on every r
 
     scenario = make_scenario(default_world(), seed=3)           # randomised, or exact fields
     record = run_delivery(scenario)                             # a MissionRecord
-    records = run_trials(default_world(), trials=100, seed=0)   # randomised trials
 
 A scenario fixes everything a run depends on: the world (names on the plates), the recipient,
 the start pose, the lighting, which plate shows a highlight and from where, whether the
@@ -22,7 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from navigation.errors import UsageError
+from navigation._validate import whole
 from navigation.geometry import Pose
 from navigation.sim.render import RenderOptions
 from navigation.world import Person, World
@@ -165,8 +164,7 @@ def make_scenario(
     Raises:
         UsageError: a negative or non-integer seed.
     """
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise UsageError(f"seed = {seed!r}: use a non-negative whole number")
+    seed = whole(seed, "seed")
     rng = np.random.default_rng(seed)
     if randomise_names and recipient is None:
         world = _random_names(world, rng)
