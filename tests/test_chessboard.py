@@ -189,7 +189,7 @@ def test_dataset_labels_say_everything(tmp_path):
     summary = write_chessboard_dataset(
         tmp_path, frames=2, seed=1, camera=camera, pattern=(7, 5), square_mm=30.0
     )
-    records = [json.loads(line) for line in summary.labels.read_text().splitlines()]
+    records = [json.loads(line) for line in summary.labels.read_text(encoding="utf-8").splitlines()]
     assert [r["image"] for r in records] == [f"chessboard_{i:04d}.png" for i in range(2)]
     for r in records:
         assert r["pattern"] == "7x5" and r["square_mm"] == 30.0

@@ -28,7 +28,10 @@ def results(tmp_path_factory):
 
 def test_summary_against_the_labels(results):
     data, out, r = results
-    labels = [json.loads(line) for line in (data / "labels.jsonl").read_text().splitlines()]
+    labels = [
+        json.loads(line)
+        for line in (data / "labels.jsonl").read_text(encoding="utf-8").splitlines()
+    ]
     s = r["summary"]
     assert s["views"] == 13 == len(labels)  # 12 with a plate, 1 without
     assert s["plates_to_find"] == sum(1 for x in labels if "corners" in x and not x["glare"])
@@ -36,9 +39,9 @@ def test_summary_against_the_labels(results):
     for record in r["images"]:
         if record.get("corner_error_px") is not None:
             assert record["corner_error_px"] >= 0
-    assert (out / "report.md").read_text().startswith("# Doorplate evaluation")
-    assert "<table" in (out / "index.html").read_text()
-    saved = json.loads((out / "results.json").read_text())
+    assert (out / "report.md").read_text(encoding="utf-8").startswith("# Doorplate evaluation")
+    assert "<table" in (out / "index.html").read_text(encoding="utf-8")
+    saved = json.loads((out / "results.json").read_text(encoding="utf-8"))
     assert set(saved) == {"images", "summary"} and len(saved["images"]) == 13
     for record in saved["images"]:
         assert (out / record["annotated"]).exists()

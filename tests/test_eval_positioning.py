@@ -38,7 +38,10 @@ def evaluated(dataset, tmp_path_factory) -> tuple[Path, dict]:
 
 
 def labels(folder: Path) -> list[dict]:
-    return [json.loads(line) for line in (folder / "labels.jsonl").read_text().splitlines()]
+    return [
+        json.loads(line)
+        for line in (folder / "labels.jsonl").read_text(encoding="utf-8").splitlines()
+    ]
 
 
 def copy_images(src: Path, dst: Path, n: int = 2) -> list[str]:
@@ -86,13 +89,13 @@ def test_the_summary_counts_and_the_files(evaluated):
     errs = sorted(abs(r["errors"]["heading_deg"]) for r in results["images"])
     assert s["errors"]["heading_deg"]["median_abs"] == pytest.approx(errs[2])
     assert s["errors"]["heading_deg"]["max_abs"] == pytest.approx(errs[-1])
-    on_disk = json.loads((out / "results.json").read_text())
+    on_disk = json.loads((out / "results.json").read_text(encoding="utf-8"))
     assert on_disk["summary"] == json.loads(json.dumps(s))
-    report = (out / "report.md").read_text()
+    report = (out / "report.md").read_text(encoding="utf-8")
     assert "Table 5.3" in report and "| heading (deg) | 5 |" in report
     for r in results["images"]:
         assert r["image"] in report
-    page = (out / "index.html").read_text()
+    page = (out / "index.html").read_text(encoding="utf-8")
     assert page.count("<figure") == 5 and 'src="thumbs/' in page
 
 
@@ -152,7 +155,7 @@ def test_unlabelled_folders_are_evaluated_without_scores(dataset, tmp_path):
     assert all(r["verdict_truth"] is None and r["errors"] == {} for r in results["images"])
     assert results["summary"]["verdict_accuracy"] is None
     assert results["summary"]["errors"]["heading_deg"] is None
-    assert "not scored" in (tmp_path / "out" / "report.md").read_text()
+    assert "not scored" in (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
 
 
 def test_partial_labels(dataset, tmp_path):

@@ -15,14 +15,18 @@ from vision.mount import CameraMount
 
 
 def records(labels):
-    return [json.loads(line) for line in labels.read_text().splitlines()]
+    return [json.loads(line) for line in labels.read_text(encoding="utf-8").splitlines()]
 
 
 def test_same_seed_same_bytes(tmp_path):
     a = write_render_dataset("corridor", tmp_path / "a", 2, 9).labels
     b = write_render_dataset("corridor", tmp_path / "b", 2, 9).labels
     c = write_render_dataset("corridor", tmp_path / "c", 2, 10).labels
-    assert a.read_text() == b.read_text() != c.read_text()
+    assert (
+        a.read_text(encoding="utf-8")
+        == b.read_text(encoding="utf-8")
+        != c.read_text(encoding="utf-8")
+    )
     for name in ("corridor_0000.png", "corridor_0001.png"):
         assert (a.parent / name).read_bytes() == (b.parent / name).read_bytes()
 

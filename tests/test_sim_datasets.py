@@ -23,7 +23,7 @@ def test_same_seed_same_bytes_other_seed_other_images(tmp_path):
 
 def test_labels_one_json_object_per_image(tmp_path):
     summary = write_texture_dataset(tmp_path, frames=2, seed=0)
-    records = [json.loads(line) for line in summary.labels.read_text().splitlines()]
+    records = [json.loads(line) for line in summary.labels.read_text(encoding="utf-8").splitlines()]
     assert [r["image"] for r in records] == [
         "floor/floor_0000.png",
         "floor/floor_0001.png",
@@ -66,7 +66,7 @@ def test_a_second_run_replaces_the_first_runs_images(tmp_path):
     write_texture_dataset(tmp_path, frames=3, seed=1)
     write_texture_dataset(tmp_path, frames=1, seed=2)
     assert sorted(p.name for p in (tmp_path / "floor").iterdir()) == ["floor_0000.png"]
-    assert len((tmp_path / "labels.jsonl").read_text().splitlines()) == 2
+    assert len((tmp_path / "labels.jsonl").read_text(encoding="utf-8").splitlines()) == 2
 
 
 # --- the one writer, and every kind through it ----------------------------------------------
