@@ -5,8 +5,10 @@ The tree::
     NavigationError
      ├── ConfigError(NavigationError, ValueError)    a bad mailbot.toml key or value
      ├── UsageError(NavigationError, ValueError)     a command-line or call argument out of range
+     │    └── ArgumentTypeError(UsageError, TypeError)  an argument of the wrong type
      ├── DatasetError(NavigationError, ValueError)   a data set to evaluate that cannot be used
-     ├── DatasetWriteError(NavigationError, OSError) a simulated data set that cannot be written
+     ├── DatasetWriteError(NavigationError, OSError) a data set, run folder or report that
+     │                                               cannot be written
      ├── WorldError(NavigationError, ValueError)     a map file that cannot be used
      └── InvalidTransition(NavigationError, ValueError)  an event the mission's table does not
                                                          allow in its state (a bug, not input)
@@ -27,11 +29,18 @@ class DatasetError(NavigationError, ValueError):
 
 
 class DatasetWriteError(NavigationError, OSError):
-    """A simulated data set cannot be written where it was asked to go."""
+    """A file or folder that navigation writes (a simulated data set, a run folder, a report)
+    cannot be written where it was asked to go."""
 
 
 class UsageError(NavigationError, ValueError):
     """An argument out of range: a frame count, a seed, a duration."""
+
+
+class ArgumentTypeError(UsageError, TypeError):
+    """An argument of the wrong type: a float where a whole number of pixels is needed, a
+    legacy ``RandomState`` where a ``numpy.random.Generator`` is. Also a :class:`TypeError`,
+    so callers that catch that still do."""
 
 
 class WorldError(NavigationError, ValueError):

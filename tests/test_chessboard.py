@@ -19,8 +19,8 @@ from navigation.sim.chessboard import (
     chessboard_view,
     random_board_pose,
     render_chessboard,
-    write_chessboard_dataset,
 )
+from navigation.sim.datasets.chessboard import write_chessboard_dataset
 from vision.camera import THESIS_CAMERA, CameraModel
 
 FRONTAL = BoardPose(np.array([0.0, 0.0, 0.0]), np.array([-0.1, -0.0625, 0.6]))
@@ -189,7 +189,7 @@ def test_dataset_labels_say_everything(tmp_path):
     summary = write_chessboard_dataset(
         tmp_path, frames=2, seed=1, camera=camera, pattern=(7, 5), square_mm=30.0
     )
-    records = [json.loads(line) for line in summary.labels.read_text().splitlines()]
+    records = [json.loads(line) for line in summary.labels.read_text(encoding="utf-8").splitlines()]
     assert [r["image"] for r in records] == [f"chessboard_{i:04d}.png" for i in range(2)]
     for r in records:
         assert r["pattern"] == "7x5" and r["square_mm"] == 30.0
@@ -226,7 +226,7 @@ def test_dataset_seed_must_be_non_negative(tmp_path):
 def test_dataset_unwritable_destination(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    with pytest.raises(DatasetWriteError, match="cannot write the data set"):
+    with pytest.raises(DatasetWriteError, match="file/out: cannot create the folder"):
         write_chessboard_dataset(blocker / "out", frames=1, seed=0)
 
 

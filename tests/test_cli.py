@@ -644,11 +644,13 @@ def test_error_bad_config_key(capsys, tmp_path):
     assert_error(capsys, ["--config", str(cfg), "config"], "m.toml", "unknown key 'blok'")
 
 
-def test_error_bad_frames(capsys, tmp_path):
+def test_error_unwritable_dataset_folder(capsys, tmp_path):
+    (tmp_path / "file").write_text("in the way")
+    out = str(tmp_path / "file" / "out")
     assert_error(
         capsys,
-        ["sim", "dataset", "--kind", "texture", "--frames", "0", "--out", str(tmp_path)],
-        "frames = 0",
+        ["sim", "dataset", "--kind", "texture", "--frames", "1", "--out", out],
+        "cannot create the folder",
     )
 
 

@@ -19,12 +19,19 @@ def results(tmp_path_factory):
     data = tmp_path_factory.mktemp("plates")
     write_render_dataset("doorplates", data, 12, 3)
     out = tmp_path_factory.mktemp("eval")
-    return data, out, evaluate_doorplates(data, out, default_world(), ("template",), workers=2)
+    return (
+        data,
+        out,
+        evaluate_doorplates(data, out, default_world(), engines=("template",), workers=2),
+    )
 
 
 def test_summary_against_the_labels(results):
     data, out, r = results
-    labels = [json.loads(line) for line in (data / "labels.jsonl").read_text().splitlines()]
+    labels = [
+        json.loads(line)
+        for line in (data / "labels.jsonl").read_text(encoding="utf-8").splitlines()
+    ]
     s = r["summary"]
     assert s["views"] == 13 == len(labels)  # 12 with a plate, 1 without
     assert s["plates_to_find"] == sum(1 for x in labels if "corners" in x and not x["glare"])
@@ -32,9 +39,9 @@ def test_summary_against_the_labels(results):
     for record in r["images"]:
         if record.get("corner_error_px") is not None:
             assert record["corner_error_px"] >= 0
-    assert (out / "report.md").read_text().startswith("# Doorplate evaluation")
-    assert "<table" in (out / "index.html").read_text()
-    saved = json.loads((out / "results.json").read_text())
+    assert (out / "report.md").read_text(encoding="utf-8").startswith("# Doorplate evaluation")
+    assert "<table" in (out / "index.html").read_text(encoding="utf-8")
+    saved = json.loads((out / "results.json").read_text(encoding="utf-8"))
     assert set(saved) == {"images", "summary"} and len(saved["images"]) == 13
     for record in saved["images"]:
         assert (out / record["annotated"]).exists()
@@ -56,4 +63,24 @@ def test_malformed_corners_are_refused(tmp_path):
     from navigation.errors import DatasetError
 
     with pytest.raises(DatasetError, match=r"a\.png: corners = "):
-        evaluate_doorplates(tmp_path, tmp_path / "o", default_world(), ("template",), workers=1)
+        evaluate_doorplates(
+            tmp_path, tmp_path / "o", default_world(), engines=("template",), workers=1
+        )
+
+
+def test_the_report_is_utf8_with_the_names_as_they_are(results):
+    _, out, _ = results
+    text = (out / "results.json").read_bytes().decode("utf-8")
+    assert "\\u00" not in text and any(c in text for c in "ÁÍÑÚ")
+
+
+def test_a_picture_that_cannot_be_written_is_an_error_not_a_gap(tmp_path, monkeypatch):
+    import cv2
+
+    from navigation.errors import DatasetWriteError
+
+    data = tmp_path / "plates"
+    write_render_dataset("doorplates", data, 1, 3)
+    monkeypatch.setattr(cv2, "imwrite", lambda *a, **k: False)
+    with pytest.raises(DatasetWriteError, match=r"doorplates_0000\.\w+: OpenCV could not write"):
+        evaluate_doorplates(data, tmp_path / "o", default_world(), engines=("template",), workers=1)
