@@ -26,7 +26,7 @@ from navigation.errors import DatasetError
 from navigation.eval.dataset import Field, Labelled, read_dataset
 from navigation.io import RunFolder, read_image
 from navigation.parallel import run_all
-from navigation.perception.plates import PlateReader, ReadKind, Reading, directory_from_world
+from navigation.perception.plates import PlateReader, Reading, ReadKind, directory_from_world
 from navigation.report.markdown import num, pct, table
 from navigation.world import World
 from vision.directory import MatchKind, canonical
