@@ -75,7 +75,7 @@ def test_the_recorder_keeps_true_odometry_and_estimate_in_the_map():
     rec = Recorder(Board(Pose2D(1.0, 0.5, 0.25)), start, progress=None)
     rec.on_tick(1.5, State.CENTRING, Pose(2.0, 0.1, 1.6), Pose(0.3, 0.0, 0.0))
     (p,) = rec.track
-    assert p.t_s == 1.5 and p.state == "CENTRING"
+    assert p.t_s == 1.5 and p.state is State.CENTRING
     assert p.true == (1.0, 0.5, 0.25)
     assert p.odom == pytest.approx((2.0, 0.3, math.pi / 2))  # 0.3 m ahead of a start facing +y
     assert p.est == (2.0, 0.1, 1.6)
