@@ -1,6 +1,7 @@
-"""Shared fixtures: small simulated texture data sets, made once per test session; and the
-hypothesis profile: examples derived from each test, the same on every run and machine (a
-failure in CI is then a failure here too); ``HYPOTHESIS_PROFILE=explore`` draws new ones."""
+"""Shared fixtures: the default world and renderers of it (one per seed), small simulated
+texture data sets, each made once per test session; and the hypothesis profile: examples
+derived from each test, the same on every run and machine (a failure in CI is then a failure
+here too); ``HYPOTHESIS_PROFILE=explore`` draws new ones."""
 
 import os
 from pathlib import Path
@@ -9,6 +10,8 @@ import pytest
 from hypothesis import settings
 
 from navigation.sim.datasets.texture import write_texture_dataset
+from navigation.sim.render import Renderer
+from navigation.world import World, default_world
 
 settings.register_profile("repeatable", derandomize=True, print_blob=True)
 settings.register_profile("explore", print_blob=True)
@@ -29,3 +32,29 @@ def texture_test(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("texture_test")
     write_texture_dataset(out, frames=1, seed=12)
     return out
+
+
+@pytest.fixture(scope="session")
+def world() -> World:
+    """The thesis corridor, the map that ships with the project."""
+    return default_world()
+
+
+@pytest.fixture(scope="session")
+def renderer_for(world: World):
+    """``renderer_for(seed)``: a renderer of the default world whose textures come from
+    ``seed``, made once per seed and session (building one draws its textures)."""
+    made: dict[int, Renderer] = {}
+
+    def get(seed: int = 0) -> Renderer:
+        if seed not in made:
+            made[seed] = Renderer(world, seed=seed)
+        return made[seed]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def renderer(renderer_for) -> Renderer:
+    """The default world's renderer, seed 0."""
+    return renderer_for(0)

@@ -7,7 +7,6 @@ import pytest
 
 from navigation.perception.doors import door_in_view, offset_from_door_edges
 from navigation.perception.measurement import Measurement
-from navigation.sim.render import Renderer
 from navigation.world import default_world
 from vision.camera import THESIS_CAMERA
 from vision.positioning.corridor import corridor_view
@@ -16,8 +15,8 @@ WORLD = default_world()
 
 
 @pytest.fixture(scope="module")
-def renderer():
-    return Renderer(WORLD, seed=2)
+def renderer(renderer_for):
+    return renderer_for(2)
 
 
 def _seen(view, wall: str, x_m: float, distance_m: float, yaw_rad: float):

@@ -14,8 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navigation.sim.render import Renderer, RenderOptions, pose_facing
-from navigation.world import default_world
+from navigation.sim.render import RenderOptions, pose_facing
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.errors import ImageError, ParameterError
 from vision.plate import (
@@ -235,13 +234,8 @@ def test_dark_rectangles_and_texture_are_not_plates():
 
 
 @pytest.fixture(scope="module")
-def world():
-    return default_world()
-
-
-@pytest.fixture(scope="module")
-def renderer(world):
-    return Renderer(world, seed=3)
+def renderer(renderer_for):
+    return renderer_for(3)
 
 
 def frame_of(renderer, world, door_id, distance_m, along_m=0.0, turn_deg=0.0, **options):

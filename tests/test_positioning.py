@@ -15,7 +15,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from navigation.sim.render import Renderer, RenderOptions
-from navigation.world import default_world
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.errors import ImageError, ParameterError
 from vision.mount import CameraMount, apply, invert
@@ -386,8 +385,8 @@ def test_drawn_corridors_that_went_wrong(pose):
 
 
 @pytest.fixture(scope="module")
-def renderer() -> Renderer:
-    return Renderer(default_world(), seed=5)
+def renderer(renderer_for) -> Renderer:
+    return renderer_for(5)
 
 
 def render(renderer, heading=0.0, roll=0.0, pitch=0.0, offset=0.0, x_m=0.6):

@@ -9,21 +9,10 @@ import pytest
 
 from navigation.cli.main import main
 from navigation.perception.plates import PlateReader, directory_from_world
-from navigation.sim.render import Renderer, RenderOptions, pose_facing
-from navigation.world import default_world
+from navigation.sim.render import RenderOptions, pose_facing
 from vision.ocr import available_engines
 
 TESSERACT = "tesseract" in available_engines()
-
-
-@pytest.fixture(scope="module")
-def world():
-    return default_world()
-
-
-@pytest.fixture(scope="module")
-def renderer(world):
-    return Renderer(world)
 
 
 def test_directory_from_the_map(world):

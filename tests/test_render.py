@@ -6,22 +6,11 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.sim.render import Renderer, RenderOptions, plate_texture, pose_facing
-from navigation.world import default_world
+from navigation.sim.render import RenderOptions, plate_texture, pose_facing
 from vision.camera import THESIS_CAMERA
 from vision.mount import CameraMount
 
 CLEAN = RenderOptions(noise_sigma=0.0)
-
-
-@pytest.fixture(scope="module")
-def world():
-    return default_world()
-
-
-@pytest.fixture(scope="module")
-def renderer(world):
-    return Renderer(world)
 
 
 def grey(frame):
