@@ -156,7 +156,7 @@ def test_load_missing_file(tmp_path):
 
 
 def write_text(path: Path) -> None:
-    path.write_text("this is not a model\n")
+    path.write_text("this is not a model\n", encoding="utf-8")
 
 
 def write_npy(path: Path) -> None:

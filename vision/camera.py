@@ -307,7 +307,7 @@ class CameraModel:
         Args:
             path: the file to write.
         """
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
 
     @classmethod
     def load_json(cls, path: Path) -> "CameraModel":
