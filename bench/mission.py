@@ -1,7 +1,7 @@
 """Benchmark: whole simulated deliveries, mission time against wall-clock time, on one core.
 
 Each delivery runs the simulated board on a pty, the production driver, the rendered camera,
-perception, OCR and the mission in virtual time (navigation.simulate.run_delivery), all in
+perception, OCR and the mission in virtual time (navigation.sim.delivery.run_delivery), all in
 this one process pinned to one core, OpenCV and BLAS on one thread. The reference is real
 time: the speed-up is mission seconds per wall-clock second.
 

@@ -2,10 +2,10 @@
 
 Two sources, both with exact labels:
 
-* :func:`flat_plate`: a plate drawn straight, the way ``navigation.render.plate_texture`` draws
+* :func:`flat_plate`: a plate drawn straight, the way ``navigation.sim.atlas.plate_texture`` draws
   it (DejaVu Sans Bold), or the same layout in another font.
 * :func:`camera_crops`: plates on the doors of a long corridor, photographed by the simulated
-  camera (``navigation.render.Renderer``) from in front of each door, then rectified with
+  camera (``navigation.sim.render.Renderer``) from in front of each door, then rectified with
   ``cv2.getPerspectiveTransform`` from the ground-truth corners, at the size the camera sees.
 """
 

@@ -1,6 +1,6 @@
 """Tests of vision.calibration: corner detection, Zhang calibration with standard errors, checks.
 
-The views are rendered chessboards (navigation.chessboard) of the thesis's camera, so every
+The views are rendered chessboards (navigation.sim.chessboard) of the thesis's camera, so every
 expected value is the renderer's ground truth; reprojection errors are recomputed with
 cv2.projectPoints; the verification is checked on hand-built cases whose errors are known.
 """

@@ -1,4 +1,4 @@
-"""Tests of navigation.chessboard: rendered chessboards, their ground truth and data sets.
+"""Tests of navigation.sim.chessboard: rendered chessboards, their ground truth and data sets.
 
 Expected corners come from cv2.projectPoints (OpenCV's own camera model), board points from hand
 counts, the rendered pixels from the board's layout (which square is black).

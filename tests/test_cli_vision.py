@@ -1,6 +1,6 @@
 """End-to-end tests of `mailbot calibrate` and `mailbot measure`, through navigation.cli.main.
 
-The images are a simulated chessboard data set (navigation.chessboard); expected values come
+The images are a simulated chessboard data set (navigation.sim.chessboard); expected values come
 from its labels (the true camera) and from cv2.projectPoints.
 """
 

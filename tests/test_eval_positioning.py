@@ -1,6 +1,6 @@
 """Tests of `mailbot eval positioning`: the report on a folder of images, and every bad input.
 
-The data set is the simulator's (navigation.render_datasets, exact labels); the expected
+The data set is the simulator's (navigation.sim.datasets.corridor, exact labels); the expected
 verdicts come from the labels by the documented rules, and the errors from the labels too.
 """
 

@@ -2,7 +2,7 @@
 
 Expected values come from the poses the images were made from: exact 3-D lines through the
 camera model (the geometry alone), wireframe corridors drawn with cv2.line through the camera
-model with its lens distortion, and frames of the simulated camera (navigation.render) at
+model with its lens distortion, and frames of the simulated camera (navigation.sim.render) at
 known poses. Signs are checked against the mount's convention, not against the method.
 """
 

@@ -2,7 +2,7 @@
 
 The simulated board runs on a real pty, the production driver talks to it, the camera is
 rendered from the simulator's true pose and the mission does the rest (see
-:mod:`navigation.simulate`). Virtual time by default (faster than real time, the same result
+:mod:`navigation.sim.delivery`). Virtual time by default (faster than real time, the same result
 for the same seed); ``--realtime`` to watch it live.
 
 Exit codes: 0 delivered (or trials run), 1 bad input, 3 the mission did not deliver.

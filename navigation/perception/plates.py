@@ -1,6 +1,6 @@
 """Reading a doorplate: find it, rectify it, read it, match it against the directory.
 
-Perception glue between :mod:`vision.doorplate` (Harris corners, rectangle hypotheses, glare),
+Perception glue between :mod:`vision.plate` (Harris corners, rectangle hypotheses, glare),
 :mod:`vision.ocr` (Tesseract or template matching) and :mod:`vision.directory` (who works
 where). A plate that is not there, or that glare spoils, is an explicit result, not an
 exception.
