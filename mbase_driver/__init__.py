@@ -7,7 +7,14 @@
 * :mod:`mbase_driver.clock`: real time, and virtual time in lock-step for simulations.
 
 Errors derive from :class:`MBaseError` (see :mod:`mbase_driver.errors`).
+
+The simulator's names (:class:`SimulatedBoard`, :class:`Faults`, :class:`IrReading`,
+:class:`Pose2D`) are imported on first use, so that the driver on a robot never loads the
+simulator (nor numpy, which only the simulator needs).
 """
+
+import importlib
+from typing import TYPE_CHECKING
 
 from mbase_driver.clock import Clock, VirtualClock
 from mbase_driver.config import BaseConfig, SimBoardConfig
@@ -21,9 +28,16 @@ from mbase_driver.errors import (
     MBaseError,
     PortError,
 )
-from mbase_driver.sim_board import Faults, IrReading, SimulatedBoard
-from mbase_driver.sim_kinematics import Pose2D
 from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
+
+if TYPE_CHECKING:  # for type checkers and editors; at run time, __getattr__ below
+    from mbase_driver.sim_board import Faults, IrReading, SimulatedBoard
+    from mbase_driver.sim_kinematics import Pose2D
+
+_LAZY = {
+    **dict.fromkeys(("Faults", "IrReading", "SimulatedBoard"), "mbase_driver.sim_board"),
+    "Pose2D": "mbase_driver.sim_kinematics",
+}
 
 __all__ = [
     "BaseConfig",
@@ -49,3 +63,17 @@ __all__ = [
     "VirtualClock",
     "WheelSpeeds",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """Import a simulator name on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})

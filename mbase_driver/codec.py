@@ -20,9 +20,12 @@ from typing import ClassVar
 from mbase_driver.errors import CodecError
 
 __all__ = [
+    "BATTERY_V_PER_COUNT",
     "HEADER",
+    "IR_V_PER_COUNT",
     "MAX_FRAME_BYTES",
     "MAX_PAYLOAD_BYTES",
+    "WHEEL_MM_S_PER_RAW",
     "AnalogReport",
     "CloseController",
     "Command",
@@ -64,6 +67,12 @@ MAX_PAYLOAD_BYTES = MAX_FRAME_BYTES - 4
 
 POSITIVE = 0x3B
 NEGATIVE = 0x1B
+
+# What a report's raw fields mean: facts of the wire, shared by the driver (which converts them
+# to SI) and the simulated board (which converts back)
+WHEEL_MM_S_PER_RAW = 1.20482  # a motor report's wheel speed field, x this = mm/s
+BATTERY_V_PER_COUNT = 5 / 4096 * 1.512 / 0.512  # 12-bit ADC of 5 V behind a 1.512/0.512 divider
+IR_V_PER_COUNT = 5 / 4096  # an analog IR reading: the same ADC, no divider
 
 
 class Opcode(IntEnum):

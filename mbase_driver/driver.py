@@ -34,6 +34,9 @@ from mbase_driver import codec
 from mbase_driver.capture import TO_BOARD, TO_HOST, CaptureWriter
 from mbase_driver.clock import EPS_S, Clock
 from mbase_driver.codec import (
+    BATTERY_V_PER_COUNT,
+    IR_V_PER_COUNT,
+    WHEEL_MM_S_PER_RAW,
     AnalogReport,
     CloseController,
     Command,
@@ -58,7 +61,6 @@ from mbase_driver.codec import (
 from mbase_driver.config import BaseConfig, SimBoardConfig
 from mbase_driver.errors import BaseTimeout, CodecError, CommandError, MBaseError, PortError
 from mbase_driver.link import open_port
-from mbase_driver.sim_board import BATTERY_V_PER_COUNT, IR_V_PER_COUNT, WHEEL_MM_S_PER_RAW
 from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
 
 __all__ = ["MBase", "ReportCallback"]

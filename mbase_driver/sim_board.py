@@ -31,6 +31,8 @@ from mbase_driver import codec
 from mbase_driver.capture import TO_BOARD, TO_HOST
 from mbase_driver.clock import EPS_S, Clock
 from mbase_driver.codec import (
+    BATTERY_V_PER_COUNT,
+    WHEEL_MM_S_PER_RAW,
     AnalogReport,
     Command,
     EnableMotors,
@@ -51,13 +53,9 @@ from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import CodecError, PortError
 from mbase_driver.sim_kinematics import Kinematics, Pose2D
 
-__all__ = ["BATTERY_V_PER_COUNT", "WHEEL_MM_S_PER_RAW", "Faults", "IrReading", "SimulatedBoard"]
+__all__ = ["Faults", "IrReading", "SimulatedBoard"]
 
 log = logging.getLogger(__name__)
-
-WHEEL_MM_S_PER_RAW = 1.20482
-BATTERY_V_PER_COUNT = 5 / 4096 * 1.512 / 0.512
-IR_V_PER_COUNT = 5 / 4096
 
 
 @dataclass(frozen=True)

@@ -331,6 +331,34 @@ def test_wheel_order_and_yaw_sign_are_configuration(board):
         base.stop()
 
 
+# --- layering: the driver does not need the simulator --------------------------------------
+
+
+def _modules_after(statement: str) -> set[str]:
+    """The modules a fresh interpreter has loaded after running ``statement``."""
+    code = f"import sys\n{statement}\nprint(' '.join(sys.modules))"
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    )
+    return set(done.stdout.split())
+
+
+def test_importing_the_driver_does_not_import_the_simulator():
+    loaded = _modules_after("import mbase_driver.driver")
+    assert "mbase_driver.driver" in loaded
+    assert not {"mbase_driver.sim_board", "mbase_driver.sim_kinematics"} & loaded
+
+
+def test_the_package_face_imports_the_simulator_on_first_use():
+    loaded = _modules_after("import mbase_driver\nassert mbase_driver.SimulatedBoard")
+    assert "mbase_driver.sim_board" in loaded
+    import mbase_driver
+
+    assert {"Faults", "IrReading", "Pose2D", "SimulatedBoard"} <= set(dir(mbase_driver))
+    with pytest.raises(AttributeError, match="no attribute 'Nonesuch'"):
+        _ = mbase_driver.Nonesuch
+
+
 # --- bad ports and devices: a clear error naming the port, within the timeout ------------
 
 

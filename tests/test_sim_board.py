@@ -11,6 +11,7 @@ import serial
 
 from mbase_driver import codec
 from mbase_driver.codec import (
+    BATTERY_V_PER_COUNT,
     EnableMotors,
     FrameDecoder,
     MotorReport,
@@ -23,7 +24,7 @@ from mbase_driver.codec import (
 )
 from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import BaseConfigError
-from mbase_driver.sim_board import BATTERY_V_PER_COUNT, Faults, SimulatedBoard
+from mbase_driver.sim_board import Faults, SimulatedBoard
 from mbase_driver.sim_kinematics import Kinematics, Pose2D
 
 EXACT = SimBoardConfig(wheel_scale_error=0.0, slip_sigma=0.0)
