@@ -60,7 +60,7 @@ from mbase_driver.codec import (
 )
 from mbase_driver.config import BaseConfig, SimBoardConfig
 from mbase_driver.errors import BaseTimeout, CodecError, CommandError, MBaseError, PortError
-from mbase_driver.link import open_port
+from mbase_driver.link import PortServer, open_port, resolve_url
 from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
 
 __all__ = ["MBase", "ReportCallback"]
@@ -79,8 +79,8 @@ class MBase:
             base.set_velocity(0.2, 0.0)
             print(base.odometry())
 
-    ``sim://`` starts a simulated board in this process (see :mod:`mbase_driver.sim_board`);
-    its pty is opened like any device.
+    The URL is resolved by :func:`mbase_driver.link.resolve_url`: ``sim://`` starts a simulated
+    board in this process, whose pty is opened like any device.
     """
 
     def __init__(
@@ -89,7 +89,7 @@ class MBase:
         self.config = config
         self.url = url or config.port
         self._clock = clock or Clock()
-        self._sim = None
+        self._server: PortServer | None = None
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
         self._port: serial.SerialBase | None = None
@@ -144,23 +144,23 @@ class MBase:
     ) -> "MBase":
         """Open the port, run the session start, and start the threads.
 
-        ``clock`` is real time by default; a :class:`~mbase_driver.clock.VirtualClock` runs
-        the driver (and a ``sim://`` board) in virtual time.
+        Args:
+            url: a device path or port URL (see :mod:`mbase_driver.link`); ``config.port``
+                if None.
+            config: the driver's settings.
+            sim_config: the simulated board's settings, for ``sim://`` (ignored otherwise).
+            clock: real time by default; a :class:`~mbase_driver.clock.VirtualClock` runs
+                the driver (and a ``sim://`` board) in virtual time.
 
         Raises:
-            PortError: the port cannot be opened.
+            PortError: the port cannot be opened (or its URL scheme is unknown).
             BaseTimeout: no motor report within ``open_timeout_s`` (names the port).
         """
         base = cls(config, url, clock)
         try:
-            if base.url.startswith("sim://"):
-                from mbase_driver.sim_board import SimulatedBoard
-
-                board = SimulatedBoard(sim_config or SimBoardConfig(), clock=base._clock)
-                base._sim = board.start()
-                base._port_url = base._sim.port
-            else:
-                base._port_url = base.url
+            endpoint = resolve_url(base.url, base._clock, sim_config)
+            base._server = endpoint.server
+            base._port_url = endpoint.port_url
             base._start_threads()
             base._session_start()
         except BaseException:
@@ -169,9 +169,10 @@ class MBase:
         return base
 
     @property
-    def simulated_board(self):
-        """The in-process simulated board behind a ``sim://`` URL, else None."""
-        return self._sim
+    def simulated_board(self) -> PortServer | None:
+        """What serves the port in this process (the simulated board behind ``sim://``), else
+        None."""
+        return self._server
 
     def __enter__(self) -> "MBase":
         return self
@@ -203,9 +204,9 @@ class MBase:
             self._close_port()
         if self._capture is not None:
             self._capture.close()
-        if self._sim is not None:
-            self._sim.stop(max(0.1, deadline - time.monotonic()))
-            self._sim = None
+        if self._server is not None:
+            self._server.stop(max(0.1, deadline - time.monotonic()))
+            self._server = None
         for t in self._threads:
             if t.is_alive():
                 log.warning("thread %s did not stop within %.1f s", t.name, timeout_s)

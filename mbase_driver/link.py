@@ -1,27 +1,106 @@
 """Serial ports opened by URL, with errors that say what to do.
 
 ``/dev/ttyUSB0`` or a pty path, and every URL pyserial's ``serial_for_url`` knows (``loop://``,
-``socket://host:port``, ``spy://...``). ``sim://`` is resolved by :class:`mbase_driver.MBase`,
-which starts an in-process simulated board and opens its pty here like any device.
-The line is 8N1, raw, without flow control.
+``socket://host:port``, ``spy://...``), are opened as they are. A few schemes are served in this
+process instead, through :data:`URL_HANDLERS` (scheme -> module and opener, imported on first
+use, like pyserial's ``protocol_handler_packages``): ``sim://`` starts a simulated board, whose
+pty is then opened here like any device. :func:`resolve_url` applies the table;
+:func:`open_port` opens what it gives. The line is 8N1, raw, without flow control.
 """
 
 import errno
+import importlib
+import pkgutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
 
 import serial
 
+from mbase_driver.clock import Clock
+from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import PortError
 
-__all__ = ["open_port"]
+__all__ = ["URL_HANDLERS", "Endpoint", "PortServer", "known_schemes", "open_port", "resolve_url"]
+
+
+class PortServer(Protocol):
+    """What serves a port in this process (the simulated board behind ``sim://``)."""
+
+    def stop(self, timeout_s: float = 2.0) -> None:
+        """Stop serving and release the port (idempotent)."""
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """What a URL resolves to.
+
+    Attributes:
+        port_url: what :func:`open_port` opens, again on every reconnect.
+        server: what serves that port in this process, stopped when the driver closes; None
+            for a device or a URL that pyserial opens.
+    """
+
+    port_url: str
+    server: PortServer | None = None
+
+
+# scheme -> (module, opener); the opener is called as opener(url, clock, sim_config) and
+# returns an Endpoint. The module is imported only when its scheme is opened, so the driver
+# never loads the simulator on a robot.
+URL_HANDLERS: dict[str, tuple[str, str]] = {
+    "sim": ("mbase_driver.sim_board", "open_sim_url"),
+}
+
+Opener = Callable[[str, Clock, SimBoardConfig | None], Endpoint]
+
+
+def resolve_url(url: str, clock: Clock, sim_config: SimBoardConfig | None = None) -> Endpoint:
+    """Start whatever serves ``url`` in this process, if its scheme is in :data:`URL_HANDLERS`.
+
+    Args:
+        url: a device path or a port URL (``sim://`` and anything after it selects the
+            simulated board).
+        clock: the clock the server runs on (virtual time for simulations).
+        sim_config: the simulated board's settings, for ``sim://`` (default settings if None).
+
+    Returns:
+        The endpoint to open; for any other URL, the URL itself and no server.
+    """
+    scheme, sep, _ = url.partition("://")
+    entry = URL_HANDLERS.get(scheme) if sep else None
+    if entry is None:
+        return Endpoint(url)
+    module, name = entry
+    opener: Opener = getattr(importlib.import_module(module), name)
+    return opener(url, clock, sim_config)
+
+
+def known_schemes() -> list[str]:
+    """The URL schemes that can be opened: :data:`URL_HANDLERS`' and pyserial's, sorted."""
+    schemes = set(URL_HANDLERS)
+    for package_name in serial.protocol_handler_packages:
+        package = importlib.import_module(package_name)
+        for info in pkgutil.iter_modules(package.__path__):
+            if info.name.startswith("protocol_"):
+                schemes.add(info.name.removeprefix("protocol_"))
+    return sorted(schemes)
 
 
 def open_port(url: str, baud: int = 115200, read_timeout_s: float = 0.02) -> serial.SerialBase:
     """Open a port by URL or path, 8N1 raw.
 
     Raises:
-        PortError: the port does not exist, is not permitted or cannot be opened; the message
-            names the port and the remedy.
+        PortError: the port does not exist, is not permitted or cannot be opened, or its URL
+            scheme is unknown; the message names the port and the remedy (for an unknown
+            scheme, the known ones).
     """
+    scheme, sep, _ = url.partition("://")
+    if sep and scheme in URL_HANDLERS:
+        raise PortError(
+            f"{url}: not a serial port but a port served in this process; resolve it first "
+            "with mbase_driver.link.resolve_url (MBase.open does)"
+        )
     try:
         return serial.serial_for_url(
             url,
@@ -36,15 +115,27 @@ def open_port(url: str, baud: int = 115200, read_timeout_s: float = 0.02) -> ser
             dsrdtr=False,
         )
     except (serial.SerialException, OSError, ValueError) as err:
-        code = getattr(err, "errno", None)
-        if code == errno.ENOENT or "No such file" in str(err):
-            raise PortError(
-                f"{url}: no such port; check the cable and the device name (ls /dev/ttyUSB* "
-                "/dev/ttyS*), or use sim:// for the simulated base"
-            ) from err
-        if code == errno.EACCES or "Permission denied" in str(err):
-            raise PortError(
-                f"{url}: permission denied; add your user to the dialout group "
-                "(sudo usermod -aG dialout $USER, then log in again)"
-            ) from err
-        raise PortError(f"{url}: cannot open the port ({err})") from err
+        _raise_port_error(url, err)
+
+
+def _raise_port_error(url: str, err: Exception) -> None:
+    """Raise the PortError that says what to do about ``err``, from opening ``url``."""
+    code = getattr(err, "errno", None)
+    if code == errno.ENOENT or "No such file" in str(err):
+        raise PortError(
+            f"{url}: no such port; check the cable and the device name (ls /dev/ttyUSB* "
+            "/dev/ttyS*), or use sim:// for the simulated base"
+        ) from err
+    if code == errno.EACCES or "Permission denied" in str(err):
+        raise PortError(
+            f"{url}: permission denied; add your user to the dialout group "
+            "(sudo usermod -aG dialout $USER, then log in again)"
+        ) from err
+    scheme, sep, _ = url.partition("://")
+    if sep and scheme not in known_schemes():
+        known = ", ".join(f"{s}://" for s in known_schemes())
+        raise PortError(
+            f"{url}: cannot open the port ({err}); use a device path such as /dev/ttyUSB0 "
+            f"or a URL of a known scheme: {known}"
+        ) from err
+    raise PortError(f"{url}: cannot open the port ({err})") from err

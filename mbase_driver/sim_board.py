@@ -11,6 +11,8 @@ start, before any session, as the session start of PROTOCOL.md expects.
 
 Faults: :meth:`SimulatedBoard.set_faults` flips bits, drops or delays bytes (each direction),
 or silences the board; :meth:`SimulatedBoard.disconnect` closes the pty and comes back later.
+
+:func:`open_sim_url` is the ``sim://`` handler of :data:`mbase_driver.link.URL_HANDLERS`.
 """
 
 import contextlib
@@ -51,9 +53,10 @@ from mbase_driver.codec import (
 )
 from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import CodecError, PortError
+from mbase_driver.link import Endpoint
 from mbase_driver.sim_kinematics import Kinematics, Pose2D
 
-__all__ = ["Faults", "IrReading", "SimulatedBoard"]
+__all__ = ["Faults", "IrReading", "SimulatedBoard", "open_sim_url"]
 
 log = logging.getLogger(__name__)
 
@@ -413,3 +416,18 @@ class SimulatedBoard:
         if faults.drop_prob > 0:
             arr = arr[self._rng.random(len(arr)) >= faults.drop_prob]
         return arr.tobytes()
+
+
+def open_sim_url(url: str, clock: Clock, sim_config: SimBoardConfig | None = None) -> Endpoint:
+    """The ``sim://`` handler of :mod:`mbase_driver.link`: start a board in this process.
+
+    Args:
+        url: ``sim://`` (anything after it is ignored).
+        clock: the clock the board runs on.
+        sim_config: the board's settings (default settings if None).
+
+    Returns:
+        The board's pty link to open, and the board, which the driver stops when it closes.
+    """
+    board = SimulatedBoard(sim_config or SimBoardConfig(), clock=clock)
+    return Endpoint(board.start().port, board)

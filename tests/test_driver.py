@@ -14,6 +14,7 @@ import sys
 import threading
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -30,6 +31,7 @@ from mbase_driver import (
     SimulatedBoard,
 )
 from mbase_driver.capture import TO_BOARD, read_capture
+from mbase_driver.clock import Clock
 from mbase_driver.codec import (
     CloseController,
     EnableMotors,
@@ -47,6 +49,7 @@ from mbase_driver.codec import (
     Stop,
     TransVel,
 )
+from mbase_driver.link import URL_HANDLERS, known_schemes, open_port, resolve_url
 
 REAL_PORT = os.environ.get("MAILBOT_TEST_PORT")
 FAST = BaseConfig(open_timeout_s=2.0)
@@ -357,6 +360,53 @@ def test_the_package_face_imports_the_simulator_on_first_use():
     assert {"Faults", "IrReading", "Pose2D", "SimulatedBoard"} <= set(dir(mbase_driver))
     with pytest.raises(AttributeError, match="no attribute 'Nonesuch'"):
         _ = mbase_driver.Nonesuch
+
+
+def test_resolving_devices_and_pyserial_urls_does_not_import_the_simulator():
+    loaded = _modules_after(
+        "from mbase_driver.clock import Clock\n"
+        "from mbase_driver.link import Endpoint, resolve_url\n"
+        "for url in ('/dev/ttyUSB0', 'loop://', 'socket://127.0.0.1:9', '/tmp/odd://name'):\n"
+        "    assert resolve_url(url, Clock()) == Endpoint(url, None), url\n"
+    )
+    assert "mbase_driver.link" in loaded and "mbase_driver.sim_board" not in loaded
+
+
+# --- URLs: a table of schemes served in this process, the rest opened by pyserial -----------
+
+
+@pytest.mark.parametrize("url", ["sim://", "sim://any/thing"])
+def test_a_sim_url_resolves_to_a_started_board(url):
+    endpoint = resolve_url(url, Clock(), SimBoardConfig(report_rate_hz=20))
+    try:
+        assert isinstance(endpoint.server, SimulatedBoard)
+        assert endpoint.server.cfg.report_rate_hz == 20
+        assert endpoint.port_url == endpoint.server.port and Path(endpoint.port_url).exists()
+    finally:
+        endpoint.server.stop()
+    assert not Path(endpoint.port_url).exists()
+
+
+def test_a_scheme_in_the_table_is_opened_through_it(monkeypatch):
+    monkeypatch.setitem(URL_HANDLERS, "bench", ("mbase_driver.sim_board", "open_sim_url"))
+    with MBase.open("bench://", FAST) as base:
+        assert isinstance(base.simulated_board, SimulatedBoard) and base.link_up
+        board = base.simulated_board
+    assert not Path(board.port).exists()  # closing the driver stopped its board
+
+
+def test_an_unknown_scheme_names_the_known_ones():
+    with pytest.raises(PortError) as caught:
+        MBase.open("xyz://a", FAST)
+    message = str(caught.value)
+    assert message.startswith("xyz://a: cannot open the port (invalid URL, protocol 'xyz'")
+    assert all(f"{s}://" in message for s in ("sim", "loop", "socket", "rfc2217"))
+    assert known_schemes() == sorted(known_schemes()) and "sim" in known_schemes()
+
+
+def test_a_served_scheme_is_not_a_serial_port():
+    with pytest.raises(PortError, match=r"sim://: not a serial port .* resolve it first"):
+        open_port("sim://")
 
 
 # --- bad ports and devices: a clear error naming the port, within the timeout ------------
