@@ -25,7 +25,6 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 
 import serial
@@ -629,10 +628,5 @@ class MBase:
         log.warning("mBase link on %s is back; the base stays stopped until commanded", self.url)
 
 
-def with_port(config: BaseConfig, port: str | None) -> BaseConfig:
-    """The configuration with another port URL (a command-line flag)."""
-    return config if port is None else replace(config, port=port)
-
-
 # PortError is re-exported for callers that only import the driver.
-__all__ += ["PortError", "with_port"]
+__all__ += ["PortError"]

@@ -352,6 +352,13 @@ def test_importing_the_driver_does_not_import_the_simulator():
     assert not {"mbase_driver.sim_board", "mbase_driver.sim_kinematics"} & loaded
 
 
+def test_the_driver_module_exports_what_it_defines():
+    import mbase_driver.driver as driver
+
+    assert sorted(driver.__all__) == ["MBase", "PortError", "ReportCallback"]
+    assert all(hasattr(driver, name) for name in driver.__all__)
+
+
 def test_the_package_face_imports_the_simulator_on_first_use():
     loaded = _modules_after("import mbase_driver\nassert mbase_driver.SimulatedBoard")
     assert "mbase_driver.sim_board" in loaded
