@@ -150,6 +150,9 @@ class SimulatedBoard:
         self._reports_sent = 0
         self._down_until = 0.0
         self._stop = threading.Event()
+        # stop() writes here to wake the board's wait at once: a caller that takes part in
+        # virtual time holds time still while it joins, so a wait for a deadline never ends
+        self._wake: tuple[int, int] | None = None
         self._joined = threading.Event()
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
@@ -166,6 +169,8 @@ class SimulatedBoard:
     def start(self) -> "SimulatedBoard":
         if self._thread is not None:
             return self
+        self._wake = os.pipe()
+        os.set_blocking(self._wake[0], False)
         self._connect()
         self._thread = threading.Thread(target=self._run, name="mbase-sim-board", daemon=True)
         self._thread.start()
@@ -175,10 +180,18 @@ class SimulatedBoard:
     def stop(self, timeout_s: float = 2.0) -> None:
         """Stop the board thread and close the pty (idempotent)."""
         self._stop.set()
+        if self._wake is not None:
+            with contextlib.suppress(OSError):
+                os.write(self._wake[1], b"!")
         if self._thread is not None:
             self._thread.join(timeout_s)
         with self._lock:
             self._close_pty()
+        if self._wake is not None and not (self._thread and self._thread.is_alive()):
+            for fd in self._wake:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+            self._wake = None
         with contextlib.suppress(OSError):
             self._link.unlink()
         with contextlib.suppress(OSError):
@@ -310,10 +323,11 @@ class SimulatedBoard:
                 self._clock.sleep(max(0.0, min(due) - now))
                 continue
             try:
-                ready = self._clock.wait_readable([pty.master], max(0.0, min(due) - now))
+                fds = [pty.master, self._wake[0]]  # the second, readable once stop() is called
+                ready = self._clock.wait_readable(fds, max(0.0, min(due) - now))
             except (OSError, ValueError):
                 continue  # the pty was closed under us by disconnect()
-            if ready:
+            if pty.master in ready:
                 self._read(pty)
 
     def _read(self, pty: _Pty) -> None:

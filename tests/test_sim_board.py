@@ -22,6 +22,7 @@ from mbase_driver.codec import (
     Stop,
     TransVel,
 )
+from mbase_driver.clock import VirtualClock
 from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import BaseConfigError
 from mbase_driver.sim_board import Faults, SimulatedBoard
@@ -265,3 +266,16 @@ def test_delayed_bytes_arrive_late_but_whole():
     gaps = [b - a for a, b in itertools.pairwise(arrivals)]
     assert max(gaps) < 0.08
     assert decoder.stats.bad_checksum == 0 and decoder.stats.frames >= 10
+
+
+def test_stop_returns_at_once_while_the_caller_holds_virtual_time():
+    """A caller that takes part in virtual time holds time still while it stops the board, so
+    the board's wait for its next deadline never ends by time: stop() must wake it."""
+    clock = VirtualClock()
+    with clock, clock.participant():
+        board = SimulatedBoard(clock=clock).start()
+        t0 = time.monotonic()
+        board.stop(timeout_s=5.0)
+        stop_s = time.monotonic() - t0
+    assert stop_s < 4.0  # without the wake-up, the join waits out its 5 s
+    assert not Path(board.port).exists()
