@@ -5,10 +5,11 @@ so that the same code runs against a robot in real time and against the simulate
 virtual time, faster than real time and the same on every run::
 
     clock = VirtualClock()
-    with clock, SimulatedBoard(cfg, clock=clock) as board, MBase.open(board.port, clock=clock):
-        with clock.participant():       # this thread's work holds time still
-            ...                         # render, decide, base.set_velocity(...)
-            clock.sleep(0.1)            # time moves on only while every participant waits
+    with clock, clock.participant():    # this thread's work holds time still (from the start:
+        with SimulatedBoard(cfg, clock=clock) as board:   # else time runs on without it)
+            with MBase.open(board.port, clock=clock) as base:
+                ...                     # render, decide, base.set_velocity(...)
+                clock.sleep(0.1)        # time moves on only while every participant waits
 
 :class:`Clock` is real time (``time.monotonic``, ``time.sleep``, condition and event waits,
 ``select``). :class:`VirtualClock` is a discrete-event clock. Threads that take part register

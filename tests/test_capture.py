@@ -4,6 +4,7 @@ import struct
 from dataclasses import replace
 
 import pytest
+from waiting import wait_until
 
 from mbase_driver import BaseConfig, MBase, SimulatedBoard, codec
 from mbase_driver.capture import (
@@ -71,7 +72,13 @@ def test_driver_session_is_captured(tmp_path):
         cfg = replace(BaseConfig(open_timeout_s=2.0), capture=str(path))
         with MBase.open(board.port, cfg) as base:
             base.set_velocity(0.1, 0.0)
-            base.wait_for_report(1.0)
+            # sent before closing (else close's STOP would take its place in the motion slot)
+            wait_until(
+                lambda: TransVel(100) in [r.command for r in board.received()],
+                5.0,
+                what="TransVel(100) at the board",
+            )
+            assert base.wait_for_report(5.0)
     lines, _ = replay(path)
     sent = [ln.text for ln in lines if ln.direction == ">"]
     assert sent[0] == "OpenController()" and sent[-2:] == [repr(Stop()), "CloseController()"]

@@ -3,6 +3,7 @@
 import json
 import os
 import pty
+import select
 import subprocess
 import sys
 import threading
@@ -73,6 +74,9 @@ def test_base_sim_as_its_own_process(capsys):
         text=True,
     )
     try:
+        # the board's pty path is its first line; a bound, should the child hang before it
+        readable, _, _ = select.select([sim.stdout], [], [], 30.0)
+        assert readable, "mailbot base sim printed no port within 30 s"
         path = sim.stdout.readline().strip()
         assert path.endswith("/tty")
         code, out, err = run(

@@ -4,18 +4,20 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
 
 import pytest
 
 from mbase_driver import BaseConfig, MBase, SimBoardConfig, SimulatedBoard
 from mbase_driver.clock import Clock, VirtualClock
+from mbase_driver.codec import Stop
 
 
 def test_the_real_clock_is_monotonic_time():
     c = Clock()
     t0 = c.now()
     c.sleep(0.02)
-    assert 0.02 <= c.now() - t0 < 0.5
+    assert 0.02 <= c.now() - t0 < 2.0  # at least what was asked; not seconds for milliseconds
     r, w = os.pipe()
     try:
         assert c.wait_readable([r], 0.0) == []
@@ -30,26 +32,39 @@ def test_the_real_clock_is_monotonic_time():
     assert c.wait_event(event, 0.0)
 
 
-def _sleeper(clock: VirtualClock, steps: list[float], log: list, name: str) -> threading.Thread:
+def _participant(clock: VirtualClock, name: str, body: Callable[[], None]) -> threading.Thread:
+    """Start a thread that takes part in ``clock`` and runs ``body``; return once it has joined
+    (until then, time could run on without it)."""
+    joined = threading.Event()
+
     def run() -> None:
         with clock.participant():
-            for dt in steps:
-                clock.sleep(dt)
-                log.append((name, round(clock.now(), 9)))
+            joined.set()
+            body()
 
-    return threading.Thread(target=run, name=name)
+    t = threading.Thread(target=run, name=name)
+    t.start()
+    assert joined.wait(10.0), f"{name} did not join the clock within 10 s"
+    return t
+
+
+def _sleeper(clock: VirtualClock, steps: list[float], log: list, name: str) -> threading.Thread:
+    def body() -> None:
+        for dt in steps:
+            clock.sleep(dt)
+            log.append((name, round(clock.now(), 9)))
+
+    return _participant(clock, name, body)
 
 
 def test_virtual_time_jumps_to_the_next_wake_up_in_order():
     log: list = []
     with VirtualClock() as clock:
-        threads = [
-            _sleeper(clock, [0.3, 0.3], log, "a"),
-            _sleeper(clock, [0.5, 0.5], log, "b"),
-        ]
         with clock.participant():
-            for t in threads:
-                t.start()
+            threads = [
+                _sleeper(clock, [0.3, 0.3], log, "a"),
+                _sleeper(clock, [0.5, 0.5], log, "b"),
+            ]
             clock.sleep(2.0)
         for t in threads:
             t.join(5)
@@ -61,9 +76,8 @@ def test_virtual_time_jumps_to_the_next_wake_up_in_order():
 def test_virtual_time_stands_still_while_a_participant_works():
     with VirtualClock() as clock:
         seen: list[float] = []
-        other = _sleeper(clock, [0.01] * 1000, [], "busy-sleeper")
         with clock.participant():
-            other.start()
+            other = _sleeper(clock, [0.01] * 1000, [], "busy-sleeper")
             t0 = clock.now()
             time.sleep(0.1)  # real work: nobody may get ahead of it
             seen.append(clock.now() - t0)
@@ -81,13 +95,11 @@ def test_bytes_in_flight_hold_time_until_handled():
         done = threading.Event()
 
         def waiter() -> None:
-            with clock.participant():
-                clock.sleep(1.0)
-                done.set()
+            clock.sleep(1.0)
+            done.set()
 
-        t = threading.Thread(target=waiter, name="waiter")
-        t.start()
-        time.sleep(0.1)
+        t = _participant(clock, "waiter", waiter)
+        time.sleep(0.1)  # the stimulus: 0.1 s with the bytes in flight, in which time must hold
         assert clock.now() == 0.0 and not done.is_set()
         assert clock.in_flight == {"line": 3}
         clock.received(3, "line")
@@ -123,14 +135,13 @@ def test_a_notified_waiter_acts_before_time_moves_on():
     with VirtualClock() as clock:
 
         def waiter() -> None:
-            with clock.participant(), lock:
+            with lock:
                 while not state["go"]:
                     clock.wait(cond, 5.0)
                 state["seen_at"] = clock.now()
 
-        t = threading.Thread(target=waiter, name="cond-waiter")
         with clock.participant():
-            t.start()
+            t = _participant(clock, "cond-waiter", waiter)
             clock.sleep(0.3)
             with lock:
                 state["go"] = True
@@ -169,35 +180,35 @@ def test_closing_releases_every_waiter():
     released = threading.Event()
 
     def waiter() -> None:
-        with clock.participant():
-            clock.sleep(1e9)
-            released.set()
+        clock.sleep(1e9)
+        released.set()
 
-    t = threading.Thread(target=waiter, name="forever")
     with clock.participant():  # holds time still, so the sleeper cannot wake by time
-        t.start()
-        time.sleep(0.05)
+        t = _participant(clock, "forever", waiter)
+        clock.settle()  # returns once the sleeper waits
+        assert not released.is_set()
         clock.close()
         assert released.wait(2)
     t.join(2)
 
 
 def _drive(seed: int) -> tuple:
-    """Drive an arc for 3 s of virtual time through the real driver over a pty."""
+    """Drive an arc for 3 s of virtual time through the real driver over a pty.
+
+    This thread takes part before the board starts: else time would run on with the board
+    alone until it joins, a different while on every run (and with it the slip drawn)."""
     clock = VirtualClock()
-    with clock:
+    with clock, clock.participant():
         board = SimulatedBoard(SimBoardConfig(seed=seed), clock=clock).start()
         try:
-            with clock.participant():
-                base = MBase.open(board.port, BaseConfig(), clock=clock)
-                with base:
-                    start = clock.now()
-                    while clock.now() - start < 3.0:
-                        base.set_velocity(0.25, 0.2)
-                        clock.sleep(0.1)
-                    base.stop()
-                    clock.sleep(1.0)
-                    pose, odom = board.true_pose(), base.odometry()
+            with MBase.open(board.port, BaseConfig(), clock=clock) as base:
+                start = clock.now()
+                while clock.now() - start < 3.0:
+                    base.set_velocity(0.25, 0.2)
+                    clock.sleep(0.1)
+                base.stop()
+                clock.sleep(1.0)
+                pose, odom = board.true_pose(), base.odometry()
         finally:
             board.stop()
     return pose, odom, clock.stalls
@@ -221,21 +232,23 @@ def test_the_driver_and_board_in_virtual_time_repeat_exactly():
 def test_the_watchdog_stops_a_silent_caller_after_its_timeout_in_virtual_time():
     clock = VirtualClock()
     cfg = BaseConfig()
-    with clock:
+    with clock, clock.participant():
         board = SimulatedBoard(SimBoardConfig(), clock=clock).start()
         try:
-            with clock.participant(), MBase.open(board.port, cfg, clock=clock) as base:
+            with MBase.open(board.port, cfg, clock=clock) as base:
                 base.set_velocity(0.2, 0.0)
                 t0 = clock.now()
-                while not any(
-                    type(c.command).__name__ == "Stop" and c.stamp_s > t0 for c in board.received()
-                ):
+                stops: list = []
+                while not stops and clock.now() - t0 < 5.0:  # a bound, in virtual seconds
                     clock.sleep(0.01)
-                stopped_after = clock.now() - t0
+                    stops = [c for c in board.received() if c.stamp_s > t0 and c.command == Stop()]
+                assert stops, "no STOP within 5 s of virtual time"
                 assert base.stats().command_timeouts == 1
         finally:
             board.stop()
-    # the watchdog looks every 10 ms; the STOP waits at most one pacing slot
+    # timed where it matters, by the board's arrival stamp: the watchdog looks every 10 ms;
+    # the STOP waits at most one pacing slot
+    stopped_after = stops[0].stamp_s - t0
     assert cfg.command_timeout_s < stopped_after <= cfg.command_timeout_s + 0.01 + 0.03
 
 
@@ -251,15 +264,12 @@ def test_settle_waits_for_a_participant_busy_at_this_moment():
     with VirtualClock() as clock:
 
         def worker() -> None:
-            with clock.participant():
-                time.sleep(0.1)  # busy at t = 0
-                done.append(clock.now())
-                clock.sleep(1.0)
+            time.sleep(0.1)  # busy at t = 0
+            done.append(clock.now())
+            clock.sleep(1.0)
 
-        t = threading.Thread(target=worker, name="busy-worker")
         with clock.participant():
-            t.start()
-            time.sleep(0.01)
+            t = _participant(clock, "busy-worker", worker)
             clock.settle()
             assert done == [0.0]  # settle returned only after the worker's work at t = 0
             clock.sleep(2.0)

@@ -17,6 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from waiting import wait_until
 
 from mbase_driver import (
     BaseConfig,
@@ -29,9 +30,10 @@ from mbase_driver import (
     PortError,
     SimBoardConfig,
     SimulatedBoard,
+    codec,
 )
 from mbase_driver.capture import TO_BOARD, read_capture
-from mbase_driver.clock import Clock
+from mbase_driver.clock import EPS_S, Clock, VirtualClock
 from mbase_driver.codec import (
     CloseController,
     EnableMotors,
@@ -61,21 +63,13 @@ def board():
         yield b
 
 
-def names(received):
-    return [type(r.command).__name__ for r in received]
-
-
-def wait_until(predicate, timeout_s: float, step_s: float = 0.005) -> float:
-    """Seconds until predicate() is true; fails the test at the timeout."""
-    start = time.monotonic()
-    while not predicate():
-        if time.monotonic() - start > timeout_s:
-            pytest.fail(f"condition not met within {timeout_s} s")
-        time.sleep(step_s)
-    return time.monotonic() - start
+def commands(board: SimulatedBoard, since: int = 0) -> list:
+    """The commands the board has received, from the ``since``-th on."""
+    return [r.command for r in board.received()[since:]]
 
 
 def drive_for(base: MBase, v: float, w: float, seconds: float) -> None:
+    """Command (v, w) every 50 ms (a control loop) for ``seconds``, then stop."""
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         base.set_velocity(v, w)
@@ -83,33 +77,68 @@ def drive_for(base: MBase, v: float, w: float, seconds: float) -> None:
     base.stop()
 
 
-def test_session_start_sends_the_protocol_sequence_paced(board, tmp_path):
+def drive_until(base: MBase, v: float, w: float, predicate, timeout_s: float) -> None:
+    """Command (v, w) every 50 ms until ``predicate()`` holds; fails at the timeout."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f"driving at ({v}, {w}): condition not met within {timeout_s} s")
+        base.set_velocity(v, w)
+        time.sleep(0.05)
+
+
+def at_rest(base: MBase) -> bool:
+    """The latest report shows both wheels still: it was made after the robot stopped."""
+    w = base.wheel_speeds()
+    return w is not None and w.left_m_s == 0.0 and w.right_m_s == 0.0
+
+
+SESSION = [
+    OpenController(),
+    Stop(),
+    SetTransAccel(500),
+    SetRotAccel(100),
+    SetDriftFactor(FAST.drift_factor),
+    SetRobotWidth(410),
+    SetRobotWheel(200),
+    SetPidP(10),
+    SetPidD(6000),
+    SetPidI(10),
+    EnableMotors(1),
+    SetAnalog(1),
+]
+
+
+def test_session_start_sends_the_protocol_sequence(board, tmp_path):
     capture = tmp_path / "session.bin"
     with MBase.open(board.port, replace(FAST, capture=str(capture))):
         pass
-    received = board.received()
-    cfg = FAST
-    expected = [
-        OpenController(),
-        Stop(),
-        SetTransAccel(500),
-        SetRotAccel(100),
-        SetDriftFactor(cfg.drift_factor),
-        SetRobotWidth(410),
-        SetRobotWheel(200),
-        SetPidP(10),
-        SetPidD(6000),
-        SetPidI(10),
-        EnableMotors(1),
-        SetAnalog(1),
-    ]
-    assert [r.command for r in received[: len(expected)]] == expected
-    # close: STOP, then CLOSE_CONTROLLER
-    assert [r.command for r in received[-2:]] == [Stop(), CloseController()]
-    # the capture stamps each write as it returns: the writer keeps 15 ms between them
-    writes = [r.stamp_s for r in read_capture(capture) if r.direction == TO_BOARD]
-    assert len(writes) == len(received)
-    assert min(b - a for a, b in itertools.pairwise(writes)) >= 0.015
+    # close has written STOP, then CLOSE_CONTROLLER; the board reads them a moment later
+    wait_until(lambda: commands(board)[-1:] == [CloseController()], 5.0, what="CLOSE arrived")
+    received = commands(board)
+    assert received[: len(SESSION)] == SESSION
+    assert received[-2:] == [Stop(), CloseController()]
+    # the capture holds every frame written, in order
+    written = b"".join(r.data for r in read_capture(capture) if r.direction == TO_BOARD)
+    assert written == b"".join(codec.frame(codec.encode_command(c)) for c in received)
+
+
+def test_frames_reach_the_board_paced_in_virtual_time():
+    """The board sees at least pacing_s between frames (exact in virtual time: the board reads
+    each frame at the moment it was written)."""
+    clock = VirtualClock()
+    with clock, clock.participant():
+        board = SimulatedBoard(SimBoardConfig(seed=3), clock=clock).start()
+        try:
+            with MBase.open(board.port, FAST, clock=clock):
+                pass
+            clock.settle()
+            received = board.received()
+        finally:
+            board.stop()
+    assert [r.command for r in received] == [*SESSION, Stop(), CloseController()]
+    gaps = [b.stamp_s - a.stamp_s for a, b in itertools.pairwise(received)]
+    assert min(gaps) >= FAST.pacing_s - 1e-9
 
 
 def test_open_reads_state_in_si(board):
@@ -130,8 +159,7 @@ def test_drive_one_metre_and_turn_ninety_degrees(board):
     with MBase.open(board.port, cfg) as base:
         # 1 m: accelerate at 1 m/s^2 to 0.5 m/s (0.125 m), cruise, stop near 1 m
         drive_for(base, 0.5, 0.0, 2.05)
-        wait_until(lambda: not board.moving, 2.0)
-        base.wait_for_report(0.5)
+        wait_until(lambda: at_rest(base), 5.0, what="a report of the robot at rest")
         odo, true = base.odometry(), board.true_pose()
         assert 0.9 < true.x_m < 1.15
         # odometry agrees with the truth within the simulated slip, drift and 1 mm rounding
@@ -139,8 +167,7 @@ def test_drive_one_metre_and_turn_ninety_degrees(board):
         assert odo.y_m == pytest.approx(true.y_m, abs=0.02)
         yaw0 = true.yaw_rad
         drive_for(base, 0.0, math.radians(45), 2.0)
-        wait_until(lambda: not board.moving, 2.0)
-        base.wait_for_report(0.5)
+        wait_until(lambda: at_rest(base), 5.0, what="a report of the robot at rest")
         odo, true = base.odometry(), board.true_pose()
         turned = math.degrees(true.yaw_rad - yaw0)
         assert 80 < turned < 100
@@ -153,8 +180,8 @@ def test_velocity_is_clamped_to_the_limits(board):
     cfg = replace(FAST, max_speed_m_s=0.3, max_turn_rad_s=math.radians(30))
     with MBase.open(board.port, cfg) as base:
         assert base.set_velocity(2.0, -5.0) == pytest.approx((0.3, -math.radians(30)))
-        wait_until(lambda: RotVel(-30) in [r.command for r in board.received()], 1.0)
-        assert TransVel(300) in [r.command for r in board.received()]
+        wait_until(lambda: RotVel(-30) in commands(board), 5.0, what="RotVel(-30) arrived")
+        assert TransVel(300) in commands(board)  # it went out first, on the same line
         base.stop()
 
 
@@ -163,17 +190,22 @@ def test_non_finite_velocity_is_refused(board):
         base.set_velocity(math.nan, 0.0)
 
 
+def stops_after(board: SimulatedBoard, t_s: float) -> list:
+    """The STOP commands the board received after monotonic time ``t_s``."""
+    return [r for r in board.received() if isinstance(r.command, Stop) and r.stamp_s > t_s]
+
+
 def test_watchdog_stops_when_the_caller_goes_silent(board):
     with MBase.open(board.port, FAST) as base:
         base.set_velocity(0.3, 0.0)
         last_call = time.monotonic()
-        wait_until(lambda: board.moving, 1.0)
-        wait_until(lambda: base.stats().command_timeouts == 1, 1.0)
-        stops = [
-            r for r in board.received() if isinstance(r.command, Stop) and r.stamp_s > last_call
-        ]
-        assert stops and stops[0].stamp_s - last_call <= 0.6
-        wait_until(lambda: not board.moving, 1.0)
+        wait_until(lambda: board.moving, 5.0, what="the board moving")
+        # the driver counts the timeout, then its STOP crosses the pty: wait for the board
+        wait_until(lambda: stops_after(board, last_call), 5.0, what="the watchdog's STOP")
+        assert base.stats().command_timeouts == 1
+        # timed where it matters: the STOP's arrival at the board, after the caller's last call
+        assert stops_after(board, last_call)[0].stamp_s - last_call <= 0.6
+        wait_until(lambda: not board.moving, 5.0, what="the board at rest")
 
 
 def test_watchdog_stops_when_the_board_goes_silent(board):
@@ -194,20 +226,25 @@ def test_watchdog_stops_when_the_board_goes_silent(board):
         t = threading.Thread(target=caller, name="test-caller")
         t.start()
         try:
-            wait_until(lambda: base.stats().report_timeouts >= 1, 1.5)
-            stops = [
-                r
-                for r in board.received()
-                if isinstance(r.command, Stop) and r.stamp_s > silent_since
-            ]
-            assert stops and stops[0].stamp_s - silent_since <= 0.6
-            assert not base.link_up
+            wait_until(lambda: stops_after(board, silent_since), 5.0, what="the watchdog's STOP")
+            assert base.stats().report_timeouts == 1
+            assert stops_after(board, silent_since)[0].stamp_s - silent_since <= 0.6
+            # after the STOP's slot the link is dropped, to reconnect
+            wait_until(lambda: not base.link_up, 5.0, what="the link marked down")
         finally:
             keep_driving.set()
-            t.join(1.0)
+            t.join(5.0)
         board.set_faults(Faults())
-        wait_until(lambda: base.link_up, 5.0)
-        assert base.stats().reconnects == 1
+        # the reconnect is counted just after the link is marked up: wait for the count
+        wait_until(lambda: base.stats().reconnects >= 1, 10.0, what="a reconnect")
+        assert base.stats().reconnects == 1 and base.link_up
+
+
+def new_session(board: SimulatedBoard) -> list:
+    """The commands the board received since the last OPEN_CONTROLLER."""
+    received = commands(board)
+    opens = [i for i, c in enumerate(received) if c == OpenController()]
+    return received[opens[-1] :] if opens else []
 
 
 def test_reconnect_after_disconnect_and_stay_stopped(board):
@@ -215,57 +252,66 @@ def test_reconnect_after_disconnect_and_stay_stopped(board):
         drive_for(base, 0.2, 0.0, 0.3)
         base.set_velocity(0.2, 0.0)
         board.disconnect(0.8)
-        wait_until(lambda: not base.link_up, 1.0)
-        wait_until(lambda: base.link_up, 6.0)
-        assert base.stats().reconnects == 1
-        # the new session began with the protocol's start and a STOP, and nothing moved since
-        after = names(board.received())
-        assert after[-12:][:2] == ["OpenController", "Stop"]
-        time.sleep(0.4)
+        wait_until(lambda: not base.link_up, 5.0, what="the link marked down")
+        wait_until(lambda: base.stats().reconnects >= 1, 10.0, what="a reconnect")
+        assert base.stats().reconnects == 1 and base.link_up
+        # the new session is the protocol's start, with its STOP; it crosses the pty a moment
+        # after the driver has written it
+        wait_until(lambda: len(new_session(board)) >= len(SESSION), 5.0, what="the session")
+        assert new_session(board)[: len(SESSION)] == SESSION
+        time.sleep(0.4)  # the caller says nothing for 0.4 s: the base must stay stopped
         assert not board.moving
-        assert isinstance(board.received()[-1].command, Stop | SetAnalog)
+        assert not [c for c in new_session(board) if isinstance(c, TransVel | RotVel)]
         drive_for(base, 0.2, 0.0, 0.3)
-        assert any(
-            isinstance(r.command, TransVel) and r.command.value == 200
-            for r in board.received()[-10:]
-        )
+        wait_until(lambda: TransVel(200) in new_session(board), 5.0, what="TransVel(200)")
+
+
+def after_drive(board: SimulatedBoard, since: int) -> list:
+    """What the board received after the first TransVel(400) from the ``since``-th command."""
+    received = commands(board, since)
+    return received[received.index(TransVel(400)) + 1 :] if TransVel(400) in received else []
 
 
 def test_stop_one_millisecond_after_a_drive_command_reaches_the_board(board):
     with MBase.open(board.port, FAST) as base:
         for _ in range(20):
+            before = len(board.received())
             base.set_velocity(0.4, 0.2)
-            time.sleep(0.001)
+            wait_until(lambda n=before: TransVel(400) in commands(board, n), 5.0, what="TransVel")
+            time.sleep(0.001)  # the stimulus: a stop 1 ms after the drive command arrived
             base.stop()
-            time.sleep(0.03)
-            wait_until(lambda: isinstance(board.received()[-1].command, Stop), 0.5)
-        wait_until(lambda: not board.moving, 1.0)
+            # a STOP arrives after it, and after that STOP nothing but STOPs (refreshes)
+            wait_until(lambda n=before: Stop() in after_drive(board, n), 5.0, what="the STOP")
+            tail = after_drive(board, before)
+            assert not [c for c in tail[tail.index(Stop()) :] if c != Stop()]
+        wait_until(lambda: not board.moving, 5.0, what="the board at rest")
 
 
 def test_newest_command_wins_within_a_slot(board):
     with MBase.open(board.port, FAST) as base:
         before = len(board.received())
+        t0 = time.monotonic()
         for mm_s in range(100, 200, 10):
             base.set_velocity(mm_s / 1000, 0.0)
-
-        def newest_arrived() -> bool:
-            return any(
-                isinstance(r.command, TransVel) and r.command.value == 190
-                for r in board.received()[before:]
-            )
-
-        wait_until(newest_arrived, 1.0)  # a slot or two; more on a loaded machine
-        time.sleep(0.05)
-        trans = [
-            r.command.value for r in board.received()[before:] if isinstance(r.command, TransVel)
-        ]
-        assert trans[-1] == 190
-        assert len(trans) <= 3  # coalesced, not queued ten deep
+        calls_s = time.monotonic() - t0
+        wait_until(lambda: TransVel(190) in commands(board, before), 5.0, what="the newest")
+        trans = [c.value for c in commands(board, before) if isinstance(c, TransVel)]
+        older = trans[: trans.index(190)]
+        # coalesced, not queued ten deep: while the calls ran, the writer had one slot free
+        # and then one per pacing_s (timed by the caller, whom the writer cannot outrun)
+        assert len(older) <= 1 + int(calls_s / (FAST.pacing_s - EPS_S))
+        assert older == sorted(older) and all(v < 190 for v in older)
+        assert set(trans[trans.index(190) :]) == {190}  # and nothing older after it
         base.stop()
 
 
 def test_keeps_working_with_one_percent_of_bytes_corrupted(board):
-    with MBase.open(board.port, FAST) as base:
+    # 1 % of the bytes flipped loses a 24-byte motor frame 21 % of the time; at 10 reports/s,
+    # four lost in a row leave a 0.5 s gap (the default report timeout) in about 4 % of
+    # 3-second runs, five in 1 %, and the watchdog then rightly reconnects. Tested here: the
+    # decoder and the session survive the corruption, so the report watchdog gets 2 s (19
+    # frames lost in a row: never).
+    with MBase.open(board.port, replace(FAST, report_timeout_s=2.0)) as base:
         board.set_faults(Faults(flip_prob=0.01))
         start = base.stats()
         end = time.monotonic() + 3.0
@@ -279,7 +325,7 @@ def test_keeps_working_with_one_percent_of_bytes_corrupted(board):
         assert stats.bad_checksum + stats.bad_length > start.bad_checksum + start.bad_length
         assert stats.skipped_bytes > start.skipped_bytes
         board.set_faults(Faults())
-        wait_until(lambda: not board.moving, 2.0)
+        wait_until(lambda: not board.moving, 5.0, what="the board at rest")  # STOP, or its refresh
         assert board.true_pose().x_m > 0.3
 
 
@@ -288,13 +334,15 @@ def test_subscribers_get_reports_and_a_failing_one_is_contained(board):
     with MBase.open(board.port, FAST) as base:
         unsubscribe = base.subscribe(lambda t, r: got.append((t, r)))
         base.subscribe(lambda t, r: 1 / 0)
-        wait_until(lambda: len(got) >= 3, 2.0)
+        wait_until(lambda: len(got) >= 3, 5.0, what="three reports")
         unsubscribe()
         n = len(got)
-        time.sleep(0.25)
+        errors = base.stats().callback_errors
+        # two more reports handled (the failing subscriber still counts them) ...
+        wait_until(lambda: base.stats().callback_errors >= errors + 2, 5.0, what="2 reports")
+        # ... and the unsubscribed one got at most the report being handled as it left
         assert len(got) <= n + 1
-        assert base.stats().callback_errors >= 3
-        assert base.wait_for_report(1.0)  # the reader thread is still alive
+        assert base.wait_for_report(5.0)  # the reader thread is still alive
 
 
 def test_ir_obstacle_from_the_world(tmp_path):
@@ -303,10 +351,10 @@ def test_ir_obstacle_from_the_world(tmp_path):
         return IrReading((1800 if near else 300, 300, 300), (1 if near else 0, 0))
 
     with SimulatedBoard(ir_source=world) as b, MBase.open(b.port, FAST) as base:
-        wait_until(lambda: base.ir() is not None, 1.0)
+        wait_until(lambda: base.ir() is not None, 5.0, what="an IR report")
         assert not base.ir().obstacle
         drive_for(base, 0.3, 0.0, 0.6)
-        wait_until(lambda: base.ir().obstacle, 2.0)
+        wait_until(lambda: base.ir().obstacle, 5.0, what="an obstacle")
         assert base.ir().analog_obstacle == (True, False, False)
         assert base.ir().digital_obstacle == (True, False)
 
@@ -315,17 +363,23 @@ def test_sim_url_starts_an_in_process_board():
     with MBase.open("sim://", FAST) as base:
         assert base.simulated_board is not None
         drive_for(base, 0.2, 0.0, 0.4)
-        wait_until(lambda: base.odometry().x_m > 0.01, 2.0)
+        wait_until(lambda: base.odometry().x_m > 0.01, 5.0, what="odometry > 1 cm")
 
 
 def test_wheel_order_and_yaw_sign_are_configuration(board):
     cfg = replace(FAST, wheels_swapped=True, yaw_rate_sign=-1)
     with MBase.open(board.port, cfg) as base:
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
-            base.set_velocity(0.0, math.radians(40))  # counter-clockwise: right wheel forward
-            time.sleep(0.05)
-        w = base.wheel_speeds()
+        seen = []
+
+        def turning() -> bool:
+            w = base.wheel_speeds()
+            if w is not None and w.left_m_s != 0.0 and w.right_m_s != 0.0:
+                seen.append(w)
+            return len(seen) >= 3  # a few reports into the turn
+
+        # counter-clockwise: right wheel forward
+        drive_until(base, 0.0, math.radians(40), turning, 5.0)
+        w = seen[-1]
         # swapped: the wire's left field (backwards) is read as the right wheel
         assert w.right_m_s < 0 < w.left_m_s
         # yaw rate = -1 * (right - left) / wheelbase: positive again
@@ -528,7 +582,7 @@ def any_port():
 
 def test_any_base_session_reports_and_battery(any_port):
     with MBase.open(any_port, BaseConfig()) as base:
-        assert base.wait_for_report(2.0) and base.link_up
+        assert base.wait_for_report(5.0) and base.link_up
         assert 9.0 < base.battery().volts < 15.0
         stats = base.stats()
         assert stats.frames_received >= 1 and stats.frames_sent >= 12
@@ -536,20 +590,20 @@ def test_any_base_session_reports_and_battery(any_port):
 
 def test_any_base_drives_a_little_and_stops(any_port):
     with MBase.open(any_port, BaseConfig(max_speed_m_s=0.15)) as base:
-        base.wait_for_report(2.0)
+        assert base.wait_for_report(5.0)
         x0 = base.odometry().x_m
         drive_for(base, 0.1, 0.0, 0.8)
-        wait_until(lambda: base.wheel_speeds().speed_m_s == 0.0, 2.0, 0.02)
+        wait_until(lambda: at_rest(base), 5.0, 0.02, what="a report of the robot at rest")
         assert base.odometry().x_m - x0 > 0.01
 
 
 def test_any_base_watchdog_stops_a_silent_caller(any_port):
     with MBase.open(any_port, BaseConfig(max_speed_m_s=0.15)) as base:
-        base.wait_for_report(2.0)
+        assert base.wait_for_report(5.0)
         base.set_velocity(0.1, 0.0)
-        wait_until(lambda: base.wheel_speeds().speed_m_s > 0.0, 2.0, 0.02)
-        wait_until(lambda: base.stats().command_timeouts == 1, 1.0)
-        wait_until(lambda: base.wheel_speeds().speed_m_s == 0.0, 2.0, 0.02)
+        wait_until(lambda: base.wheel_speeds().speed_m_s > 0.0, 5.0, 0.02, what="moving")
+        wait_until(lambda: base.stats().command_timeouts == 1, 5.0, what="the watchdog")
+        wait_until(lambda: at_rest(base), 5.0, 0.02, what="a report of the robot at rest")
 
 
 def test_loop_url_opens_and_times_out_without_a_board():
@@ -590,11 +644,8 @@ def test_socket_url_reaches_a_board_behind_a_tcp_bridge(board):
     try:
         with MBase.open(f"socket://{host}:{tcp_port}", FAST) as base:
             drive_for(base, 0.2, 0.0, 0.5)
-            wait_until(lambda: base.odometry().x_m > 0.01, 2.0)
-        assert [type(r.command).__name__ for r in board.received()][:2] == [
-            "OpenController",
-            "Stop",
-        ]
+            wait_until(lambda: base.odometry().x_m > 0.01, 5.0, what="odometry > 1 cm")
+        assert commands(board)[:2] == [OpenController(), Stop()]
     finally:
         done.set()
         t.join(2)
