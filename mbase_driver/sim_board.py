@@ -409,7 +409,9 @@ class SimulatedBoard:
     def _flush(self, now: float) -> None:
         if self._pty is None:
             return
-        while self._out and self._out[0][0] <= now:
+        # with the clock's slack: a delayed report is due at now + delay_s, off the virtual
+        # clock's microsecond grid, and the board wakes at the grid point just before it
+        while self._out and self._out[0][0] <= now + EPS_S:
             _, data = self._out.popleft()
             try:
                 self._clock.sent(os.write(self._pty.master, data), TO_HOST)

@@ -4,14 +4,20 @@ import itertools
 import math
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 import serial
+from waiting import wait_until
 
 from mbase_driver import codec
+from mbase_driver.capture import TO_HOST
+from mbase_driver.clock import VirtualClock
 from mbase_driver.codec import (
     BATTERY_V_PER_COUNT,
+    AnalogReport,
+    DecoderStats,
     EnableMotors,
     FrameDecoder,
     MotorReport,
@@ -22,7 +28,6 @@ from mbase_driver.codec import (
     Stop,
     TransVel,
 )
-from mbase_driver.clock import VirtualClock
 from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import BaseConfigError
 from mbase_driver.sim_board import Faults, SimulatedBoard
@@ -139,6 +144,7 @@ def test_sim_config_rejects_bad_values():
 
 
 def collect(port: serial.Serial, seconds: float) -> list:
+    """The reports that arrive in ``seconds`` (a window of observation, not a wait)."""
     decoder = FrameDecoder()
     end = time.monotonic() + seconds
     out = []
@@ -147,10 +153,35 @@ def collect(port: serial.Serial, seconds: float) -> list:
     return out
 
 
+def collect_until(port: serial.Serial, done: Callable[[list], bool], timeout_s: float) -> list:
+    """The reports that arrive until ``done(reports)`` holds; fails the test at the timeout."""
+    decoder = FrameDecoder()
+    out: list = []
+
+    def arrived() -> bool:
+        out.extend(codec.decode_report(p) for p in decoder.feed(port.read(512)))
+        return done(out)
+
+    wait_until(arrived, timeout_s, step_s=0.0, what="the reports waited for")
+    return out
+
+
+def drain(port: serial.Serial, quiet_s: float = 0.1, timeout_s: float = 5.0) -> None:
+    """Read until nothing has arrived for ``quiet_s``: what was on the line has come."""
+    last = [time.monotonic()]
+
+    def quiet() -> bool:
+        if port.read(512):
+            last[0] = time.monotonic()
+        return time.monotonic() - last[0] >= quiet_s
+
+    wait_until(quiet, timeout_s, step_s=0.0, what=f"{quiet_s} s without bytes")
+
+
 def send(port: serial.Serial, *commands) -> None:
     for c in commands:
         port.write(codec.frame(codec.encode_command(c)))
-        time.sleep(0.016)
+        time.sleep(0.016)  # the driver's pacing: the board's buffer is small
 
 
 def test_reports_at_the_configured_rate_before_any_session():
@@ -168,15 +199,14 @@ def test_board_moves_only_after_set_trans_accel_and_reports_ir():
     with SimulatedBoard() as board:
         port = serial.Serial(board.port, 115200, timeout=0.02)
         send(port, EnableMotors(1), TransVel(300))
-        time.sleep(0.3)
+        wait_until(lambda: len(board.received()) == 2, 5.0, what="both commands received")
+        time.sleep(0.3)  # the stimulus: 0.3 s with a speed commanded but no acceleration
         assert not board.moving
         send(port, SetTransAccel(500), TransVel(300), SetAnalog(1))
-        reports = collect(port, 0.6)
-        assert board.moving
-        assert any(isinstance(r, codec.AnalogReport) for r in reports)
+        wait_until(lambda: board.moving, 5.0, what="the board moving")
+        collect_until(port, lambda rs: any(isinstance(r, AnalogReport) for r in rs), 5.0)
         send(port, Stop())
-        time.sleep(0.4)
-        assert not board.moving
+        wait_until(lambda: not board.moving, 5.0, what="the board at rest")
         port.close()
 
 
@@ -184,8 +214,14 @@ def test_set_odom_and_whole_degree_heading():
     with SimulatedBoard() as board:
         port = serial.Serial(board.port, 115200, timeout=0.02)
         send(port, SetOdom(1234, -567, 45))
-        motors = [r for r in collect(port, 0.35) if isinstance(r, MotorReport)]
-        assert (motors[-1].x_mm, motors[-1].y_mm, motors[-1].heading_deg) == (1234, -567, 45)
+
+        def set_odom_reported(reports: list) -> bool:
+            return any(
+                isinstance(r, MotorReport) and (r.x_mm, r.y_mm, r.heading_deg) == (1234, -567, 45)
+                for r in reports
+            )
+
+        collect_until(port, set_odom_reported, 5.0)
         port.close()
 
 
@@ -200,8 +236,7 @@ def test_faults_corrupt_bytes_and_silence():
         assert decoder.stats.bad_checksum + decoder.stats.bad_length > 0
         assert decoder.stats.frames > 0
         board.set_faults(Faults(silent=True))
-        time.sleep(0.1)
-        port.reset_input_buffer()
+        drain(port)  # reports written before the board fell silent are still on the line
         assert collect(port, 0.3) == []
         board.set_faults(Faults(drop_prob=1.0))
         assert collect(port, 0.3) == []
@@ -213,7 +248,7 @@ def test_deaf_board_ignores_commands():
         port = serial.Serial(board.port, 115200, timeout=0.02)
         board.set_faults(Faults(deaf=True))
         send(port, SetTransAccel(500), EnableMotors(1), TransVel(300))
-        time.sleep(0.2)
+        time.sleep(0.2)  # a window of observation: nothing may be obeyed in it
         assert board.received() == []
         port.close()
 
@@ -225,8 +260,8 @@ def test_bad_commands_are_counted_not_obeyed():
         bad = bytearray(codec.frame(codec.encode_command(RotVel(30))))
         bad[-1] ^= 1
         port.write(bytes(bad))
-        time.sleep(0.2)
-        assert board.bad_commands == 2 and board.received() == []
+        wait_until(lambda: board.bad_commands == 2, 5.0, what="both bad frames counted")
+        assert board.received() == []
         port.close()
 
 
@@ -236,36 +271,66 @@ def test_disconnect_and_come_back_on_a_new_pty():
         port = serial.Serial(board.port, 115200, timeout=0.02)
         board.disconnect(0.3)
         assert not Path(board.port).exists()
-        with pytest.raises(serial.SerialException):
-            for _ in range(20):
+
+        def read_fails() -> bool:
+            try:
                 port.read(64)
-                time.sleep(0.02)
+            except serial.SerialException:
+                return True
+            return False
+
+        wait_until(read_fails, 5.0, what="a read failing on the closed pty")
         port.close()
-        time.sleep(0.4)
-        assert Path(board.port).exists()
+        wait_until(lambda: Path(board.port).exists(), 5.0, what="the board back on a new pty")
         second = os.path.realpath(board.port)
         port = serial.Serial(board.port, 115200, timeout=0.02)
-        assert [r for r in collect(port, 0.3) if isinstance(r, MotorReport)]
+        collect_until(port, lambda rs: any(isinstance(r, MotorReport) for r in rs), 5.0)
         port.close()
     assert first.startswith("/dev/pts/") and second.startswith("/dev/pts/")
 
 
+def read_in_virtual_time(
+    clock: VirtualClock, port: serial.Serial, seconds: float
+) -> tuple[list[tuple[float, bytes]], DecoderStats]:
+    """(virtual arrival time, payload) of every frame that arrives in ``seconds`` of virtual
+    time, and the decoder's counts. The caller takes part in the clock; like the driver, it
+    accounts for the bytes it takes off the line, so each frame is stamped at the virtual
+    moment the board wrote it, however late the scheduler runs this thread."""
+    decoder = FrameDecoder()
+    end = clock.now() + seconds
+    out = []
+    while clock.now() < end:
+        if clock.wait_readable([port.fd], end - clock.now()):
+            data = port.read(4096)
+            out += [(clock.now(), p) for p in decoder.feed(data)]
+            clock.received(len(data), TO_HOST)
+    return out, decoder.stats
+
+
 def test_delayed_bytes_arrive_late_but_whole():
-    with SimulatedBoard(SimBoardConfig(report_rate_hz=20)) as board:
-        port = serial.Serial(board.port, 115200, timeout=0.005)
-        collect(port, 0.2)
-        board.set_faults(Faults(delay_s=0.3))
-        t0 = time.monotonic()
-        decoder = FrameDecoder()
-        arrivals = []
-        while time.monotonic() - t0 < 1.0:
-            arrivals += [time.monotonic()] * len(decoder.feed(port.read(256)))
-        port.close()
-    # nothing for 0.3 s (plus up to one report period), then one report every 50 ms, whole
-    assert 0.3 <= arrivals[0] - t0 < 0.3 + 0.05 + 0.02
+    # in virtual time: the delay is the board's, not the scheduler's (exact on a loaded machine)
+    clock = VirtualClock()
+    with clock, clock.participant():
+        board = SimulatedBoard(SimBoardConfig(report_rate_hz=20), clock=clock).start()
+        try:
+            port = serial.Serial(board.port, 115200, timeout=0)
+            # reports at 0.05, 0.1, ...: the fault comes between two of them, at 0.225 (at a
+            # report's moment, which of the two happens first would be up to the scheduler)
+            read_in_virtual_time(clock, port, 0.225)
+            board.set_faults(Faults(delay_s=0.3))
+            t0 = clock.now()
+            frames, stats = read_in_virtual_time(clock, port, 1.0)
+            port.close()
+        finally:
+            board.stop()
+    arrivals = [t for t, _ in frames]
+    # nothing for 0.3 s (plus up to one report period), then one report every 50 ms, whole:
+    # the first is the report of 0.25, 0.3 s late
+    assert 0.3 <= arrivals[0] - t0 <= 0.3 + 0.05
+    assert arrivals[0] == pytest.approx(0.25 + 0.3)
     gaps = [b - a for a, b in itertools.pairwise(arrivals)]
-    assert max(gaps) < 0.08
-    assert decoder.stats.bad_checksum == 0 and decoder.stats.frames >= 10
+    assert gaps == pytest.approx([0.05] * len(gaps))
+    assert stats.bad_checksum == 0 and stats.frames >= 10 and clock.stalls == 0
 
 
 def test_stop_returns_at_once_while_the_caller_holds_virtual_time():
