@@ -1,3 +1,5 @@
+# Longer than STYLE.md's ~500 lines on purpose: one small frozen dataclass per opcode and report
+# (declarative, alike by design); the code that acts on them is short.
 """The mBase-MR5 wire format (PROTOCOL.md): frames, commands and reports, both ways. No I/O.
 
 A frame is ``FA FB LEN PAYLOAD[LEN] CHK`` with ``CHK = (LEN + sum(PAYLOAD)) mod 256``, at most

@@ -1,14 +1,16 @@
+# Longer than STYLE.md's ~500 lines on purpose: one class, whose three threads share one lock and
+# one session's state (link, motion, deadlines), which a split would hand across modules. What is
+# pure lives apart: outbox.py (what is sent), state.py (what a report means), link.py (ports).
 """The mBase-MR5 driver: session, paced and coalesced commands, host-side watchdogs, reconnects.
 
 Three named threads share one port:
 
 * ``mbase-reader`` owns reading: it feeds the frame decoder, keeps the latest state and calls
   subscribers (an exception in a subscriber is logged and counted, never lost or fatal).
-* ``mbase-writer`` owns writing: at most one frame per ``pacing_s`` slot. Session and setting
-  commands go out in order; motion is one slot holding the newest request, so a velocity is
-  replaced by a newer one before it is sent and a stop is never dropped (only a later command of
-  the caller replaces it). The current motion is resent every ``refresh_s``, so a frame lost on
-  the line is repaired, and a lost STOP too.
+* ``mbase-writer`` owns writing: at most one frame per ``pacing_s`` slot, taken from the
+  :class:`~mbase_driver.outbox.Outbox`: session and setting commands in order, and one motion
+  slot holding the newest request (a stop is never dropped; the current motion is resent every
+  ``refresh_s``, so a frame lost on the line is repaired, and a lost STOP too).
 * ``mbase-watchdog`` stops the base when the caller sends no velocity for
   ``command_timeout_s``, and when no report arrives for ``report_timeout_s``; then it marks the
   link down and reconnects with doubling back-off, running the session start again. After a
@@ -23,7 +25,6 @@ import logging
 import math
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
@@ -33,34 +34,28 @@ from mbase_driver import codec
 from mbase_driver.capture import TO_BOARD, TO_HOST, CaptureWriter
 from mbase_driver.clock import EPS_S, Clock
 from mbase_driver.codec import (
-    BATTERY_V_PER_COUNT,
-    IR_V_PER_COUNT,
-    WHEEL_MM_S_PER_RAW,
     AnalogReport,
     CloseController,
     Command,
-    EnableMotors,
     FrameDecoder,
     MotorReport,
-    OpenController,
     Report,
     RotVel,
-    SetAnalog,
-    SetDriftFactor,
-    SetPidD,
-    SetPidI,
-    SetPidP,
-    SetRobotWheel,
-    SetRobotWidth,
-    SetRotAccel,
-    SetTransAccel,
-    Stop,
     TransVel,
 )
 from mbase_driver.config import BaseConfig, SimBoardConfig
 from mbase_driver.errors import BaseTimeout, CodecError, CommandError, MBaseError, PortError
 from mbase_driver.link import PortServer, open_port, resolve_url
-from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
+from mbase_driver.outbox import Outbox, session_commands
+from mbase_driver.state import (
+    BatteryState,
+    IrState,
+    LinkStats,
+    Odometry,
+    WheelSpeeds,
+    ir_state,
+    motor_state,
+)
 
 __all__ = ["MBase", "ReportCallback"]
 
@@ -94,14 +89,10 @@ class MBase:
         self._port: serial.SerialBase | None = None
         self._decoder = FrameDecoder()
         self._capture = CaptureWriter(Path(config.capture)) if config.capture else None
-        self._queue: deque[Command] = deque()
-        self._motion: list[Command] = []
-        self._current_motion: tuple[Command, ...] = (Stop(),)
-        self._on_wire: dict[type, Command] = {}  # last velocity frames sent, none after a stop
+        self._outbox = Outbox(config.refresh_s)
         self._started = False
         self._moving = False
         self._last_sent_s = 0.0
-        self._last_motion_sent_s = 0.0
         self._last_command_s = self._clock.now()
         self._last_report_s = 0.0
         self._motor_event = threading.Event()
@@ -185,10 +176,9 @@ class MBase:
         with self._lock:
             already = self._closing
             if not already and self._link_up:
-                self._motion = [Stop()]
-                self._current_motion = (Stop(),)
+                self._outbox.stop()
                 self._moving = False
-                self._queue.append(CloseController())
+                self._outbox.put(CloseController())
                 self._clock.notify(self._wake)
         if not already and self._link_up:
             self._wait_sent(self._clock.now() + min(0.5, timeout_s))
@@ -249,23 +239,6 @@ class MBase:
 
     # --- session ---------------------------------------------------------------------------
 
-    def _session_commands(self) -> list[Command]:
-        c = self.config
-        return [
-            OpenController(),
-            Stop(),
-            SetTransAccel(round(c.trans_accel_m_s2 * 1000)),
-            SetRotAccel(round(math.degrees(c.rot_accel_rad_s2))),
-            SetDriftFactor(c.drift_factor),
-            SetRobotWidth(round(c.wheelbase_m * 1000)),
-            SetRobotWheel(round(c.wheel_diameter_m * 1000)),
-            SetPidP(c.pid_p),
-            SetPidD(c.pid_d),
-            SetPidI(c.pid_i),
-            EnableMotors(1),
-            SetAnalog(1),
-        ]
-
     def _session_start(self) -> None:
         """Open the port, wait for a motor report, send the session commands."""
         port = open_port(self._port_url, self.config.baud)
@@ -292,10 +265,7 @@ class MBase:
             )
         now = self._clock.now()
         with self._lock:
-            self._queue.extend(self._session_commands())
-            self._on_wire.clear()
-            self._motion = []
-            self._current_motion = (Stop(),)
+            self._outbox.restart(session_commands(self.config))
             self._moving = False
             self._last_command_s = now
             self._last_report_s = now
@@ -312,7 +282,7 @@ class MBase:
     def _wait_sent(self, deadline: float) -> bool:
         """Wait until the writer has sent everything queued; False at the deadline."""
         with self._lock:
-            while self._queue or self._motion:
+            while self._outbox.pending:
                 left = deadline - self._clock.now()
                 if left <= 0 or self._port is None or self._closing:
                     return False
@@ -346,11 +316,8 @@ class MBase:
             self._last_command_s = self._clock.now()
             if self._forced_stop:  # the board went silent: its STOP goes out, then a reconnect
                 return 0.0, 0.0
-            self._current_motion = motion
+            self._outbox.move(motion)  # newest wins, a pending stop included
             self._moving = mm_s != 0 or deg_s != 0
-            # newest wins: replace whatever motion is pending (a pending stop included) with
-            # the frames the board has not got yet
-            self._motion = [m for m in motion if self._on_wire.get(type(m)) != m]
             self._clock.notify(self._wake)
         return mm_s / 1000, math.radians(deg_s)
 
@@ -361,16 +328,15 @@ class MBase:
 
     def _stop_locked(self) -> None:
         self._last_command_s = self._clock.now()
-        self._current_motion = (Stop(),)
+        self._outbox.stop()
         self._moving = False
-        self._motion = [Stop()]
         self._clock.notify(self._wake)
 
     def send(self, command: Command) -> None:
         """Queue any other command (SET_ODOM, RESET_ORIGO, PID gains, ...), sent in order."""
         codec.encode_command(command)  # fail here, in the caller, on a bad value
         with self._lock:
-            self._queue.append(command)
+            self._outbox.put(command)
             self._clock.notify(self._wake)
 
     # --- state -----------------------------------------------------------------------------
@@ -440,8 +406,7 @@ class MBase:
             was_up = self._link_up
             self._link_up = False
             self._close_port()
-            self._queue.clear()
-            self._motion = []
+            self._outbox.drop()
             self._next_attempt_s = self._clock.now() + self._backoff_s
             self._clock.notify(self._wake)
         if was_up:
@@ -477,32 +442,12 @@ class MBase:
             self._counts["unknown_reports"] += 1
             log.debug("ignored frame: %s", err)
             return
-        c = self.config
         if isinstance(report, MotorReport):
-            left = report.left_raw * WHEEL_MM_S_PER_RAW / 1000
-            right = report.right_raw * WHEEL_MM_S_PER_RAW / 1000
-            if c.wheels_swapped:
-                left, right = right, left
-            yaw = math.radians(report.heading_deg)
-            self._odometry = Odometry(
-                now,
-                report.x_mm / 1000,
-                report.y_mm / 1000,
-                math.atan2(math.sin(yaw), math.cos(yaw)),
-            )
-            self._wheels = WheelSpeeds(
-                now, left, right, c.yaw_rate_sign * (right - left) / c.wheelbase_m
-            )
-            self._battery = BatteryState(now, report.battery_raw * BATTERY_V_PER_COUNT)
+            self._odometry, self._wheels, self._battery = motor_state(report, now, self.config)
             self._last_report_s = now
             self._motor_event.set()
         elif isinstance(report, AnalogReport):
-            self._ir = IrState(
-                now,
-                tuple(a * IR_V_PER_COUNT for a in report.analog_raw),
-                tuple(a > c.ir_obstacle_raw for a in report.analog_raw),
-                tuple(d != 0 for d in report.digital),
-            )
+            self._ir = ir_state(report, now, self.config)
         for callback in list(self._subscribers):
             try:
                 callback(now, report)
@@ -510,40 +455,26 @@ class MBase:
                 self._counts["callback_errors"] += 1
                 log.exception("report subscriber %r failed", callback)
 
-    def _next_frame(self, now: float) -> Command | None:
-        """What the writer sends in this slot (called with the lock held)."""
-        if self._motion and isinstance(self._motion[0], Stop):
-            return self._motion.pop(0)
-        if self._queue:
-            return self._queue.popleft()
-        if self._motion:
-            return self._motion.pop(0)
-        if self._link_up and now - self._last_motion_sent_s >= self.config.refresh_s - EPS_S:
-            self._motion = list(self._current_motion)
-            return self._motion.pop(0)
-        return None
-
     def _write_loop(self) -> None:
         pacing = self.config.pacing_s
         while True:
             with self._lock:
                 while True:
-                    if self._closing and not (self._queue or self._motion):
+                    if self._closing and not self._outbox.pending:
                         return
                     now = self._clock.now()
                     slot = self._last_sent_s + pacing
                     port = self._port
                     if port is not None and now >= slot - EPS_S:
-                        command = self._next_frame(now)
+                        command = self._outbox.next_frame(now, refresh=self._link_up)
                         if command is not None:
                             break
-                        wait = self._last_motion_sent_s + self.config.refresh_s - now
+                        wait = self._outbox.refresh_due_s - now
                     else:
                         wait = slot - now if port is not None else 0.05
                     self._clock.wait(self._wake, max(0.0005, min(wait, 0.05)))
                     if self._closing and port is None:
                         return
-                is_motion = isinstance(command, TransVel | RotVel | Stop)
             data = codec.frame(codec.encode_command(command))
             try:
                 port.write(data)
@@ -556,12 +487,7 @@ class MBase:
                 self._capture.write(TO_BOARD, data)
             with self._lock:
                 self._last_sent_s = sent
-                if is_motion:
-                    self._last_motion_sent_s = sent
-                    if isinstance(command, Stop):
-                        self._on_wire.clear()
-                    else:
-                        self._on_wire[type(command)] = command
+                self._outbox.sent(command, sent)
                 self._counts["frames_sent"] += 1
                 self._counts["bytes_sent"] += len(data)
                 self._clock.notify(self._wake)
