@@ -2,19 +2,17 @@
 
 Set MAILBOT_TEST_PORT=/dev/ttyUSB0 to run the session and status tests against a real robot
 (the base must be on blocks or free to move a few centimetres); without it they use sim://.
+Ports opened by URL, and ports that cannot be opened: tests/test_link.py.
 """
 
 import itertools
 import math
 import os
-import pty
-import shutil
 import subprocess
 import sys
 import threading
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 from waiting import wait_until
@@ -22,18 +20,16 @@ from waiting import wait_until
 from mbase_driver import (
     BaseConfig,
     BaseConfigError,
-    BaseTimeout,
     CommandError,
     Faults,
     IrReading,
     MBase,
-    PortError,
     SimBoardConfig,
     SimulatedBoard,
     codec,
 )
 from mbase_driver.capture import TO_BOARD, read_capture
-from mbase_driver.clock import EPS_S, Clock, VirtualClock
+from mbase_driver.clock import EPS_S, VirtualClock
 from mbase_driver.codec import (
     CloseController,
     EnableMotors,
@@ -51,7 +47,6 @@ from mbase_driver.codec import (
     Stop,
     TransVel,
 )
-from mbase_driver.link import URL_HANDLERS, known_schemes, open_port, resolve_url
 
 REAL_PORT = os.environ.get("MAILBOT_TEST_PORT")
 FAST = BaseConfig(open_timeout_s=2.0)
@@ -359,13 +354,6 @@ def test_ir_obstacle_from_the_world(tmp_path):
         assert base.ir().digital_obstacle == (True, False)
 
 
-def test_sim_url_starts_an_in_process_board():
-    with MBase.open("sim://", FAST) as base:
-        assert base.simulated_board is not None
-        drive_for(base, 0.2, 0.0, 0.4)
-        wait_until(lambda: base.odometry().x_m > 0.01, 5.0, what="odometry > 1 cm")
-
-
 def test_wheel_order_and_yaw_sign_are_configuration(board):
     cfg = replace(FAST, wheels_swapped=True, yaw_rate_sign=-1)
     with MBase.open(board.port, cfg) as base:
@@ -433,124 +421,6 @@ def test_resolving_devices_and_pyserial_urls_does_not_import_the_simulator():
     assert "mbase_driver.link" in loaded and "mbase_driver.sim_board" not in loaded
 
 
-# --- URLs: a table of schemes served in this process, the rest opened by pyserial -----------
-
-
-@pytest.mark.parametrize("url", ["sim://", "sim://any/thing"])
-def test_a_sim_url_resolves_to_a_started_board(url):
-    endpoint = resolve_url(url, Clock(), SimBoardConfig(report_rate_hz=20))
-    try:
-        assert isinstance(endpoint.server, SimulatedBoard)
-        assert endpoint.server.cfg.report_rate_hz == 20
-        assert endpoint.port_url == endpoint.server.port and Path(endpoint.port_url).exists()
-    finally:
-        endpoint.server.stop()
-    assert not Path(endpoint.port_url).exists()
-
-
-def test_a_scheme_in_the_table_is_opened_through_it(monkeypatch):
-    monkeypatch.setitem(URL_HANDLERS, "bench", ("mbase_driver.sim_board", "open_sim_url"))
-    with MBase.open("bench://", FAST) as base:
-        assert isinstance(base.simulated_board, SimulatedBoard) and base.link_up
-        board = base.simulated_board
-    assert not Path(board.port).exists()  # closing the driver stopped its board
-
-
-def test_an_unknown_scheme_names_the_known_ones():
-    with pytest.raises(PortError) as caught:
-        MBase.open("xyz://a", FAST)
-    message = str(caught.value)
-    assert message.startswith("xyz://a: cannot open the port (invalid URL, protocol 'xyz'")
-    assert all(f"{s}://" in message for s in ("sim", "loop", "socket", "rfc2217"))
-    assert known_schemes() == sorted(known_schemes()) and "sim" in known_schemes()
-
-
-def test_a_served_scheme_is_not_a_serial_port():
-    with pytest.raises(PortError, match=r"sim://: not a serial port .* resolve it first"):
-        open_port("sim://")
-
-
-# --- bad ports and devices: a clear error naming the port, within the timeout ------------
-
-
-def test_port_that_does_not_exist():
-    t0 = time.monotonic()
-    with pytest.raises(PortError, match="/dev/ttyNOPE0: no such port"):
-        MBase.open("/dev/ttyNOPE0", FAST)
-    assert time.monotonic() - t0 < 1.0
-
-
-def test_port_without_permission(tmp_path):
-    path = tmp_path / "tty"
-    path.write_bytes(b"")
-    path.chmod(0o000)
-    if os.geteuid() != 0:
-        with pytest.raises(PortError, match="permission denied"):
-            MBase.open(str(path), FAST)
-        return
-    # root opens anything: run a child without the capabilities that override file modes
-    setpriv = shutil.which("setpriv")
-    if setpriv is None:
-        pytest.skip("running as root without setpriv to drop CAP_DAC_OVERRIDE")
-    code = (
-        "import sys; from mbase_driver import MBase, BaseConfig, PortError\n"
-        f"try: MBase.open({str(path)!r}, BaseConfig(open_timeout_s=0.5))\n"
-        "except PortError as e: print(e); sys.exit(3)\n"
-    )
-    done = subprocess.run(
-        [setpriv, "--bounding-set=-dac_override,-dac_read_search", sys.executable, "-c", code],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert done.returncode == 3, done.stderr
-    assert "permission denied" in done.stdout and str(path) in done.stdout
-
-
-def _pty_with(writer):
-    master, slave = pty.openpty()
-    path = os.ttyname(slave)
-    stop = threading.Event()
-
-    def feed():
-        while not stop.is_set():
-            writer(master)
-            time.sleep(0.01)
-
-    t = threading.Thread(target=feed, name="test-device", daemon=True)
-    t.start()
-    return path, stop, (master, slave)
-
-
-def test_device_that_sends_garbage():
-    rng = __import__("random").Random(1)
-    path, stop, fds = _pty_with(
-        lambda fd: os.write(fd, bytes(rng.randrange(256) for _ in range(32)))
-    )
-    try:
-        t0 = time.monotonic()
-        with pytest.raises(
-            BaseTimeout, match=rf"no mBase report on {path} within 0.5 s \(\d+ bytes"
-        ):
-            MBase.open(path, replace(FAST, open_timeout_s=0.5))
-        assert time.monotonic() - t0 < 1.5
-    finally:
-        stop.set()
-        for fd in fds:
-            os.close(fd)
-
-
-def test_device_that_sends_nothing():
-    path, stop, fds = _pty_with(lambda fd: None)
-    try:
-        with pytest.raises(BaseTimeout, match=r"within 0.5 s \(nothing arrived\)"):
-            MBase.open(path, replace(FAST, open_timeout_s=0.5))
-    finally:
-        stop.set()
-        for fd in fds:
-            os.close(fd)
-
-
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
@@ -604,49 +474,3 @@ def test_any_base_watchdog_stops_a_silent_caller(any_port):
         wait_until(lambda: base.wheel_speeds().speed_m_s > 0.0, 5.0, 0.02, what="moving")
         wait_until(lambda: base.stats().command_timeouts == 1, 5.0, what="the watchdog")
         wait_until(lambda: at_rest(base), 5.0, 0.02, what="a report of the robot at rest")
-
-
-def test_loop_url_opens_and_times_out_without_a_board():
-    with pytest.raises(BaseTimeout, match=r"no mBase report on loop:// within 0.3 s"):
-        MBase.open("loop://", replace(FAST, open_timeout_s=0.3))
-
-
-def test_socket_url_reaches_a_board_behind_a_tcp_bridge(board):
-    """socket://host:port, as ser2net would serve a robot's serial port over the network."""
-    import socket
-
-    import serial
-
-    server = socket.create_server(("127.0.0.1", 0))
-    host, tcp_port = server.getsockname()
-    done = threading.Event()
-
-    def bridge():
-        conn, _ = server.accept()
-        conn.settimeout(0.01)
-        line = serial.Serial(board.port, 115200, timeout=0.01)
-        while not done.is_set():
-            data = line.read(512)
-            if data:
-                conn.sendall(data)
-            try:
-                got = conn.recv(512)
-            except TimeoutError:
-                continue
-            if not got:
-                break
-            line.write(got)
-        line.close()
-        conn.close()
-
-    t = threading.Thread(target=bridge, name="test-tcp-bridge", daemon=True)
-    t.start()
-    try:
-        with MBase.open(f"socket://{host}:{tcp_port}", FAST) as base:
-            drive_for(base, 0.2, 0.0, 0.5)
-            wait_until(lambda: base.odometry().x_m > 0.01, 5.0, what="odometry > 1 cm")
-        assert commands(board)[:2] == [OpenController(), Stop()]
-    finally:
-        done.set()
-        t.join(2)
-        server.close()
