@@ -31,7 +31,20 @@ class Pose2D:
 
 
 def wrap_angle(a: float) -> float:
-    """Angle in (-pi, pi]."""
+    """The direction of ``a`` as an angle in [-pi, pi]: ``atan2(sin a, cos a)``.
+
+    Both ends occur: for a direction straight back, the sign follows the floating-point sign
+    of ``sin(a)``, so ``wrap_angle(math.pi) == math.pi`` and ``wrap_angle(-math.pi) ==
+    -math.pi``; and ``-0.0`` stays ``-0.0``. (:func:`navigation.geometry.wrap_angle` gives
+    (-pi, pi] instead.) Keep this arithmetic as it is: the simulated robot's poses, and with
+    them every simulated delivery, depend on it bit for bit.
+
+    Args:
+        a: an angle, radians (any finite value).
+
+    Returns:
+        The same direction, radians, in [-pi, pi].
+    """
     return math.atan2(math.sin(a), math.cos(a))
 
 

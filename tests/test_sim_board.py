@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 import serial
+from hypothesis import given
+from hypothesis import strategies as st
 from waiting import wait_until
 
 from mbase_driver import codec
@@ -31,7 +33,7 @@ from mbase_driver.codec import (
 from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import BaseConfigError
 from mbase_driver.sim_board import Faults, SimulatedBoard
-from mbase_driver.sim_kinematics import Kinematics, Pose2D
+from mbase_driver.sim_kinematics import Kinematics, Pose2D, wrap_angle
 
 EXACT = SimBoardConfig(wheel_scale_error=0.0, slip_sigma=0.0)
 
@@ -344,3 +346,20 @@ def test_stop_returns_at_once_while_the_caller_holds_virtual_time():
         stop_s = time.monotonic() - t0
     assert stop_s < 4.0  # without the wake-up, the join waits out its 5 s
     assert not Path(board.port).exists()
+
+
+def test_wrap_angle_by_hand():
+    assert wrap_angle(0.0) == 0.0 and math.copysign(1.0, wrap_angle(-0.0)) == -1.0
+    assert wrap_angle(math.pi) == math.pi
+    assert wrap_angle(-math.pi) == -math.pi  # both ends of [-pi, pi]: atan2's convention
+    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert wrap_angle(math.radians(370)) == pytest.approx(math.radians(10))
+    assert wrap_angle(-math.radians(190)) == pytest.approx(math.radians(170))
+
+
+@given(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False))
+def test_wrap_angle_is_in_range_and_the_same_direction(a):
+    w = wrap_angle(a)
+    assert -math.pi <= w <= math.pi
+    assert math.cos(w) == pytest.approx(math.cos(a), abs=1e-9)
+    assert math.sin(w) == pytest.approx(math.sin(a), abs=1e-9)
