@@ -13,7 +13,7 @@ import importlib
 import pkgutil
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NoReturn, Protocol
 
 import serial
 
@@ -118,7 +118,7 @@ def open_port(url: str, baud: int = 115200, read_timeout_s: float = 0.02) -> ser
         _raise_port_error(url, err)
 
 
-def _raise_port_error(url: str, err: Exception) -> None:
+def _raise_port_error(url: str, err: Exception) -> NoReturn:
     """Raise the PortError that says what to do about ``err``, from opening ``url``."""
     code = getattr(err, "errno", None)
     if code == errno.ENOENT or "No such file" in str(err):
