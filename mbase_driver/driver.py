@@ -346,16 +346,20 @@ class MBase:
         return self._odometry
 
     def wheel_speeds(self) -> WheelSpeeds | None:
+        """The latest wheel speeds and yaw rate, or None before the first report."""
         return self._wheels
 
     def battery(self) -> BatteryState | None:
+        """The latest battery voltage, or None before the first report."""
         return self._battery
 
     def ir(self) -> IrState | None:
+        """The latest IR readings, or None before the first analog report."""
         return self._ir
 
     @property
     def link_up(self) -> bool:
+        """A session is running: the board reports and the commands go out."""
         return self._link_up
 
     def wait_for_report(self, timeout_s: float) -> bool:
@@ -379,6 +383,7 @@ class MBase:
         return unsubscribe
 
     def stats(self) -> LinkStats:
+        """The link's counters since the driver was opened."""
         d = self._decoder.stats
         c = self._counts
         return LinkStats(
