@@ -230,6 +230,9 @@ reports = st.one_of(
 )
 
 
+# deadline=None: a loaded machine can take longer than hypothesis's 200 ms per example; these
+# properties are about values, not time
+@settings(deadline=None)
 @given(commands)
 def test_command_round_trip(command):
     wire = codec.frame(codec.encode_command(command))
@@ -238,11 +241,13 @@ def test_command_round_trip(command):
     assert codec.decode_command(FrameDecoder().feed(wire)[0]) == command
 
 
+@settings(deadline=None)
 @given(reports)
 def test_report_round_trip(report):
     assert codec.decode_report(codec.encode_report(report)) == report
 
 
+@settings(deadline=None)
 @given(st.lists(commands, min_size=1, max_size=20), st.data())
 def test_stream_in_random_chunks(command_list, data):
     wire = b"".join(codec.frame(codec.encode_command(c)) for c in command_list)
@@ -263,7 +268,7 @@ def _valid(payload: bytes) -> bool:
     return 1 <= len(payload) <= 196
 
 
-@settings(max_examples=300)
+@settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=600))
 def test_random_bytes_never_raise_nor_give_bad_frames(data):
     decoder = FrameDecoder()
@@ -277,7 +282,7 @@ def test_random_bytes_never_raise_nor_give_bad_frames(data):
     assert s.skipped_bytes + decoder.pending + sum(len(p) + 4 for p in out) >= len(data) - 1
 
 
-@settings(max_examples=300)
+@settings(max_examples=300, deadline=None)
 @given(st.lists(reports, min_size=1, max_size=8), st.data())
 def test_corrupted_stream_yields_only_true_frames(report_list, data):
     frames = [codec.frame(codec.encode_report(r)) for r in report_list]

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import serial
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from waiting import wait_until
 
@@ -357,6 +357,7 @@ def test_wrap_angle_by_hand():
     assert wrap_angle(-math.radians(190)) == pytest.approx(math.radians(170))
 
 
+@settings(deadline=None)  # a property of values: no time limit on a loaded machine
 @given(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False))
 def test_wrap_angle_is_in_range_and_the_same_direction(a):
     w = wrap_angle(a)
