@@ -1,14 +1,16 @@
+# Longer than STYLE.md's ~500 lines on purpose: one class, whose three threads share one lock and
+# one session's state (link, motion, deadlines), which a split would hand across modules. What is
+# pure lives apart: outbox.py (what is sent), state.py (what a report means), link.py (ports).
 """The mBase-MR5 driver: session, paced and coalesced commands, host-side watchdogs, reconnects.
 
 Three named threads share one port:
 
 * ``mbase-reader`` owns reading: it feeds the frame decoder, keeps the latest state and calls
   subscribers (an exception in a subscriber is logged and counted, never lost or fatal).
-* ``mbase-writer`` owns writing: at most one frame per ``pacing_s`` slot. Session and setting
-  commands go out in order; motion is one slot holding the newest request, so a velocity is
-  replaced by a newer one before it is sent and a stop is never dropped (only a later command of
-  the caller replaces it). The current motion is resent every ``refresh_s``, so a frame lost on
-  the line is repaired, and a lost STOP too.
+* ``mbase-writer`` owns writing: at most one frame per ``pacing_s`` slot, taken from the
+  :class:`~mbase_driver.outbox.Outbox`: session and setting commands in order, and one motion
+  slot holding the newest request (a stop is never dropped; the current motion is resent every
+  ``refresh_s``, so a frame lost on the line is repaired, and a lost STOP too).
 * ``mbase-watchdog`` stops the base when the caller sends no velocity for
   ``command_timeout_s``, and when no report arrives for ``report_timeout_s``; then it marks the
   link down and reconnects with doubling back-off, running the session start again. After a
@@ -23,9 +25,7 @@ import logging
 import math
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 
 import serial
@@ -37,29 +37,25 @@ from mbase_driver.codec import (
     AnalogReport,
     CloseController,
     Command,
-    EnableMotors,
     FrameDecoder,
     MotorReport,
-    OpenController,
     Report,
     RotVel,
-    SetAnalog,
-    SetDriftFactor,
-    SetPidD,
-    SetPidI,
-    SetPidP,
-    SetRobotWheel,
-    SetRobotWidth,
-    SetRotAccel,
-    SetTransAccel,
-    Stop,
     TransVel,
 )
 from mbase_driver.config import BaseConfig, SimBoardConfig
 from mbase_driver.errors import BaseTimeout, CodecError, CommandError, MBaseError, PortError
-from mbase_driver.link import open_port
-from mbase_driver.sim_board import BATTERY_V_PER_COUNT, IR_V_PER_COUNT, WHEEL_MM_S_PER_RAW
-from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
+from mbase_driver.link import PortServer, open_port, resolve_url
+from mbase_driver.outbox import Outbox, session_commands
+from mbase_driver.state import (
+    BatteryState,
+    IrState,
+    LinkStats,
+    Odometry,
+    WheelSpeeds,
+    ir_state,
+    motor_state,
+)
 
 __all__ = ["MBase", "ReportCallback"]
 
@@ -77,8 +73,8 @@ class MBase:
             base.set_velocity(0.2, 0.0)
             print(base.odometry())
 
-    ``sim://`` starts a simulated board in this process (see :mod:`mbase_driver.sim_board`);
-    its pty is opened like any device.
+    The URL is resolved by :func:`mbase_driver.link.resolve_url`: ``sim://`` starts a simulated
+    board in this process, whose pty is opened like any device.
     """
 
     def __init__(
@@ -87,20 +83,16 @@ class MBase:
         self.config = config
         self.url = url or config.port
         self._clock = clock or Clock()
-        self._sim = None
+        self._server: PortServer | None = None
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
         self._port: serial.SerialBase | None = None
         self._decoder = FrameDecoder()
         self._capture = CaptureWriter(Path(config.capture)) if config.capture else None
-        self._queue: deque[Command] = deque()
-        self._motion: list[Command] = []
-        self._current_motion: tuple[Command, ...] = (Stop(),)
-        self._on_wire: dict[type, Command] = {}  # last velocity frames sent, none after a stop
+        self._outbox = Outbox(config.refresh_s)
         self._started = False
         self._moving = False
         self._last_sent_s = 0.0
-        self._last_motion_sent_s = 0.0
         self._last_command_s = self._clock.now()
         self._last_report_s = 0.0
         self._motor_event = threading.Event()
@@ -142,23 +134,23 @@ class MBase:
     ) -> "MBase":
         """Open the port, run the session start, and start the threads.
 
-        ``clock`` is real time by default; a :class:`~mbase_driver.clock.VirtualClock` runs
-        the driver (and a ``sim://`` board) in virtual time.
+        Args:
+            url: a device path or port URL (see :mod:`mbase_driver.link`); ``config.port``
+                if None.
+            config: the driver's settings.
+            sim_config: the simulated board's settings, for ``sim://`` (ignored otherwise).
+            clock: real time by default; a :class:`~mbase_driver.clock.VirtualClock` runs
+                the driver (and a ``sim://`` board) in virtual time.
 
         Raises:
-            PortError: the port cannot be opened.
+            PortError: the port cannot be opened (or its URL scheme is unknown).
             BaseTimeout: no motor report within ``open_timeout_s`` (names the port).
         """
         base = cls(config, url, clock)
         try:
-            if base.url.startswith("sim://"):
-                from mbase_driver.sim_board import SimulatedBoard
-
-                board = SimulatedBoard(sim_config or SimBoardConfig(), clock=base._clock)
-                base._sim = board.start()
-                base._port_url = base._sim.port
-            else:
-                base._port_url = base.url
+            endpoint = resolve_url(base.url, base._clock, sim_config)
+            base._server = endpoint.server
+            base._port_url = endpoint.port_url
             base._start_threads()
             base._session_start()
         except BaseException:
@@ -167,9 +159,10 @@ class MBase:
         return base
 
     @property
-    def simulated_board(self):
-        """The in-process simulated board behind a ``sim://`` URL, else None."""
-        return self._sim
+    def simulated_board(self) -> PortServer | None:
+        """What serves the port in this process (the simulated board behind ``sim://``), else
+        None."""
+        return self._server
 
     def __enter__(self) -> "MBase":
         return self
@@ -183,10 +176,9 @@ class MBase:
         with self._lock:
             already = self._closing
             if not already and self._link_up:
-                self._motion = [Stop()]
-                self._current_motion = (Stop(),)
+                self._outbox.stop()
                 self._moving = False
-                self._queue.append(CloseController())
+                self._outbox.put(CloseController())
                 self._clock.notify(self._wake)
         if not already and self._link_up:
             self._wait_sent(self._clock.now() + min(0.5, timeout_s))
@@ -201,9 +193,9 @@ class MBase:
             self._close_port()
         if self._capture is not None:
             self._capture.close()
-        if self._sim is not None:
-            self._sim.stop(max(0.1, deadline - time.monotonic()))
-            self._sim = None
+        if self._server is not None:
+            self._server.stop(max(0.1, deadline - time.monotonic()))
+            self._server = None
         for t in self._threads:
             if t.is_alive():
                 log.warning("thread %s did not stop within %.1f s", t.name, timeout_s)
@@ -247,23 +239,6 @@ class MBase:
 
     # --- session ---------------------------------------------------------------------------
 
-    def _session_commands(self) -> list[Command]:
-        c = self.config
-        return [
-            OpenController(),
-            Stop(),
-            SetTransAccel(round(c.trans_accel_m_s2 * 1000)),
-            SetRotAccel(round(math.degrees(c.rot_accel_rad_s2))),
-            SetDriftFactor(c.drift_factor),
-            SetRobotWidth(round(c.wheelbase_m * 1000)),
-            SetRobotWheel(round(c.wheel_diameter_m * 1000)),
-            SetPidP(c.pid_p),
-            SetPidD(c.pid_d),
-            SetPidI(c.pid_i),
-            EnableMotors(1),
-            SetAnalog(1),
-        ]
-
     def _session_start(self) -> None:
         """Open the port, wait for a motor report, send the session commands."""
         port = open_port(self._port_url, self.config.baud)
@@ -290,10 +265,7 @@ class MBase:
             )
         now = self._clock.now()
         with self._lock:
-            self._queue.extend(self._session_commands())
-            self._on_wire.clear()
-            self._motion = []
-            self._current_motion = (Stop(),)
+            self._outbox.restart(session_commands(self.config))
             self._moving = False
             self._last_command_s = now
             self._last_report_s = now
@@ -310,7 +282,7 @@ class MBase:
     def _wait_sent(self, deadline: float) -> bool:
         """Wait until the writer has sent everything queued; False at the deadline."""
         with self._lock:
-            while self._queue or self._motion:
+            while self._outbox.pending:
                 left = deadline - self._clock.now()
                 if left <= 0 or self._port is None or self._closing:
                     return False
@@ -344,11 +316,8 @@ class MBase:
             self._last_command_s = self._clock.now()
             if self._forced_stop:  # the board went silent: its STOP goes out, then a reconnect
                 return 0.0, 0.0
-            self._current_motion = motion
+            self._outbox.move(motion)  # newest wins, a pending stop included
             self._moving = mm_s != 0 or deg_s != 0
-            # newest wins: replace whatever motion is pending (a pending stop included) with
-            # the frames the board has not got yet
-            self._motion = [m for m in motion if self._on_wire.get(type(m)) != m]
             self._clock.notify(self._wake)
         return mm_s / 1000, math.radians(deg_s)
 
@@ -359,16 +328,15 @@ class MBase:
 
     def _stop_locked(self) -> None:
         self._last_command_s = self._clock.now()
-        self._current_motion = (Stop(),)
+        self._outbox.stop()
         self._moving = False
-        self._motion = [Stop()]
         self._clock.notify(self._wake)
 
     def send(self, command: Command) -> None:
         """Queue any other command (SET_ODOM, RESET_ORIGO, PID gains, ...), sent in order."""
         codec.encode_command(command)  # fail here, in the caller, on a bad value
         with self._lock:
-            self._queue.append(command)
+            self._outbox.put(command)
             self._clock.notify(self._wake)
 
     # --- state -----------------------------------------------------------------------------
@@ -378,16 +346,20 @@ class MBase:
         return self._odometry
 
     def wheel_speeds(self) -> WheelSpeeds | None:
+        """The latest wheel speeds and yaw rate, or None before the first report."""
         return self._wheels
 
     def battery(self) -> BatteryState | None:
+        """The latest battery voltage, or None before the first report."""
         return self._battery
 
     def ir(self) -> IrState | None:
+        """The latest IR readings, or None before the first analog report."""
         return self._ir
 
     @property
     def link_up(self) -> bool:
+        """A session is running: the board reports and the commands go out."""
         return self._link_up
 
     def wait_for_report(self, timeout_s: float) -> bool:
@@ -411,6 +383,7 @@ class MBase:
         return unsubscribe
 
     def stats(self) -> LinkStats:
+        """The link's counters since the driver was opened."""
         d = self._decoder.stats
         c = self._counts
         return LinkStats(
@@ -438,8 +411,7 @@ class MBase:
             was_up = self._link_up
             self._link_up = False
             self._close_port()
-            self._queue.clear()
-            self._motion = []
+            self._outbox.drop()
             self._next_attempt_s = self._clock.now() + self._backoff_s
             self._clock.notify(self._wake)
         if was_up:
@@ -475,32 +447,12 @@ class MBase:
             self._counts["unknown_reports"] += 1
             log.debug("ignored frame: %s", err)
             return
-        c = self.config
         if isinstance(report, MotorReport):
-            left = report.left_raw * WHEEL_MM_S_PER_RAW / 1000
-            right = report.right_raw * WHEEL_MM_S_PER_RAW / 1000
-            if c.wheels_swapped:
-                left, right = right, left
-            yaw = math.radians(report.heading_deg)
-            self._odometry = Odometry(
-                now,
-                report.x_mm / 1000,
-                report.y_mm / 1000,
-                math.atan2(math.sin(yaw), math.cos(yaw)),
-            )
-            self._wheels = WheelSpeeds(
-                now, left, right, c.yaw_rate_sign * (right - left) / c.wheelbase_m
-            )
-            self._battery = BatteryState(now, report.battery_raw * BATTERY_V_PER_COUNT)
+            self._odometry, self._wheels, self._battery = motor_state(report, now, self.config)
             self._last_report_s = now
             self._motor_event.set()
         elif isinstance(report, AnalogReport):
-            self._ir = IrState(
-                now,
-                tuple(a * IR_V_PER_COUNT for a in report.analog_raw),
-                tuple(a > c.ir_obstacle_raw for a in report.analog_raw),
-                tuple(d != 0 for d in report.digital),
-            )
+            self._ir = ir_state(report, now, self.config)
         for callback in list(self._subscribers):
             try:
                 callback(now, report)
@@ -508,40 +460,26 @@ class MBase:
                 self._counts["callback_errors"] += 1
                 log.exception("report subscriber %r failed", callback)
 
-    def _next_frame(self, now: float) -> Command | None:
-        """What the writer sends in this slot (called with the lock held)."""
-        if self._motion and isinstance(self._motion[0], Stop):
-            return self._motion.pop(0)
-        if self._queue:
-            return self._queue.popleft()
-        if self._motion:
-            return self._motion.pop(0)
-        if self._link_up and now - self._last_motion_sent_s >= self.config.refresh_s - EPS_S:
-            self._motion = list(self._current_motion)
-            return self._motion.pop(0)
-        return None
-
     def _write_loop(self) -> None:
         pacing = self.config.pacing_s
         while True:
             with self._lock:
                 while True:
-                    if self._closing and not (self._queue or self._motion):
+                    if self._closing and not self._outbox.pending:
                         return
                     now = self._clock.now()
                     slot = self._last_sent_s + pacing
                     port = self._port
                     if port is not None and now >= slot - EPS_S:
-                        command = self._next_frame(now)
+                        command = self._outbox.next_frame(now, refresh=self._link_up)
                         if command is not None:
                             break
-                        wait = self._last_motion_sent_s + self.config.refresh_s - now
+                        wait = self._outbox.refresh_due_s - now
                     else:
                         wait = slot - now if port is not None else 0.05
                     self._clock.wait(self._wake, max(0.0005, min(wait, 0.05)))
                     if self._closing and port is None:
                         return
-                is_motion = isinstance(command, TransVel | RotVel | Stop)
             data = codec.frame(codec.encode_command(command))
             try:
                 port.write(data)
@@ -554,12 +492,7 @@ class MBase:
                 self._capture.write(TO_BOARD, data)
             with self._lock:
                 self._last_sent_s = sent
-                if is_motion:
-                    self._last_motion_sent_s = sent
-                    if isinstance(command, Stop):
-                        self._on_wire.clear()
-                    else:
-                        self._on_wire[type(command)] = command
+                self._outbox.sent(command, sent)
                 self._counts["frames_sent"] += 1
                 self._counts["bytes_sent"] += len(data)
                 self._clock.notify(self._wake)
@@ -626,10 +559,5 @@ class MBase:
         log.warning("mBase link on %s is back; the base stays stopped until commanded", self.url)
 
 
-def with_port(config: BaseConfig, port: str | None) -> BaseConfig:
-    """The configuration with another port URL (a command-line flag)."""
-    return config if port is None else replace(config, port=port)
-
-
 # PortError is re-exported for callers that only import the driver.
-__all__ += ["PortError", "with_port"]
+__all__ += ["PortError"]

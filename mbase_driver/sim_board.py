@@ -11,6 +11,8 @@ start, before any session, as the session start of PROTOCOL.md expects.
 
 Faults: :meth:`SimulatedBoard.set_faults` flips bits, drops or delays bytes (each direction),
 or silences the board; :meth:`SimulatedBoard.disconnect` closes the pty and comes back later.
+
+:func:`open_sim_url` is the ``sim://`` handler of :data:`mbase_driver.link.URL_HANDLERS`.
 """
 
 import contextlib
@@ -31,6 +33,8 @@ from mbase_driver import codec
 from mbase_driver.capture import TO_BOARD, TO_HOST
 from mbase_driver.clock import EPS_S, Clock
 from mbase_driver.codec import (
+    BATTERY_V_PER_COUNT,
+    WHEEL_MM_S_PER_RAW,
     AnalogReport,
     Command,
     EnableMotors,
@@ -49,15 +53,12 @@ from mbase_driver.codec import (
 )
 from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import CodecError, PortError
+from mbase_driver.link import Endpoint
 from mbase_driver.sim_kinematics import Kinematics, Pose2D
 
-__all__ = ["BATTERY_V_PER_COUNT", "WHEEL_MM_S_PER_RAW", "Faults", "IrReading", "SimulatedBoard"]
+__all__ = ["Faults", "IrReading", "SimulatedBoard", "open_sim_url"]
 
 log = logging.getLogger(__name__)
-
-WHEEL_MM_S_PER_RAW = 1.20482
-BATTERY_V_PER_COUNT = 5 / 4096 * 1.512 / 0.512
-IR_V_PER_COUNT = 5 / 4096
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,9 @@ class SimulatedBoard:
         self._reports_sent = 0
         self._down_until = 0.0
         self._stop = threading.Event()
+        # stop() writes here to wake the board's wait at once: a caller that takes part in
+        # virtual time holds time still while it joins, so a wait for a deadline never ends
+        self._wake: tuple[int, int] | None = None
         self._joined = threading.Event()
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
@@ -165,6 +169,8 @@ class SimulatedBoard:
     def start(self) -> "SimulatedBoard":
         if self._thread is not None:
             return self
+        self._wake = os.pipe()
+        os.set_blocking(self._wake[0], False)
         self._connect()
         self._thread = threading.Thread(target=self._run, name="mbase-sim-board", daemon=True)
         self._thread.start()
@@ -174,10 +180,18 @@ class SimulatedBoard:
     def stop(self, timeout_s: float = 2.0) -> None:
         """Stop the board thread and close the pty (idempotent)."""
         self._stop.set()
+        if self._wake is not None:
+            with contextlib.suppress(OSError):
+                os.write(self._wake[1], b"!")
         if self._thread is not None:
             self._thread.join(timeout_s)
         with self._lock:
             self._close_pty()
+        if self._wake is not None and not (self._thread and self._thread.is_alive()):
+            for fd in self._wake:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+            self._wake = None
         with contextlib.suppress(OSError):
             self._link.unlink()
         with contextlib.suppress(OSError):
@@ -309,10 +323,11 @@ class SimulatedBoard:
                 self._clock.sleep(max(0.0, min(due) - now))
                 continue
             try:
-                ready = self._clock.wait_readable([pty.master], max(0.0, min(due) - now))
+                fds = [pty.master, self._wake[0]]  # the second, readable once stop() is called
+                ready = self._clock.wait_readable(fds, max(0.0, min(due) - now))
             except (OSError, ValueError):
                 continue  # the pty was closed under us by disconnect()
-            if ready:
+            if pty.master in ready:
                 self._read(pty)
 
     def _read(self, pty: _Pty) -> None:
@@ -394,7 +409,9 @@ class SimulatedBoard:
     def _flush(self, now: float) -> None:
         if self._pty is None:
             return
-        while self._out and self._out[0][0] <= now:
+        # with the clock's slack: a delayed report is due at now + delay_s, off the virtual
+        # clock's microsecond grid, and the board wakes at the grid point just before it
+        while self._out and self._out[0][0] <= now + EPS_S:
             _, data = self._out.popleft()
             try:
                 self._clock.sent(os.write(self._pty.master, data), TO_HOST)
@@ -415,3 +432,18 @@ class SimulatedBoard:
         if faults.drop_prob > 0:
             arr = arr[self._rng.random(len(arr)) >= faults.drop_prob]
         return arr.tobytes()
+
+
+def open_sim_url(url: str, clock: Clock, sim_config: SimBoardConfig | None = None) -> Endpoint:
+    """The ``sim://`` handler of :mod:`mbase_driver.link`: start a board in this process.
+
+    Args:
+        url: ``sim://`` (anything after it is ignored).
+        clock: the clock the board runs on.
+        sim_config: the board's settings (default settings if None).
+
+    Returns:
+        The board's pty link to open, and the board, which the driver stops when it closes.
+    """
+    board = SimulatedBoard(sim_config or SimBoardConfig(), clock=clock)
+    return Endpoint(board.start().port, board)
