@@ -8,17 +8,17 @@
 
 Errors derive from :class:`MBaseError` (see :mod:`mbase_driver.errors`).
 
-The simulator's names (:class:`SimulatedBoard`, :class:`Faults`, :class:`IrReading`,
-:class:`Pose2D`) are imported on first use, so that the driver on a robot never loads the
-simulator (nor numpy, which only the simulator needs).
+The driver, the clock and the simulator (:class:`MBase`, :class:`Clock`,
+:class:`VirtualClock`, :class:`SimulatedBoard`, :class:`Faults`, :class:`IrReading`,
+:class:`Pose2D`) are imported on first use: the driver on a robot never loads the simulator
+(nor numpy, which only the simulator needs), and a program that only reads the configuration
+(``mailbot config``) loads neither pyserial nor the threads.
 """
 
 import importlib
 from typing import TYPE_CHECKING
 
-from mbase_driver.clock import Clock, VirtualClock
 from mbase_driver.config import BaseConfig, SimBoardConfig
-from mbase_driver.driver import MBase, ReportCallback
 from mbase_driver.errors import (
     BaseConfigError,
     BaseTimeout,
@@ -31,10 +31,14 @@ from mbase_driver.errors import (
 from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
 
 if TYPE_CHECKING:  # for type checkers and editors; at run time, __getattr__ below
+    from mbase_driver.clock import Clock, VirtualClock
+    from mbase_driver.driver import MBase, ReportCallback
     from mbase_driver.sim_board import Faults, IrReading, SimulatedBoard
     from mbase_driver.sim_kinematics import Pose2D
 
 _LAZY = {
+    **dict.fromkeys(("Clock", "VirtualClock"), "mbase_driver.clock"),
+    **dict.fromkeys(("MBase", "ReportCallback"), "mbase_driver.driver"),
     **dict.fromkeys(("Faults", "IrReading", "SimulatedBoard"), "mbase_driver.sim_board"),
     "Pose2D": "mbase_driver.sim_kinematics",
 }
@@ -66,7 +70,7 @@ __all__ = [
 
 
 def __getattr__(name: str) -> object:
-    """Import a simulator name on first use (PEP 562)."""
+    """Import a driver, clock or simulator name on first use (PEP 562)."""
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,8 +17,7 @@ from mbase_driver.config import BaseConfig, SimBoardConfig
 from navigation._validate import whole
 from navigation.errors import ConfigError
 from navigation.mission.control import ControlParams
-from navigation.mission.fusion import FusionParams
-from navigation.mission.params import MissionParams
+from navigation.mission.params import FusionParams, MissionParams
 
 __all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
 

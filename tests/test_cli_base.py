@@ -10,6 +10,8 @@ import threading
 import time
 from pathlib import Path
 
+from mbase_driver import WheelSpeeds
+from navigation.cli.base import wait_at_rest
 from navigation.cli.main import main
 
 
@@ -162,3 +164,24 @@ def test_error_replay_not_a_capture(capsys, tmp_path):
     bad = tmp_path / "x.bin"
     bad.write_bytes(b"nothing")
     assert_error(capsys, ["base", "replay", str(bad)], "x.bin", "not an mBase capture")
+
+
+class _Rolling:
+    """A base whose reports never say the wheels stand still (a base that coasts)."""
+
+    def __init__(self) -> None:
+        self.waits = 0
+
+    def wheel_speeds(self):
+        return WheelSpeeds(0.0, 0.05, 0.05, 0.0)
+
+    def wait_for_report(self, timeout_s: float) -> bool:
+        self.waits += 1
+        return True
+
+
+def test_drive_stops_waiting_for_rest_at_its_bound():
+    base = _Rolling()
+    t0 = time.monotonic()
+    assert wait_at_rest(base, 0.05) is False
+    assert time.monotonic() - t0 < 1.0 and base.waits >= 1

@@ -84,7 +84,8 @@ def test_the_configuration_loads_without_the_image_libraries():
     # `mailbot config` and the other commands that need no image must start fast
     code = (
         "import navigation.config, sys; "
-        "print(sorted(m for m in ('cv2','scipy','sklearn','matplotlib') if m in sys.modules))"
+        "print(sorted(m for m in ('cv2', 'scipy', 'sklearn', 'matplotlib', 'numpy', 'serial')"
+        " if m in sys.modules))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60

@@ -31,8 +31,9 @@ from navigation.mission.control import (
     line_follow_command,
     turn_command,
 )
-from navigation.mission.fusion import FusionParams, PoseFuser, vision_measurements
+from navigation.mission.fusion import PoseFuser, vision_measurements
 from navigation.mission.legs import Drive, Follow, Spin, Turn, follow_legs, route
+from navigation.mission.params import FusionParams
 from navigation.mission.plan import doors_along, reading_pose
 from navigation.perception.measurement import Measurement
 from navigation.world import default_world

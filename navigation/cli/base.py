@@ -16,7 +16,7 @@ from navigation.errors import UsageError
 if TYPE_CHECKING:
     from mbase_driver import MBase
 
-__all__ = ["add_parsers"]
+__all__ = ["add_parsers", "wait_at_rest"]
 
 
 def _config(args: argparse.Namespace):
@@ -89,6 +89,24 @@ def _status(args: argparse.Namespace) -> int:
     return 0
 
 
+# how long `base drive` waits after its STOP for a report of wheels at rest before it reports
+# the state anyway (a real base decelerates; the simulated one stops within a report or two)
+_AT_REST_WAIT_S = 2.0
+
+
+def wait_at_rest(base, timeout_s: float) -> bool:
+    """Wait until a report says both wheels stand still; False if none did within the time."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        wheels = base.wheel_speeds()
+        if wheels is not None and wheels.left_m_s == 0.0 and wheels.right_m_s == 0.0:
+            return True
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return False
+        base.wait_for_report(min(0.2, left))
+
+
 def _drive(args: argparse.Namespace) -> int:
     if not (args.seconds > 0 and math.isfinite(args.seconds)):
         raise UsageError(f"--for {args.seconds}: give a positive duration in seconds")
@@ -103,8 +121,7 @@ def _drive(args: argparse.Namespace) -> int:
                 time.sleep(0.05)
         finally:
             base.stop()
-        base.wait_for_report(0.5)
-        time.sleep(0.3)  # let the wheels come to rest and a report tell so
+        wait_at_rest(base, _AT_REST_WAIT_S)
         state = _state(base)
         result = {
             "port": base.url,

@@ -30,7 +30,8 @@ _NAMES = {
         ["State", "Event", "Transition", "InvalidTransition"], "navigation.mission.fsm"
     ),
     **dict.fromkeys(["ControlParams"], "navigation.mission.control"),
-    **dict.fromkeys(["Correction", "FusionParams", "PoseFuser"], "navigation.mission.fusion"),
+    **dict.fromkeys(["Correction", "PoseFuser"], "navigation.mission.fusion"),
+    **dict.fromkeys(["FusionParams"], "navigation.mission.params"),
     **dict.fromkeys(["ReadRecord", "TransitionRecord"], "navigation.mission.records"),
 }
 __all__ = sorted(_NAMES)

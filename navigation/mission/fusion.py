@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from navigation._validate import check_numbers
 from navigation.errors import UsageError
 from navigation.geometry import Pose, PoseSd, as_pose, compose, invert, wrap_angle
+from navigation.mission.params import FusionParams
 from navigation.perception.measurement import Measurement
 
-__all__ = ["Correction", "FusionParams", "PoseFuser", "vision_measurements"]
+__all__ = ["Correction", "PoseFuser", "vision_measurements"]
 # PoseFuser: vision is not used within this angle of facing a side wall (|heading| < 45 deg is
 # what vision.positioning assumes)
 _WALL_FACING_RAD = math.radians(30.0)
@@ -25,41 +25,6 @@ _REJECTIONS_BEFORE_RESET = 3
 # would reject good frames once the estimate is tight; these still reject a door frame taken
 # for the wall's foot, whose offsets are 10 cm off
 _GATE_FLOORS = (0.02, math.radians(0.5))
-
-
-@dataclass(frozen=True)
-class FusionParams:
-    """Noise model of :class:`PoseFuser` (SI units).
-
-    Attributes:
-        start_y_sd_m: prior sd of the start's lateral offset (unknown until vision sees).
-        start_yaw_sd_rad: prior sd of the start's yaw (20 deg).
-        yaw_drift_rad: sd of the yaw drift that 1 m of travel adds (variance grows in
-            proportion to distance; ~1 % wheel scale error over a 0.41 m track).
-        yaw_drift_per_turn: sd of the yaw error that turning 1 rad adds (rad; variance in
-            proportion to the angle turned): 3 deg after a half turn, for the turn scale
-            error of a few per cent that turns in place show.
-        lateral_drift_m: sd of the sideways slip that 1 m of travel adds (variance in
-            proportion to distance).
-        heading_step_rad: the odometry's heading resolution (whole degrees): each report's
-            heading carries a rounding error of variance step^2 / 12.
-        gate_sigma: the one outlier gate of vision: a measurement further from the
-            prediction than this many sd of its innovation, plus a floor (2 cm, 0.5 deg), is
-            rejected (``math.inf``: never); after three frames in a row rejected, the next
-            one is believed (with the estimate's variance raised to its innovation's
-            square), so that a drifted estimate cannot lock vision out.
-    """
-
-    start_y_sd_m: float = 0.5
-    start_yaw_sd_rad: float = math.radians(20.0)
-    yaw_drift_rad: float = 0.03
-    yaw_drift_per_turn: float = 0.03
-    lateral_drift_m: float = 0.002
-    heading_step_rad: float = math.radians(1.0)
-    gate_sigma: float = 4.0
-
-    def __post_init__(self) -> None:
-        check_numbers(self, "fusion", infinite_ok=("gate_sigma",))
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""How the mission behaves: :class:`MissionParams`, the ``[mission]`` section of mailbot.toml.
+"""How the mission behaves: :class:`MissionParams`, the ``[mission]`` section of mailbot.toml,
+and :class:`FusionParams`, the ``[fusion]`` section (the pose fuser's noise model).
 
 Apart from :mod:`.runner` so that the configuration can import it without the vision stack
 (OpenCV, SciPy): ``mailbot config`` and the other commands that need no image start fast.
@@ -7,13 +8,12 @@ Apart from :mod:`.runner` so that the configuration can import it without the vi
 import math
 from dataclasses import dataclass, field
 
-from navigation._validate import positive, whole
+from navigation._validate import check_numbers, positive, whole
 from navigation.errors import ConfigError
 from navigation.mission.control import ControlParams
 from navigation.mission.fsm import TIMEOUTS_S, State
-from navigation.mission.fusion import FusionParams
 
-__all__ = ["MissionParams"]
+__all__ = ["FusionParams", "MissionParams"]
 
 _POSITIVE = (
     "tick_s",
@@ -27,6 +27,41 @@ _POSITIVE = (
     "centring_room_m",
     "fine_turn_rad_s",
 )
+
+
+@dataclass(frozen=True)
+class FusionParams:
+    """Noise model of :class:`PoseFuser` (SI units).
+
+    Attributes:
+        start_y_sd_m: prior sd of the start's lateral offset (unknown until vision sees).
+        start_yaw_sd_rad: prior sd of the start's yaw (20 deg).
+        yaw_drift_rad: sd of the yaw drift that 1 m of travel adds (variance grows in
+            proportion to distance; ~1 % wheel scale error over a 0.41 m track).
+        yaw_drift_per_turn: sd of the yaw error that turning 1 rad adds (rad; variance in
+            proportion to the angle turned): 3 deg after a half turn, for the turn scale
+            error of a few per cent that turns in place show.
+        lateral_drift_m: sd of the sideways slip that 1 m of travel adds (variance in
+            proportion to distance).
+        heading_step_rad: the odometry's heading resolution (whole degrees): each report's
+            heading carries a rounding error of variance step^2 / 12.
+        gate_sigma: the one outlier gate of vision: a measurement further from the
+            prediction than this many sd of its innovation, plus a floor (2 cm, 0.5 deg), is
+            rejected (``math.inf``: never); after three frames in a row rejected, the next
+            one is believed (with the estimate's variance raised to its innovation's
+            square), so that a drifted estimate cannot lock vision out.
+    """
+
+    start_y_sd_m: float = 0.5
+    start_yaw_sd_rad: float = math.radians(20.0)
+    yaw_drift_rad: float = 0.03
+    yaw_drift_per_turn: float = 0.03
+    lateral_drift_m: float = 0.002
+    heading_step_rad: float = math.radians(1.0)
+    gate_sigma: float = 4.0
+
+    def __post_init__(self) -> None:
+        check_numbers(self, "fusion", infinite_ok=("gate_sigma",))
 
 
 @dataclass(frozen=True)
