@@ -1,0 +1,63 @@
+"""SIGINT, SIGTERM and SIGHUP end a command the same way: STOP on the wire, then exit with
+128 + the signal's number. Measured at an independent board: a simulated board in this test's
+process, which `mailbot base drive` in another process drives over its pty."""
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from waiting import wait_until
+
+from mbase_driver import SimBoardConfig, SimulatedBoard
+from mbase_driver.codec import Stop
+from navigation.cli.main import Terminated, main
+
+MAILBOT = str(Path(sys.executable).parent / "mailbot")
+
+
+def _drive(port: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [MAILBOT, "base", "drive", "--port", port, "--speed", "0.2", "--for", "60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_stops_the_base_before_the_command_exits(sig):
+    with SimulatedBoard(SimBoardConfig()) as board:
+        drive = _drive(board.port)
+        try:
+            wait_until(lambda: board.moving, 30.0, what="the base driven by `mailbot base drive`")
+            sent_at = len(board.received())
+            drive.send_signal(sig)
+            _, err = drive.communicate(timeout=30)
+        finally:
+            drive.kill()
+        after = [r.command for r in board.received()[sent_at:]]
+        assert drive.returncode == 128 + sig, err
+        assert Stop() in after, after
+        wait_until(lambda: not board.moving, 5.0, what="the wheels at rest after the STOP")
+    assert err.startswith("error: ") and "Traceback" not in err
+    assert ("interrupted" if sig == signal.SIGINT else signal.Signals(sig).name) in err
+
+
+def test_terminated_unwinds_as_ctrl_c_does(monkeypatch, capsys):
+    def handler(args):
+        raise Terminated(signal.SIGTERM)
+
+    monkeypatch.setattr(sys.modules["navigation.cli.main"], "_config_show", handler)
+    assert main(["config"]) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err == "error: terminated by SIGTERM\n"
+    assert issubclass(Terminated, KeyboardInterrupt)
+
+
+def test_main_leaves_the_signal_handlers_as_it_found_them():
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert main(["mission", "diagram", "--out", "/dev/null"]) == 0
+    assert {s: signal.getsignal(s) for s in before} == before
