@@ -10,9 +10,11 @@ pty is then opened here like any device. :func:`resolve_url` applies the table;
 
 import errno
 import importlib
+import os
 import pkgutil
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NoReturn, Protocol
 
 import serial
@@ -21,7 +23,15 @@ from mbase_driver.clock import Clock
 from mbase_driver.config import SimBoardConfig
 from mbase_driver.errors import PortError
 
-__all__ = ["URL_HANDLERS", "Endpoint", "PortServer", "known_schemes", "open_port", "resolve_url"]
+__all__ = [
+    "URL_HANDLERS",
+    "Endpoint",
+    "PortServer",
+    "known_schemes",
+    "open_port",
+    "port_holders",
+    "resolve_url",
+]
 
 
 class PortServer(Protocol):
@@ -113,9 +123,33 @@ def open_port(url: str, baud: int = 115200, read_timeout_s: float = 0.02) -> ser
             xonxoff=False,
             rtscts=False,
             dsrdtr=False,
+            # flock(LOCK_EX | LOCK_NB) on the device: a second mailbot on the same port is
+            # refused instead of sending the board its own velocities between ours
+            exclusive=True,
         )
     except (serial.SerialException, OSError, ValueError) as err:
         _raise_port_error(url, err)
+
+
+def port_holders(path: str) -> list[str]:
+    """The processes that have ``path`` open, as ``"PID (NAME)"``, as far as /proc tells (a
+    process of another user is not listed unless we may read its descriptors)."""
+    try:
+        target = Path(path).resolve()
+        procs = [p for p in Path("/proc").iterdir() if p.name.isdigit()]
+    except OSError:
+        return []
+    found = []
+    for proc in procs:
+        if int(proc.name) == os.getpid():
+            continue
+        try:
+            if any(fd.resolve() == target for fd in (proc / "fd").iterdir()):
+                name = (proc / "comm").read_text(encoding="utf-8").strip()
+                found.append(f"{proc.name} ({name})")
+        except OSError:
+            continue
+    return found
 
 
 def _raise_port_error(url: str, err: Exception) -> NoReturn:
@@ -130,6 +164,13 @@ def _raise_port_error(url: str, err: Exception) -> NoReturn:
         raise PortError(
             f"{url}: permission denied; add your user to the dialout group "
             "(sudo usermod -aG dialout $USER, then log in again)"
+        ) from err
+    if code in (errno.EAGAIN, errno.EWOULDBLOCK) or "exclusively lock" in str(err):
+        holders = port_holders(url)
+        held = f" (held by {', '.join(holders)})" if holders else ""
+        raise PortError(
+            f"{url}: in use by another program{held}; stop it first: one program at a time "
+            "drives the base"
         ) from err
     scheme, sep, _ = url.partition("://")
     if sep and scheme not in known_schemes():

@@ -25,7 +25,7 @@ from mbase_driver import (
 )
 from mbase_driver.clock import Clock
 from mbase_driver.codec import OpenController, Stop
-from mbase_driver.link import URL_HANDLERS, known_schemes, open_port, resolve_url
+from mbase_driver.link import URL_HANDLERS, known_schemes, open_port, port_holders, resolve_url
 
 FAST = BaseConfig(open_timeout_s=2.0)
 
@@ -143,6 +143,31 @@ def test_port_that_does_not_exist():
     with pytest.raises(PortError, match="/dev/ttyNOPE0: no such port"):
         MBase.open("/dev/ttyNOPE0", FAST)
     assert time.monotonic() - t0 < 1.0
+
+
+def test_a_second_opener_of_a_port_is_refused(board):
+    with MBase.open(board.port, FAST) as base:
+        with pytest.raises(PortError, match="in use by another program") as info:
+            MBase.open(board.port, FAST)
+        assert board.port in str(info.value)
+        assert base.odometry() is not None or base.wait_for_report(2.0)  # the first drives on
+    with MBase.open(board.port, FAST):  # and once it closed, the port is free again
+        pass
+
+
+def test_the_holder_of_a_port_is_named(board):
+    holder = subprocess.Popen(
+        [sys.executable, "-c", f"import time; f = open({board.port!r}, 'rb'); time.sleep(60)"]
+    )
+    try:
+        wait_until(
+            lambda: any(h.startswith(f"{holder.pid} ") for h in port_holders(board.port)),
+            10.0,
+            what="the other process to show in /proc as holding the port",
+        )
+    finally:
+        holder.kill()
+        holder.wait(10)
 
 
 def test_port_without_permission(tmp_path):
