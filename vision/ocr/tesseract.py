@@ -17,6 +17,7 @@ import subprocess
 import threading
 import time
 import unicodedata
+from abc import ABC, abstractmethod
 from functools import lru_cache
 from pathlib import Path
 from types import ModuleType
@@ -127,7 +128,7 @@ def find_tessdata(lang: str = TESSERACT_LANG, tessdata: str | Path | None = None
     )
 
 
-class _TesseractBase:
+class _TesseractBase(ABC):
     """What the two Tesseract engines share: their options, the optional import of their
     bindings, the language data, and the preparation of the crop before Tesseract reads it.
 
@@ -167,29 +168,29 @@ class _TesseractBase:
         self.tessdata = find_tessdata(lang, tessdata)
         self._start(binding, whitelist)
 
+    @abstractmethod
     def _version(self, binding: ModuleType) -> str:
         """The Tesseract version the bindings reach.
 
         Raises:
             OcrUnavailable: they reach none.
         """
-        raise NotImplementedError
 
+    @abstractmethod
     def _start(self, binding: ModuleType, whitelist: str | None) -> None:
         """Get ready to read ``self.lang`` from ``self.tessdata``.
 
         Raises:
             OcrUnavailable: Tesseract cannot load the language data.
         """
-        raise NotImplementedError
 
+    @abstractmethod
     def _recognise(self, grey: np.ndarray) -> tuple[str, float]:
         """Tesseract's raw text and confidence (0..1) for a prepared line, uint8 (H, W).
 
         Raises:
             OcrUnavailable: the engine is closed, or Tesseract failed.
         """
-        raise NotImplementedError
 
     def read(self, crop: np.ndarray) -> OcrResult:
         """Read the line of text in a crop (see :meth:`vision.ocr.base.OcrEngine.read`).
@@ -212,6 +213,7 @@ class _TesseractBase:
         text, conf = self._recognise(line.grey)
         return OcrResult(_clean(text), conf, self.name, time.perf_counter() - t0)
 
+    @abstractmethod
     def close(self) -> None:
         """Release what the engine holds; idempotent."""
 
