@@ -17,7 +17,8 @@ import numpy as np
 from matplotlib import font_manager
 from PIL import Image, ImageDraw, ImageFont
 
-from navigation.sim.render import Renderer, RenderOptions, plate_texture, pose_facing
+from navigation.sim.atlas import plate_texture
+from navigation.sim.render import Renderer, RenderOptions, pose_facing
 from navigation.world import Person, Plate, World, default_world
 
 # (title, name, room): the four of the default corridor and twenty more, with Ñ, Ü and accents

@@ -6,7 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from navigation.sim.render import RenderOptions, plate_texture, pose_facing
+from navigation.sim.atlas import plate_texture
+from navigation.sim.render import RenderOptions, pose_facing
 from vision.camera import THESIS_CAMERA
 from vision.mount import CameraMount
 

@@ -14,7 +14,8 @@ from navigation.mission.fsm import Event, State
 from navigation.mission.records import ReadRecord, TransitionRecord
 from navigation.perception.plates import ReadKind
 from navigation.report.markdown import num, pct, table
-from navigation.report.mission import annotate_keyframe, write_run, write_trials
+from navigation.report.mission import annotate_keyframe, write_run
+from navigation.report.trials import write_trials
 from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint, summarise
 from navigation.world import default_world
 

@@ -82,7 +82,7 @@ def _simulate(args: argparse.Namespace) -> int:
 def _trials(args: argparse.Namespace, world: "World") -> int:
     """``--trials N``: N randomised missions in worker processes, their summary and report."""
     from navigation.parallel import run_all
-    from navigation.report.mission import write_trials
+    from navigation.report.trials import write_trials
     from navigation.sim.records import summarise
 
     cfg = args.config_data

@@ -9,7 +9,8 @@ trials' report, the calibration report.
 from navigation._lazy import attach
 
 _NAMES = {
-    **dict.fromkeys(["write_run", "write_trials"], "navigation.report.mission"),
+    **dict.fromkeys(["write_run"], "navigation.report.mission"),
+    **dict.fromkeys(["write_trials"], "navigation.report.trials"),
     **dict.fromkeys(["write_calibration_report"], "navigation.report.calibration"),
 }
 __all__ = sorted(_NAMES)

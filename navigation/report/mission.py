@@ -8,8 +8,7 @@ A run folder (:func:`write_run`)::
     timeline.png          the mission state over time, the events labelled
     keyframes/NN_kind.png each key frame with what perception found drawn on it
 
-The report of many trials: :mod:`navigation.report.trials` (:func:`write_trials`, also
-importable from here).
+The report of many trials: :mod:`navigation.report.trials`.
 
 Figures are drawn with matplotlib's Agg backend (no window); text on key frames with PIL in
 DejaVu Sans, so names with accents (Ñ, Á) show as they are.
@@ -34,11 +33,10 @@ from PIL import Image, ImageDraw, ImageFont
 
 from navigation.io import RunFolder
 from navigation.mission.fsm import State
-from navigation.report.trials import write_trials
 from navigation.sim.records import KeyFrame, MissionRecord
 from navigation.world import Door, World
 
-__all__ = ["annotate_keyframe", "write_run", "write_trials"]  # write_trials: report.trials
+__all__ = ["annotate_keyframe", "write_run"]
 
 _TRACKS = (  # attribute, label, colour, line style
     ("true", "true", "black", "-"),

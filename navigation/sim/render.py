@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from navigation.geometry import Pose
-from navigation.sim.atlas import PAD, PLATE_PPM, build_atlas, plate_texture
+from navigation.sim.atlas import PAD, PLATE_PPM, build_atlas
 from navigation.world import Door, World
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.mount import CameraMount
@@ -34,7 +34,6 @@ __all__ = [
     "PlateTruth",
     "RenderOptions",
     "Renderer",
-    "plate_texture",  # from navigation.sim.atlas, where the textures are drawn
     "pose_facing",
 ]
 
