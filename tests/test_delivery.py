@@ -4,7 +4,9 @@ Whole simulated deliveries with outages, cancels and stops are in test_mission.p
 board is a stand-in that records the faults it is given and reports a fixed true pose.
 """
 
+import gc
 import math
+import weakref
 
 import pytest
 
@@ -54,6 +56,35 @@ def test_cancel_and_estop_are_pressed_once_at_their_first_tick():
     for now[0] in (0.0, 0.1, 0.2, 0.3, 0.4, 0.5):
         tick(script, now[0])
     assert pressed == [("cancel", 0.2), ("estop", 0.3)]
+
+
+def test_the_script_holds_a_missions_buttons_weakly():
+    # the mission holds the script as its observer: bound methods held strongly back would
+    # make the two a reference cycle, freed only by a full collection
+    class Mission:
+        def __init__(self) -> None:
+            self.pressed: list[str] = []
+            self.observer = FaultScript(Board(), cancel_at_s=0.2)
+            self.observer.connect(self.cancel, self.emergency_stop)
+
+        def cancel(self) -> None:
+            self.pressed.append("cancel")
+
+        def emergency_stop(self) -> None:
+            self.pressed.append("estop")
+
+    mission = Mission()
+    tick(mission.observer, 0.2)
+    assert mission.pressed == ["cancel"]
+    script, gone = mission.observer, weakref.ref(mission)
+    gc.disable()
+    try:
+        del mission
+        alive = gone() is not None
+    finally:
+        gc.enable()
+    assert not alive
+    tick(script, 0.3)  # its mission gone, nothing is pressed and nothing fails
 
 
 def test_without_faults_the_script_touches_nothing():

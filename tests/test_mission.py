@@ -1,7 +1,9 @@
 """The mission in closed loop: simulated deliveries through the real driver over a pty, the
 rendered camera and the plate reader, in virtual time; and every failure path."""
 
+import gc
 import math
+import weakref
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -9,6 +11,7 @@ import numpy as np
 import pytest
 
 import navigation.mission.runner as runner
+import navigation.sim.delivery as delivery_module
 from navigation.errors import ConfigError, InvalidTransition
 from navigation.geometry import Pose
 from navigation.mission.centring import Centring
@@ -263,6 +266,42 @@ def test_in_real_time_the_same_mission_runs_on_the_real_clock():
     assert r.wall_time_s >= 1.4  # it took real time
 
 
+def test_a_finished_delivery_is_freed_without_the_cycle_collector(monkeypatch):
+    # the mission, its camera's renderer (the big arrays), the reader, driver and board go
+    # as soon as run_delivery returns, by reference counts alone: no cycle waits for a full
+    # collection (which a long run of deliveries may never reach)
+    kept: list[weakref.ref] = []
+
+    class Watched(runner.Mission):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            parts = (self, self.camera.renderer, self.camera.board, self.base, self.reader)
+            kept.extend(weakref.ref(p) for p in parts)
+
+    monkeypatch.setattr(delivery_module, "Mission", Watched)
+    gc.collect()
+    gc.disable()
+    try:
+        record = run_delivery(_scenario())
+        alive = [type(r()).__name__ for r in kept if r() is not None]
+    finally:
+        gc.enable()
+    assert record.success and len(kept) == 5
+    assert alive == []
+
+
+def test_a_mission_alone_is_no_reference_cycle():
+    mission = runner.Mission(WORLD, FIRST, None, lambda: None, None, _StillClock())
+    gone = weakref.ref(mission)
+    gc.disable()
+    try:
+        del mission
+        alive = gone() is not None
+    finally:
+        gc.enable()
+    assert not alive
+
+
 class _StillClock:
     """A clock that moves only when told (the vision path reads it, nothing waits on it)."""
 
@@ -310,7 +349,7 @@ def test_every_active_state_has_handlers_checked_at_construction():
         def _state_handlers(self):
             handlers = super()._state_handlers()
             del handlers[State.REAPPROACHING]
-            handlers[State.DONE] = (None, lambda pose, odom, obstacle: None)
+            handlers[State.DONE] = (None, lambda mission, pose, odom, obstacle: None)
             return handlers
 
     with pytest.raises(InvalidTransition, match=r"no handlers for REAPPROACHING; .*DONE"):

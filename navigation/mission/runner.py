@@ -49,10 +49,11 @@ _WAITING = (State.WAITING_OBSTACLE, State.WAITING_LINK)
 # the doors to read are those from home on: one at exactly home's x too, float rounding aside
 _HOME_SLACK_M = 1e-6
 
-# a state's handlers: on entry (None: nothing to do), and each tick (pose, odometry or None,
-# obstacle seen) -> a velocity command, or None when it fired an event or must not command
-Enter = Callable[[], None]
-Tick = Callable[[Pose, Odometry | None, bool], VelocityCommand | None]
+# a state's handlers, functions of the class called with the mission: on entry (None: nothing
+# to do), and each tick (mission, pose, odometry or None, obstacle seen) -> a velocity command,
+# or None when it fired an event or must not command
+Enter = Callable[["Mission"], None]
+Tick = Callable[["Mission", Pose, Odometry | None, bool], VelocityCommand | None]
 
 
 class MissionObserver:
@@ -183,18 +184,22 @@ class Mission:
         self._reading = PlateReading()
 
     def _state_handlers(self) -> dict[State, tuple[Enter | None, Tick]]:
-        """Each active state's (entry, tick) handlers."""
+        """Each active state's (entry, tick) handlers: the class's functions, not methods
+        bound to this mission (a table of bound methods kept on the mission would make it a
+        reference cycle, freed only by a full collection, with the camera's and the reader's
+        memory behind it)."""
+        cls = type(self)
         return {
-            State.CENTRING: (self._enter_centring, self._do_centring),
-            State.CRUISING: (None, self._do_cruising),
-            State.TURNING: (self._enter_turning, self._do_turning),
-            State.READING: (self._enter_reading, self._do_reading),
-            State.REAPPROACHING: (self._enter_reapproaching, self._do_reapproaching),
-            State.TURNING_BACK: (self._enter_turning_back, self._do_turning_back),
-            State.DELIVERING: (self._enter_delivering, self._do_delivering),
-            State.RETURNING: (self._enter_returning, self._do_returning),
-            State.WAITING_OBSTACLE: (None, self._do_waiting_obstacle),
-            State.WAITING_LINK: (None, self._do_waiting_link),
+            State.CENTRING: (cls._enter_centring, cls._do_centring),
+            State.CRUISING: (None, cls._do_cruising),
+            State.TURNING: (cls._enter_turning, cls._do_turning),
+            State.READING: (cls._enter_reading, cls._do_reading),
+            State.REAPPROACHING: (cls._enter_reapproaching, cls._do_reapproaching),
+            State.TURNING_BACK: (cls._enter_turning_back, cls._do_turning_back),
+            State.DELIVERING: (cls._enter_delivering, cls._do_delivering),
+            State.RETURNING: (cls._enter_returning, cls._do_returning),
+            State.WAITING_OBSTACLE: (None, cls._do_waiting_obstacle),
+            State.WAITING_LINK: (None, cls._do_waiting_link),
         }
 
     # --- from other threads ----------------------------------------------------------------
@@ -267,7 +272,7 @@ class Mission:
             self.base.stop()
         enter = self._handlers[target][0] if target in self._handlers else None
         if enter is not None:
-            enter()
+            enter(self)
 
     def _tick(self) -> None:
         odom = self.base.odometry()
@@ -290,7 +295,7 @@ class Mission:
         if self.clock.now() - self._entered > self.params.timeout_s(self.state):
             return self._go(Event.TIMEOUT, f"after {self.params.timeout_s(self.state):g} s")
         _, tick = self._handlers[self.state]
-        command = tick(pose, odom, obstacle)
+        command = tick(self, pose, odom, obstacle)
         if command is not None and self.state not in ENDS:
             self.base.set_velocity(command.v_m_s, command.w_rad_s)
 

@@ -5,10 +5,12 @@ rendered camera and the mission, in virtual time (the same on every run) or live
 """
 
 import contextlib
+import inspect
 import itertools
 import logging
 import math
 import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -107,6 +109,9 @@ class FaultScript(MissionObserver):
     The mission takes its observers when it is made, and the script presses the mission's
     buttons, so one of the two is bound after the other: the script is made complete but for
     the buttons, which :meth:`connect` hands it once the mission exists and before it runs.
+    The mission holds the script; the script holds the buttons weakly when they are the
+    mission's methods, so the two make no reference cycle (which only a full collection
+    frees, with the camera's and the reader's memory behind it).
 
     Args:
         board: the simulated board (its faults are set every tick while there is an outage).
@@ -126,12 +131,13 @@ class FaultScript(MissionObserver):
         self.outage = outage
         self._cancel_at_s = cancel_at_s
         self._estop_at_s = estop_at_s
-        self._cancel: Callable[[], None] | None = None
-        self._estop: Callable[[], None] | None = None
+        self._cancel: Callable[[], Callable[[], None] | None] | None = None
+        self._estop: Callable[[], Callable[[], None] | None] | None = None
 
     def connect(self, cancel: Callable[[], None], estop: Callable[[], None]) -> None:
-        """The buttons to press: the mission's ``cancel`` and ``emergency_stop``."""
-        self._cancel, self._estop = cancel, estop
+        """The buttons to press: the mission's ``cancel`` and ``emergency_stop`` (bound
+        methods are held weakly, other callables as they are)."""
+        self._cancel, self._estop = _weakly(cancel), _weakly(estop)
 
     def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None:
         if self.outage is not None:  # the board falls silent for a while
@@ -145,10 +151,20 @@ class FaultScript(MissionObserver):
             self._press(self._estop, "emergency stop")
 
     @staticmethod
-    def _press(button: Callable[[], None] | None, name: str) -> None:
+    def _press(button: Callable[[], Callable[[], None] | None] | None, name: str) -> None:
         if button is None:
             raise UsageError(f"FaultScript: the {name} is due but unconnected; call connect()")
-        button()
+        press = button()
+        if press is not None:  # None: its mission is gone, nothing left to press
+            press()
+
+
+def _weakly(func: Callable[[], None]) -> Callable[[], Callable[[], None] | None]:
+    """A reference to ``func`` that does not keep its object alive when it is a bound method:
+    call it for ``func``, or None once the object is gone."""
+    if inspect.ismethod(func):
+        return weakref.WeakMethod(func)
+    return lambda: func
 
 
 class Recorder(MissionObserver):
