@@ -17,10 +17,10 @@ constant (the same after the fifth and after the last).
 
 import argparse
 import gc
-import os
 import sys
 import time
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 
@@ -34,16 +34,15 @@ RSS_BAR_MB = 50.0
 
 def rss_mb() -> float:
     """The resident set of this process, MB (VmRSS, reported in kB)."""
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
+    for line in Path("/proc/self/status").read_text(encoding="ascii").splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
     raise RuntimeError("no VmRSS in /proc/self/status")
 
 
 def open_fds() -> int:
     """Open descriptors of this process (less the one listing them)."""
-    return len(os.listdir("/proc/self/fd")) - 1
+    return sum(1 for _ in Path("/proc/self/fd").iterdir()) - 1
 
 
 class Collections:
