@@ -4,11 +4,11 @@ Whole simulated deliveries with outages, cancels and stops are in test_mission.p
 board is a stand-in that records the faults it is given and reports a fixed true pose.
 """
 
-import gc
 import math
 import weakref
 
 import pytest
+from collector import collector_off
 
 from mbase_driver import Faults, Pose2D
 from navigation.errors import UsageError
@@ -77,12 +77,9 @@ def test_the_script_holds_a_missions_buttons_weakly():
     tick(mission.observer, 0.2)
     assert mission.pressed == ["cancel"]
     script, gone = mission.observer, weakref.ref(mission)
-    gc.disable()
-    try:
+    with collector_off():
         del mission
         alive = gone() is not None
-    finally:
-        gc.enable()
     assert not alive
     tick(script, 0.3)  # its mission gone, nothing is pressed and nothing fails
 

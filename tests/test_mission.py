@@ -1,7 +1,6 @@
 """The mission in closed loop: simulated deliveries through the real driver over a pty, the
 rendered camera and the plate reader, in virtual time; and every failure path."""
 
-import gc
 import math
 import weakref
 from dataclasses import replace
@@ -9,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from collector import collector_off
 
 import navigation.mission.runner as runner
 import navigation.sim.delivery as delivery_module
@@ -279,13 +279,9 @@ def test_a_finished_delivery_is_freed_without_the_cycle_collector(monkeypatch):
             kept.extend(weakref.ref(p) for p in parts)
 
     monkeypatch.setattr(delivery_module, "Mission", Watched)
-    gc.collect()
-    gc.disable()
-    try:
+    with collector_off():
         record = run_delivery(_scenario())
         alive = [type(r()).__name__ for r in kept if r() is not None]
-    finally:
-        gc.enable()
     assert record.success and len(kept) == 5
     assert alive == []
 
@@ -293,12 +289,9 @@ def test_a_finished_delivery_is_freed_without_the_cycle_collector(monkeypatch):
 def test_a_mission_alone_is_no_reference_cycle():
     mission = runner.Mission(WORLD, FIRST, None, lambda: None, None, _StillClock())
     gone = weakref.ref(mission)
-    gc.disable()
-    try:
+    with collector_off():
         del mission
         alive = gone() is not None
-    finally:
-        gc.enable()
     assert not alive
 
 
