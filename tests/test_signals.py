@@ -5,21 +5,23 @@ process, which `mailbot base drive` in another process drives over its pty."""
 import signal
 import subprocess
 import sys
-from pathlib import Path
+import types
 
 import pytest
 from waiting import wait_until
 
 from mbase_driver import SimBoardConfig, SimulatedBoard
 from mbase_driver.codec import Stop
-from navigation.cli.main import Terminated, main
+from navigation.cli.main import main
+from navigation.cli.signals import Terminated
 
-MAILBOT = str(Path(sys.executable).parent / "mailbot")
+# the console script's code, run from this tree (whatever `mailbot` is installed)
+MAILBOT = (sys.executable, "-m", "navigation.cli.entry")
 
 
 def _drive(port: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [MAILBOT, "base", "drive", "--port", port, "--speed", "0.2", "--for", "60"],
+        [*MAILBOT, "base", "drive", "--port", port, "--speed", "0.2", "--for", "60"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -61,3 +63,30 @@ def test_main_leaves_the_signal_handlers_as_it_found_them():
         main(["--help"])
     assert main(["mission", "diagram", "--out", "/dev/null"]) == 0
     assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_a_signal_while_the_command_imports_ends_it_with_the_signals_exit_code(monkeypatch, capsys):
+    # the console script installs the handlers first; a signal landing in the import of the
+    # command's modules is raised there, as the handler raises it
+    from navigation.cli import entry
+
+    class Importing(types.ModuleType):
+        def __getattr__(self, name):
+            raise Terminated(signal.SIGTERM)
+
+    monkeypatch.setitem(sys.modules, "navigation.cli.main", Importing("navigation.cli.main"))
+    assert entry.main(["config"]) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err == "error: terminated by SIGTERM\n"
+
+
+def test_the_console_script_handles_the_signals_before_it_imports_the_command():
+    # what the console script runs first: entry's module level imports the handlers only
+    code = (
+        "import sys, navigation.cli.entry\n"
+        "print(sorted(m for m in sys.modules if m.startswith('navigation')))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    ours = ["navigation", "navigation._lazy", "navigation.cli"]
+    assert out.strip() == str([*ours, "navigation.cli.entry", "navigation.cli.signals"])

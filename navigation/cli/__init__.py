@@ -1,5 +1,11 @@
-"""The ``mailbot`` command: one module per subcommand group, each adding its parsers."""
+"""The ``mailbot`` command: one module per subcommand group, each adding its parsers.
 
-from navigation.cli.main import build_parser, main
+The console script is :func:`navigation.cli.entry.main` (signals handled before anything
+imports); :func:`navigation.cli.main.main` runs a command line in-process::
 
-__all__ = ["build_parser", "main"]
+    from navigation.cli.main import main
+
+    main(["config"])
+
+Importing this package imports nothing else, so the console script starts at once.
+"""

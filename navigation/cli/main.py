@@ -23,21 +23,21 @@ simulated mission that did not deliver (``simulate``), 128 + the signal's number
 by SIGINT (130), SIGTERM (143) or SIGHUP (129).
 
 Signals: SIGTERM and SIGHUP (``systemctl stop``, a closed SSH session, ``timeout``) are handled
-as Ctrl-C is: the command unwinds from where it is, so a base it opened gets its STOP on the
-wire before the process exits; further signals while it unwinds are ignored.
+as Ctrl-C is (:mod:`navigation.cli.signals`): the command unwinds from where it is, so a base it
+opened gets its STOP on the wire before the process exits; further signals while it unwinds are
+ignored.
 """
 
 import argparse
 import logging
 import os
-import signal
 import sys
-import threading
 from collections.abc import Sequence
 from pathlib import Path
 
 from navigation.cli import base, camera, datasets, evaluate, read, simulate
 from navigation.cli import texture as texture_cmd
+from navigation.cli.signals import handled, report
 from navigation.errors import NavigationError
 
 __all__ = ["build_parser", "main"]
@@ -116,36 +116,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM or SIGHUP, raised in the main thread where the signal found it, so that it
-    unwinds like Ctrl-C (every ``finally`` and ``with`` that stops the base runs)."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
-def _on_signal(signum: int, frame: object) -> None:
-    # the first signal unwinds the command; one more while it sends STOP must not cut that short
-    for sig in _SIGNALS:
-        signal.signal(sig, signal.SIG_IGN)
-    if signum == signal.SIGINT:
-        raise KeyboardInterrupt
-    raise Terminated(signum)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
-    in_main_thread = threading.current_thread() is threading.main_thread()
-    previous = {sig: signal.signal(sig, _on_signal) for sig in _SIGNALS} if in_main_thread else {}
-    try:
-        return _run(argv)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    with handled():
+        try:
+            return _run(argv)
+        except KeyboardInterrupt as err:  # also while the parser is built and reads argv
+            return report(err)
 
 
 def _run(argv: Sequence[str] | None) -> int:
@@ -159,11 +136,6 @@ def _run(argv: Sequence[str] | None) -> int:
 
         args.config_data = load_config(args.config)
         return int(args.handler(args) or 0)
-    except KeyboardInterrupt as err:
-        signum = getattr(err, "signum", signal.SIGINT)
-        what = "interrupted" if signum == signal.SIGINT else f"terminated by {err}"
-        print(f"error: {what}", file=sys.stderr)
-        return 128 + signum
     except _handled() as err:  # evaluated when an error arrives, with the packages loaded by then
         if args.debug:
             raise

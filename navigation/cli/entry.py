@@ -1,0 +1,28 @@
+"""The console script ``mailbot``: signals are handled before anything is imported.
+
+A SIGTERM or Ctrl-C that lands while the command's modules import (a few tens of ms) ends it
+with the same exit code as one that lands later, and never lets it go on to drive. Before
+Python runs this module's first line, a signal ends the process the system's way; the base
+has not been opened then, so there is nothing to stop.
+"""
+
+import sys
+from collections.abc import Sequence
+
+from navigation.cli.signals import handled, report
+
+__all__ = ["main"]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Install the signal handlers, then import and run the command line."""
+    with handled():
+        try:
+            from navigation.cli.main import main as run
+        except KeyboardInterrupt as err:
+            return report(err)
+        return run(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
