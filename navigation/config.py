@@ -22,6 +22,11 @@ from navigation.mission.params import FusionParams, MissionParams
 __all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
 
 
+# texture.features.FEATURE_SETS's names: a set name is taken without importing the texture
+# package (NumPy) for every command; a list of feature names is checked by that package
+_FEATURE_SET_NAMES = ("thesis", "full")
+
+
 def _doc(default: Any, doc: str) -> Any:
     return field(default=default, metadata={"doc": doc})
 
@@ -68,6 +73,14 @@ class TextureConfig:
             raise ConfigError(f"[texture] confidence = {self.confidence}: use a value in (0, 1)")
         if self.seed < 0:
             raise ConfigError(f"[texture] seed = {self.seed}: use a non-negative integer")
+        if self.features not in _FEATURE_SET_NAMES:  # names: checked by the texture package
+            from texture.errors import FeatureNameError
+            from texture.features import resolve_features
+
+            try:
+                resolve_features(self.features)
+            except FeatureNameError as err:
+                raise ConfigError(f"[texture] features = {self.features!r}: {err}") from None
 
 
 def _positive(section: Any, *names: str) -> None:

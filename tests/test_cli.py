@@ -229,6 +229,78 @@ def test_a_bug_is_not_hidden_behind_an_error_line(monkeypatch):
             "nan: use a positive number",
         ),
         (["calibrate", "a.png", "--out", "o", "--square-mm", "0"], "0: use a positive number"),
+        # physical ranges: finite numbers that no room, board or robot has
+        (
+            [
+                "measure",
+                "i.png",
+                "--camera",
+                "c.json",
+                "--distance-m",
+                "1e308",
+                "--points",
+                "1,2",
+                "3,4",
+            ],
+            "argument --distance-m: 1e308: use a positive number up to 100 m",
+        ),
+        (
+            ["eval", "positioning", "d", "--out", "o", "--camera-height-m", "1e308"],
+            "argument --camera-height-m: 1e308: use a positive number up to 5 m",
+        ),
+        (
+            ["eval", "positioning", "d", "--out", "o", "--tolerance-deg", "91"],
+            "argument --tolerance-deg: 91: use a positive number up to 90 degrees",
+        ),
+        (
+            ["sim", "dataset", "--kind", "chessboard", "--out", "o", "--square-mm", "1e4"],
+            "argument --square-mm: 1e4: use a positive number up to 1000 mm",
+        ),
+        (
+            ["sim", "dataset", "--kind", "corridor", "--out", "o", "--frames", "1000000000"],
+            "argument --frames: 1000000000: use at most 1,000,000",
+        ),
+        (["simulate", "--trials", "1000001"], "argument --trials: 1000001: use at most 1,000,000"),
+        (["simulate", "--trials", "many"], "'many' is not a whole number; give at least 1 trial"),
+        (
+            ["texture", "report", "--class", "a=b", "--out", "o", "--levels", "257"],
+            "use at most 256",
+        ),
+        (["texture", "report", "--class", "a=b", "--out", "o", "--folds", "1"], "use at least 2"),
+        (
+            ["texture", "train", "--class", "a=b", "--model", "m", "--k", "0"],
+            "at least 1 neighbour",
+        ),
+        (["texture", "train", "--class", "a=b", "--model", "m", "--block", "1.5"], "whole number"),
+        # a value that starts with a minus and a digit, or is -inf, reaches the flag's check
+        (
+            [
+                "measure",
+                "i.png",
+                "--camera",
+                "c.json",
+                "--distance-m",
+                "1",
+                "--points",
+                "-inf,2",
+                "3,4",
+            ],
+            "point '-inf,2': coordinates must be finite",
+        ),
+        (
+            [
+                "measure",
+                "i.png",
+                "--camera",
+                "c.json",
+                "--distance-m",
+                "-inf",
+                "--points",
+                "1,2",
+                "3,4",
+            ],
+            "argument --distance-m: -inf: use a positive number up to 100 m",
+        ),
     ],
 )
 def test_bad_values_are_usage_errors(capsys, argv, words):
@@ -245,6 +317,36 @@ def test_the_types_return_the_value():
     assert _common.WORKERS("3") == 3
     assert _common.SEED("0") == 0
     assert _common.positive("1e-3") == 0.001
+    assert _common.up_to(100.0, "m")("100") == 100.0  # the range includes its end
+    assert _common.whole(1, "at least 1", most=5)("5") == 5
+
+
+def test_a_negative_value_after_a_flag_is_the_flags_value():
+    # argparse alone takes -5000,-5000 and -inf for options and reports "expected one argument"
+    parser = build_parser()
+    args = parser.parse_args(
+        ["measure", "i.png", "--camera", "c.json", "--distance-m", "1", "--points", "-5,-6", "7,8"]
+    )
+    assert args.points == [(-5.0, -6.0), (7.0, 8.0)]
+    assert parser.parse_args(["base", "drive", "--for", "1", "--turn", "-0.5"]).turn == -0.5
+    with pytest.raises(SystemExit):  # a real unknown option is still one
+        parser.parse_args(["base", "drive", "--for", "1", "-x"])
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    # `mailbot config | head -1`: the pipe closes before the output is written
+    read, write = os.pipe()
+    os.close(read)
+    done = subprocess.run(
+        [sys.executable, "-m", "navigation.cli.entry", "config"],
+        stdout=write,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=60,
+    )
+    os.close(write)
+    assert done.returncode == 128 + 13  # as a process killed by SIGPIPE reports in a shell
+    assert done.stderr == ""
 
 
 def test_eval_positioning_help_states_the_library_defaults(capsys):

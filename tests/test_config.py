@@ -73,9 +73,9 @@ def test_bad_toml(tmp_path):
 
 def test_the_file_is_read_as_utf_8_whatever_the_locale(tmp_path):
     path = tmp_path / "m.toml"
-    path.write_bytes('[texture]\nfeatures = "contraste,energía"\n'.encode())
-    assert load_config(path).texture.features == "contraste,energía"
-    path.write_bytes(b'[texture]\nfeatures = "energ\xeda"\n')  # Latin-1
+    path.write_bytes('[base]\nport = "/dev/serie-energía"\n'.encode())
+    assert load_config(path).base.port == "/dev/serie-energía"
+    path.write_bytes(b'[base]\nport = "/dev/serie-energ\xeda"\n')  # Latin-1
     with pytest.raises(ConfigError, match=r"m\.toml: not UTF-8.*save the file as UTF-8"):
         load_config(path)
 
@@ -137,6 +137,21 @@ def test_wrong_type(tmp_path, line):
 def test_out_of_range(kwargs, message):
     with pytest.raises(ConfigError, match=message):
         TextureConfig(**kwargs)
+
+
+def test_an_unknown_feature_is_refused_when_the_file_is_read(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text('[texture]\nfeatures = "con_0,bogus"\n')
+    with pytest.raises(ConfigError, match=r"m.toml: \[texture\] features = 'con_0,bogus': "):
+        load_config(path)
+    assert TextureConfig(features="con_0,ent_90").features == "con_0,ent_90"
+
+
+def test_the_feature_sets_taken_without_the_texture_package_are_its_sets():
+    from navigation import config
+    from texture.features import FEATURE_SETS
+
+    assert set(config._FEATURE_SET_NAMES) == set(FEATURE_SETS)
 
 
 def test_out_of_range_in_a_file_names_the_file(tmp_path):

@@ -11,7 +11,7 @@ the value, instead of a library error later::
 
     parser.add_argument("--frames", type=whole(1, "give at least 1 frame"))
     parser.add_argument("--workers", type=WORKERS, default=None)
-    parser.add_argument("--distance-m", type=positive)
+    parser.add_argument("--distance-m", type=up_to(100.0, "m"))
 
 A handler ends with :func:`emit`: the result as JSON with ``--json``, else a line for people::
 
@@ -21,6 +21,7 @@ A handler ends with :func:`emit`: the result as JSON with ``--json``, else a lin
 import argparse
 import json
 import math
+import re
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -31,23 +32,39 @@ if TYPE_CHECKING:
 
 __all__ = [
     "SEED",
+    "SQUARE_MM",
     "WORKERS",
+    "CommandParser",
     "emit",
     "load_camera",
     "positive",
     "print_json",
     "progress_bar",
+    "up_to",
     "whole",
 ]
 
 
-def whole(least: int, words: str) -> Callable[[str], int]:
-    """An argparse type: a whole number of at least ``least``.
+class CommandParser(argparse.ArgumentParser):
+    """The parser of ``mailbot`` and its subcommands (argparse makes the subparsers of the
+    same class): a word that starts with a minus and a digit, or is ``-inf``, is a value, not
+    an option, so ``--points -5000,-5000,1,1`` and ``--turn -inf`` reach the flag's own check
+    (argparse's own rule takes only ``-5`` and ``-0.5`` as numbers)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d|\.\d|inf(inity)?\b|nan\b)", re.I)
+
+
+def whole(least: int, words: str, most: int | None = None) -> Callable[[str], int]:
+    """An argparse type: a whole number from ``least`` to ``most``.
 
     Args:
         least: the smallest value accepted.
         words: what to do instead, shown after the offending value (``"0: use at least 1
             worker"``).
+        most: the largest value accepted (None: no limit); a larger one is refused with
+            ``"use at most MOST"``.
 
     Returns:
         A function str -> int that raises :class:`argparse.ArgumentTypeError`, which argparse
@@ -58,9 +75,11 @@ def whole(least: int, words: str) -> Callable[[str], int]:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number; {words}") from None
         if value < least:
             raise argparse.ArgumentTypeError(f"{value}: {words}")
+        if most is not None and value > most:
+            raise argparse.ArgumentTypeError(f"{value}: use at most {most:,}")
         return value
 
     return parse
@@ -72,16 +91,35 @@ def positive(text: str) -> float:
     Raises:
         argparse.ArgumentTypeError: not a number, or zero, negative, infinite or NaN.
     """
+    return _number(text, math.inf, "")
+
+
+def up_to(most: float, unit: str) -> Callable[[str], float]:
+    """An argparse type: a positive number of at most ``most`` (a physical range: a distance
+    in a room, a square of a printed board); the message gives the range in ``unit``."""
+
+    def parse(text: str) -> float:
+        return _number(text, most, unit)
+
+    return parse
+
+
+def _number(text: str, most: float, unit: str) -> float:
+    within = f" up to {most:g} {unit}" if math.isfinite(most) else ""
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text}: use a positive number")
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a number; use a positive number{within}"
+        ) from None
+    if not (math.isfinite(value) and 0 < value <= most):
+        raise argparse.ArgumentTypeError(f"{text}: use a positive number{within}")
     return value
 
 
-WORKERS = whole(1, "use at least 1 worker")
+WORKERS = whole(1, "use at least 1 worker", most=1024)
+# a chessboard's square: a printed board's, up to a metre
+SQUARE_MM = up_to(1000.0, "mm")
 SEED = whole(0, "give a non-negative seed")
 
 

@@ -16,7 +16,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import emit, load_camera, positive, progress_bar
+from navigation.cli._common import SQUARE_MM, emit, load_camera, progress_bar, up_to
 
 if TYPE_CHECKING:
     from vision.calibration import Calibration, Verification
@@ -164,7 +164,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="inner corners COLSxROWS (a board of 10 x 7 squares is 9x6; default 9x6)",
     )
     cal.add_argument(
-        "--square-mm", type=positive, default=25.0, help="side of a square in mm (default 25)"
+        "--square-mm", type=SQUARE_MM, default=25.0, help="side of a square in mm (default 25)"
     )
     cal.add_argument("--out", type=Path, required=True, help="output folder")
     cal.add_argument(
@@ -188,7 +188,10 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="camera file: camera.json of `mailbot calibrate`, or OpenCV YAML",
     )
     mea.add_argument(
-        "--distance-m", type=positive, required=True, help="depth Z of the object, metres"
+        "--distance-m",
+        type=up_to(100.0, "m"),
+        required=True,
+        help="depth Z of the object, metres (up to 100)",
     )
     mea.add_argument(
         "--points",

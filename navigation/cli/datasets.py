@@ -3,7 +3,7 @@
 import argparse
 from pathlib import Path
 
-from navigation.cli._common import SEED, positive, print_json, progress_bar, whole
+from navigation.cli._common import SEED, SQUARE_MM, print_json, progress_bar, whole
 
 __all__ = ["add_parsers"]
 
@@ -71,7 +71,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     ds.add_argument("--kind", choices=_KINDS, required=True, help="what to simulate")
     ds.add_argument(
         "--frames",
-        type=whole(1, "give at least 1 image"),
+        type=whole(1, "give at least 1 image", most=1_000_000),
         default=20,
         help="images (per class for texture; default 20)",
     )
@@ -89,6 +89,6 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         default=(9, 6),
         help="chessboard inner corners, COLSxROWS (default 9x6)",
     )
-    ds.add_argument("--square-mm", type=positive, default=25.0, help="chessboard square, mm")
+    ds.add_argument("--square-mm", type=SQUARE_MM, default=25.0, help="chessboard square, mm")
     ds.add_argument("--json", action="store_true", help="print a JSON summary")
     ds.set_defaults(handler=_dataset)

@@ -15,7 +15,7 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-from navigation.cli._common import WORKERS, emit, load_camera, positive, progress_bar
+from navigation.cli._common import WORKERS, emit, load_camera, progress_bar, up_to
 
 __all__ = ["SUBCOMMANDS", "add_doorplates", "add_parsers", "add_positioning"]
 
@@ -109,12 +109,12 @@ def add_positioning(sub: argparse._SubParsersAction) -> None:
     # None: the library's default (CameraMount().z_m, Tolerances().heading_deg), in the handler
     p.add_argument(
         "--camera-height-m",
-        type=positive,
+        type=up_to(5.0, "m"),
         help="camera height above the floor, m (default 1.2)",
     )
     p.add_argument(
         "--tolerance-deg",
-        type=positive,
+        type=up_to(90.0, "degrees"),
         help="heading, roll and pitch tolerance of 'well positioned', degrees (default 2)",
     )
     p.add_argument(

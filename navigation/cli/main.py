@@ -31,12 +31,14 @@ ignored.
 import argparse
 import logging
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from navigation.cli import base, camera, datasets, evaluate, read, simulate
 from navigation.cli import texture as texture_cmd
+from navigation.cli._common import CommandParser
 from navigation.cli.signals import handled, report
 from navigation.errors import NavigationError
 
@@ -86,7 +88,7 @@ def _config_show(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command (building it imports no library)."""
-    parser = argparse.ArgumentParser(
+    parser = CommandParser(
         prog="mailbot",
         description="Autonomous office mail-delivery robot: texture, vision, driver, mission.",
     )
@@ -136,6 +138,11 @@ def _run(argv: Sequence[str] | None) -> int:
 
         args.config_data = load_config(args.config)
         return int(args.handler(args) or 0)
+    except BrokenPipeError:
+        # the reader went away (`| head`): say nothing more, and keep the interpreter's last
+        # flush of stdout quiet; the exit code is a SIGPIPE's, as other tools in a pipe give
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except _handled() as err:  # evaluated when an error arrives, with the packages loaded by then
         if args.debug:
             raise

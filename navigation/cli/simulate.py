@@ -25,7 +25,7 @@ __all__ = ["add_parsers", "find_person", "mission_doc"]
 
 NOT_DELIVERED = 3
 DEFAULT_RECIPIENT = "María Núñez"
-TRIALS = whole(1, "give at least 1 trial")
+TRIALS = whole(1, "give at least 1 trial", most=1_000_000)
 
 
 def find_person(world: "World", name: str) -> str:

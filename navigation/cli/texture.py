@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import emit, progress_bar
+from navigation.cli._common import SEED, emit, progress_bar, whole
 
 if TYPE_CHECKING:
     from navigation.config import TextureConfig
@@ -189,14 +189,26 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--features",
         help='"thesis", "full", or names like cor_0,ent_90 (default: [texture] features, thesis)',
     )
-    p.add_argument("--block", type=int, help="block side in px (default: [texture] block_px, 32)")
-    p.add_argument("--levels", type=int, help="grey levels Ng (default: [texture] levels, 8)")
+    p.add_argument(
+        "--block",
+        type=whole(2, "use a block of at least 2 px", most=4096),
+        help="block side in px (default: [texture] block_px, 32)",
+    )
+    p.add_argument(
+        "--levels",
+        type=whole(2, "use 2 to 256 levels", most=256),
+        help="grey levels Ng (default: [texture] levels, 8)",
+    )
     p.add_argument(
         "--distance",
-        type=int,
+        type=whole(1, "use a distance of at least 1 px", most=1024),
         help="co-occurrence distance, px (default: [texture] distance_px, 1)",
     )
-    p.add_argument("--k", type=int, help="neighbours that vote (default: [texture] k, 1)")
+    p.add_argument(
+        "--k",
+        type=whole(1, "use at least 1 neighbour", most=1000),
+        help="neighbours that vote (default: [texture] k, 1)",
+    )
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
 
@@ -229,12 +241,12 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     rep.add_argument("--out", type=Path, required=True, help="output folder")
     rep.add_argument(
         "--folds",
-        type=int,
+        type=whole(2, "use at least 2 folds", most=1000),
         help="most cross-validation folds (default: [texture] "
         "folds, 10; fewer when a class has fewer photographs)",
     )
     rep.add_argument(
-        "--seed", type=int, help="seed of the fold shuffling (default: [texture] seed, 0)"
+        "--seed", type=SEED, help="seed of the fold shuffling (default: [texture] seed, 0)"
     )
     _common(rep)
     rep.set_defaults(handler=_report)
@@ -248,7 +260,11 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         "--class", dest="cls", action="append", required=True, metavar="NAME=DIR", help=cls_help
     )
     tr.add_argument("--model", type=Path, required=True, help="model file to write (.npz)")
-    tr.add_argument("--select", type=int, help="keep N features chosen by forward selection")
+    tr.add_argument(
+        "--select",
+        type=whole(1, "keep at least 1 feature", most=84),
+        help="keep N features chosen by forward selection",
+    )
     _common(tr)
     tr.set_defaults(handler=_train)
 
