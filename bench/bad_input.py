@@ -238,8 +238,12 @@ def make_fixtures(fixtures: Path) -> None:
         for f in _keys(section.default_factory):
             default = getattr(section.default_factory(), f.name)
             if isinstance(default, float):
-                for label, value in (("nan", "nan"), ("inf", "inf"), ("neg", "-1e308"),
-                                     ("huge", "1e308")):
+                for label, value in (
+                    ("nan", "nan"),
+                    ("inf", "inf"),
+                    ("neg", "-1e308"),
+                    ("huge", "1e308"),
+                ):
                     (fixtures / f"cfgf_{section.name}.{f.name}.{label}.toml").write_text(
                         f"[{section.name}]\n{f.name} = {value}\n", encoding="utf-8"
                     )
