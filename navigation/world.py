@@ -129,16 +129,48 @@ class World:
         return {p.room: p for p in self.people}
 
 
-def _need(table: dict, key: str, kind: type, where: str) -> Any:
+# the keys of each table of a map, and the tables at its top
+_KEYS = {
+    "map": ("corridor", "doors", "people"),
+    "corridor": ("name", "length_m", "width_m", "height_m", "home", "lights_x_m"),
+    "home": ("x_m", "y_m", "yaw_deg"),
+    "door": ("id", "wall", "center_m", "width_m", "height_m", "frame_m", "room", "kind", "plate"),
+    "plate": ("text", "width_m", "height_m", "center_height_m"),
+    "person": ("name", "title", "room"),
+}
+# no corridor of a building is longer than this, nor a coordinate further out (metres)
+_FARTHEST_M = 10_000.0
+
+
+def _known(table: dict, what: str, where: str) -> None:
+    """Every key of ``table`` is one a ``what`` table has (a misspelt key is not ignored)."""
+    for key in table:
+        if key not in _KEYS[what]:
+            raise WorldError(
+                f"{where}: unknown key {key!r}; a {what} table has {', '.join(_KEYS[what])}"
+            )
+
+
+def _need(table: dict, key: str, kind: type, where: str, default: Any = None) -> Any:
+    """``table[key]`` of type ``kind`` (``default`` when absent, unless None); a number is
+    finite and within a building's size."""
     if key not in table:
-        raise WorldError(f"{where}: missing field {key!r}")
+        if default is not None:
+            return default
+        raise WorldError(f"{where}: missing field {key!r}; add it (see the thesis map)")
     value = table[key]
     ok = (isinstance(value, kind) and not isinstance(value, bool)) or (
         kind is float and isinstance(value, int) and not isinstance(value, bool)
     )
     if not ok:
         raise WorldError(f"{where}: {key} = {value!r} should be a {kind.__name__}")
-    return float(value) if kind is float else value
+    if kind is float:
+        value = float(value)
+        if not (math.isfinite(value) and abs(value) <= _FARTHEST_M):
+            raise WorldError(
+                f"{where}: {key} = {value!r}; use a finite number within {_FARTHEST_M:g}"
+            )
+    return value
 
 
 def _positive(value: object, key: str, where: str) -> float:
@@ -146,23 +178,30 @@ def _positive(value: object, key: str, where: str) -> float:
 
 
 def _parse(data: dict, source: str) -> World:
+    _known(data, "map", source)
     c = data.get("corridor")
     if not isinstance(c, dict):
-        raise WorldError(f"{source}: missing the [corridor] table")
+        raise WorldError(
+            f"{source}: missing the [corridor] table; a map has [corridor], [[doors]] and "
+            "[[people]] (see the thesis map, navigation/data/corridor.toml)"
+        )
     where = f"{source} [corridor]"
+    _known(c, "corridor", where)
     length = _positive(_need(c, "length_m", float, where), "length_m", where)
     width = _positive(_need(c, "width_m", float, where), "width_m", where)
     height = _positive(_need(c, "height_m", float, where), "height_m", where)
     home = _need(c, "home", dict, where)
+    _known(home, "home", where + " home")
     hx = _need(home, "x_m", float, where + " home")
     hy = _need(home, "y_m", float, where + " home")
     hyaw = math.radians(_need(home, "yaw_deg", float, where + " home"))
     if not (0 < hx < length and abs(hy) < width / 2):
         raise WorldError(f"{where}: home ({hx}, {hy}) is outside the corridor")
-    lights = tuple(float(v) for v in c.get("lights_x_m", []))
+    lights = _need(c, "lights_x_m", list, where, default=[])
+    lights = tuple(_need({"lights_x_m": x}, "lights_x_m", float, where) for x in lights)
     doors = [
         _door(d, f"{source} doors[{i}]", source, (length, width, height))
-        for i, d in enumerate(data.get("doors", []))
+        for i, d in enumerate(_tables(data, "doors", source))
     ]
     _check_doors(doors, source)
     return World(
@@ -183,39 +222,50 @@ def _door(d: dict, where: str, source: str, box: tuple[float, float, float]) -> 
     length, width, height = box
     door_id = _need(d, "id", str, where)
     w = f"{source} door {door_id!r}"
+    _known(d, "door", w)
     wall = _need(d, "wall", str, w)
     if wall not in WALLS:
         raise WorldError(f"{w}: wall = {wall!r}; use one of {', '.join(WALLS)}")
     center = _need(d, "center_m", float, w)
     dw = _positive(_need(d, "width_m", float, w), "width_m", w)
     dh = _positive(_need(d, "height_m", float, w), "height_m", w)
-    frame = float(d.get("frame_m", 0.07))
+    frame = _need(d, "frame_m", float, w, default=0.07)
     span = width if wall == "end" else length
     lo, hi = (-width / 2, width / 2) if wall == "end" else (0.0, length)
     if center - dw / 2 - frame < lo or center + dw / 2 + frame > hi:
         raise WorldError(f"{w}: center_m = {center} puts the door outside its wall ({span} m)")
     if dh + frame > height:
         raise WorldError(f"{w}: height_m = {dh} (+ frame) is higher than the ceiling")
-    kind = d.get("kind", "office")
+    kind = _need(d, "kind", str, w, default="office")
     if kind not in ("office", "exit"):
         raise WorldError(f"{w}: kind = {kind!r}; use office or exit")
     plate = _plate(_need(d, "plate", dict, w), f"{w} plate", dw, dh) if "plate" in d else None
-    return Door(door_id, wall, center, dw, dh, frame, str(d.get("room", "")), kind, plate)
+    room = _need(d, "room", str, w, default="")
+    return Door(door_id, wall, center, dw, dh, frame, room, kind, plate)
 
 
 def _plate(p: dict, where: str, door_width_m: float, door_height_m: float) -> Plate:
     """A door's ``plate`` table, checked to fit on the door."""
+    _known(p, "plate", where)
     plate = Plate(
         _need(p, "text", str, where),
-        _positive(float(p.get("width_m", 0.30)), "width_m", where),
-        _positive(float(p.get("height_m", 0.12)), "height_m", where),
-        float(p.get("center_height_m", 1.55)),
+        _positive(_need(p, "width_m", float, where, default=0.30), "width_m", where),
+        _positive(_need(p, "height_m", float, where, default=0.12), "height_m", where),
+        _need(p, "center_height_m", float, where, default=1.55),
     )
     if plate.width_m > door_width_m or plate.center_height_m + plate.height_m / 2 > door_height_m:
         raise WorldError(f"{where}: the plate does not fit on the door")
     if not plate.text.strip():
         raise WorldError(f"{where}: text is empty")
     return plate
+
+
+def _tables(data: dict, key: str, source: str) -> list[dict]:
+    """The ``[[key]]`` array of tables (none when absent)."""
+    tables = data.get(key, [])
+    if not (isinstance(tables, list) and all(isinstance(t, dict) for t in tables)):
+        raise WorldError(f"{source}: {key} must be an array of tables, written [[{key}]]")
+    return tables
 
 
 def _check_doors(doors: list[Door], source: str) -> None:
@@ -235,9 +285,11 @@ def _check_doors(doors: list[Door], source: str) -> None:
 def _people(data: dict, source: str, rooms: set[str]) -> tuple[Person, ...]:
     """The ``[[people]]``, each in a room that has a door."""
     people = []
-    for i, p in enumerate(data.get("people", [])):
+    for i, p in enumerate(_tables(data, "people", source)):
         w = f"{source} people[{i}]"
-        person = Person(_need(p, "name", str, w), str(p.get("title", "")), _need(p, "room", str, w))
+        _known(p, "person", w)
+        title = _need(p, "title", str, w, default="")
+        person = Person(_need(p, "name", str, w), title, _need(p, "room", str, w))
         if person.room not in rooms:
             raise WorldError(f"{w}: room {person.room!r} of {person.name!r} has no door")
         people.append(person)
@@ -254,9 +306,13 @@ def load_world(path: Path) -> World:
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
-        raise WorldError(f"{path}: cannot read the map ({err.strerror})") from err
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise WorldError(f"{path}: not a valid TOML map ({err})") from err
+        raise WorldError(
+            f"{path}: cannot read the map ({err.strerror}); give the path of a map file"
+        ) from err
+    except UnicodeDecodeError as err:
+        raise WorldError(f"{path}: not UTF-8 ({err.reason}); save the map as UTF-8") from err
+    except tomllib.TOMLDecodeError as err:
+        raise WorldError(f"{path}: not valid TOML ({err}); fix the line it names") from err
     return _parse(data, str(path))
 
 

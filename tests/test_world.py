@@ -105,9 +105,23 @@ def bad(tmp_path, text):
         ),
         (
             lambda s: s.replace("length_m = 6.0", "length_m = inf"),
-            "length_m = inf: use a positive finite number",
+            "length_m = inf; use a finite number within 10000",
         ),
-        (lambda s: s.replace("width_m = 2.5", "width_m = nan"), "width_m = nan: use a positive"),
+        (lambda s: s.replace("width_m = 2.5", "width_m = nan"), "width_m = nan; use a finite"),
+        (lambda s: s.replace("length_m = 6.0", "length_m = 1e308"), "length_m = 1e+308; use a"),
+        (lambda s: s.replace('room = "1"\npl', 'frame_m = "7 cm"\nroom = "1"\npl'), "frame_m = '7"),
+        (lambda s: s.replace("home =", 'lights_x_m = ["3"]\nhome ='), "lights_x_m = '3' should"),
+        (
+            lambda s: s.replace("home =", "lights_x_m = 3\nhome ="),
+            "lights_x_m = 3 should be a list",
+        ),
+        (lambda s: s.replace('room = "1"\npl', 'frame_mm = 70\nroom = "1"\npl'), "key 'frame_mm'"),
+        (lambda s: s.replace('room = "1"\npl', 'kind = 3\nroom = "1"\npl'), "kind = 3 should be"),
+        (lambda s: s.replace('"DR. X"', '"DR. X", centre_height_m = 1.5'), "a plate table has"),
+        (lambda s: s.replace('name = "X"', 'name = "X"\ntitel = "Dr."'), "key 'titel'; a person"),
+        (lambda s: s.replace("yaw_deg = 0.0", "yaw = 0.0"), "unknown key 'yaw'; a home table"),
+        (lambda s: s.replace("[[people]]", "[people]", 1), "people must be an array of tables"),
+        (lambda s: s + "\n[lights]\nx = 1\n", "unknown key 'lights'; a map table has corridor"),
         (lambda s: s.replace("x_m = 0.6", "x_m = 9.0"), "home (9.0, 0.0) is outside the corridor"),
         (lambda s: s.replace('wall = "left"', 'wall = "roof"'), "wall = 'roof'"),
         (lambda s: s.replace("center_m = 2.0", "center_m = 5.9"), "outside its wall"),
@@ -127,7 +141,8 @@ def bad(tmp_path, text):
             lambda s: s + s[s.index("[[doors]]") : s.index("[[people]]")].replace('"A"', '"B"'),
             "doors 'A' and 'B' overlap on the left wall",
         ),
-        (lambda s: s.replace("[corridor]", "[hall]"), "missing the [corridor] table"),
+        (lambda s: s.replace("[corridor]", "[hall]"), "unknown key 'hall'"),
+        (lambda s: "", "missing the [corridor] table; a map has"),
         (lambda s: s.replace('wall = "left"', 'wall = "left"\nkind = "closet"'), "kind = 'closet'"),
     ],
 )
@@ -144,8 +159,20 @@ def test_missing_file(tmp_path):
 
 
 def test_not_toml(tmp_path):
-    with pytest.raises(WorldError, match="not a valid TOML map"):
+    with pytest.raises(WorldError, match="not valid TOML .* fix the line it names"):
         load_world(bad(tmp_path, "[corridor\n"))
+
+
+def test_a_map_not_in_utf_8_says_so(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(b'[corridor]\nname = "pasillo Nu\xf1ez"\n')
+    with pytest.raises(WorldError, match=r"latin1.toml: not UTF-8 .*save the map as UTF-8"):
+        load_world(path)
+
+
+def test_a_folder_is_not_a_map(tmp_path):
+    with pytest.raises(WorldError, match=r"cannot read the map .*give the path of a map file"):
+        load_world(tmp_path)
 
 
 def test_unknown_door_and_plate_of_a_door_without_one():
