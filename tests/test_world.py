@@ -159,7 +159,7 @@ def test_missing_file(tmp_path):
 
 
 def test_not_toml(tmp_path):
-    with pytest.raises(WorldError, match="not valid TOML .* fix the line it names"):
+    with pytest.raises(WorldError, match=r"not valid TOML .* fix the line it names"):
         load_world(bad(tmp_path, "[corridor\n"))
 
 
