@@ -3,16 +3,21 @@ says what a whole number, a number and a positive number are (a ``bool`` is none
 
     seed = whole(seed, "seed")                      # UsageError unless an int >= 0
     gain = positive(gain, "gain", error=ConfigError)
+    at_most(gain, "gain", 100.0, error=ConfigError)  # a physical range's upper end
+
+A parameter section gives every number a physical range: positive, finite and at most its
+limit (``1e308`` passes a finite check and hangs a loop or overflows a wire field).
 """
 
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any
 
 from navigation.errors import ConfigError, NavigationError, UsageError
 
-__all__ = ["check_numbers", "is_number", "is_whole", "positive", "whole"]
+__all__ = ["at_most", "check_numbers", "is_number", "is_whole", "positive", "whole"]
 
 
 def is_whole(value: object) -> bool:
@@ -57,17 +62,37 @@ def positive(
     return x
 
 
-def check_numbers(params: Any, section: str, infinite_ok: tuple[str, ...] = ()) -> None:
+def at_most(
+    value: float, name: str, most: float, error: type[NavigationError] = UsageError
+) -> float:
+    """``value``, checked to be at most ``most`` (infinity passes an infinite ``most``).
+
+    Raises:
+        error: above ``most``, naming ``name`` and the limit.
+    """
+    if value > most:
+        raise error(f"{name} = {value}: use at most {most:g}, beyond any physical use")
+    return value
+
+
+def check_numbers(
+    params: Any, section: str, limits: Mapping[str, float], infinite_ok: tuple[str, ...] = ()
+) -> None:
     """Every field of the dataclass ``params`` is a positive number, finite unless named in
-    ``infinite_ok``.
+    ``infinite_ok``, and at most its limit.
+
+    Args:
+        params: a dataclass whose fields are all numbers.
+        section: its section of mailbot.toml, for the messages.
+        limits: every field's largest sensible value (a field without one is a bug: KeyError).
 
     Raises:
         ConfigError: naming ``[section] field`` and its value.
     """
     for f in fields(params):
-        positive(
-            getattr(params, f.name),
-            f"[{section}] {f.name}",
-            error=ConfigError,
-            infinite_ok=f.name in infinite_ok,
+        name = f"[{section}] {f.name}"
+        value = positive(
+            getattr(params, f.name), name, error=ConfigError, infinite_ok=f.name in infinite_ok
         )
+        if not (math.isinf(value) and f.name in infinite_ok):
+            at_most(value, name, limits[f.name], error=ConfigError)

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from mbase_driver.config import BaseConfig, SimBoardConfig
-from navigation._validate import whole
+from navigation._validate import at_most, whole
 from navigation.errors import ConfigError
 from navigation.mission.control import ControlParams
 from navigation.mission.params import FusionParams, MissionParams
@@ -25,6 +25,20 @@ __all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
 # texture.features.FEATURE_SETS's names: a set name is taken without importing the texture
 # package (NumPy) for every command; a list of feature names is checked by that package
 _FEATURE_SET_NAMES = ("thesis", "full")
+
+
+# [texture]'s counts, each with its largest sensible value (84 features in the full set)
+_TEXTURE_COUNTS = {
+    "block_px": 4096,
+    "levels": 256,
+    "distance_px": 1024,
+    "k": 1000,
+    "top_1d": 84,
+    "top_2d": 84 * 83 // 2,
+    "sfs_max": 84,
+    "select_features": 84,
+    "folds": 1000,
+}
 
 
 def _doc(default: Any, doc: str) -> Any:
@@ -52,17 +66,7 @@ class TextureConfig:
     confidence: float = _doc(0.95, "level of the confidence intervals")
 
     def __post_init__(self) -> None:
-        _positive(
-            self,
-            "block_px",
-            "levels",
-            "distance_px",
-            "k",
-            "top_1d",
-            "top_2d",
-            "sfs_max",
-            "select_features",
-        )
+        _counts(self, _TEXTURE_COUNTS)
         if self.block_px < 2:
             raise ConfigError(f"[texture] block_px = {self.block_px}: use at least 2")
         if not 2 <= self.levels <= 256:
@@ -83,14 +87,12 @@ class TextureConfig:
                 raise ConfigError(f"[texture] features = {self.features!r}: {err}") from None
 
 
-def _positive(section: Any, *names: str) -> None:
-    """Each of ``names`` a whole number of at least 1 (ConfigError naming the key)."""
-    for name in names:
-        whole(
-            getattr(section, name),
-            f"[{_section_name(type(section))}] {name}",
-            least=1,
-            error=ConfigError,
+def _counts(section: Any, limits: dict[str, int]) -> None:
+    """Each key of ``limits`` a whole number from 1 to its limit (ConfigError naming it)."""
+    for name, most in limits.items():
+        key = f"[{_section_name(type(section))}] {name}"
+        at_most(
+            whole(getattr(section, name), key, least=1, error=ConfigError), key, most, ConfigError
         )
 
 

@@ -1,14 +1,18 @@
 """Tests of navigation.config: defaults, the shipped mailbot.toml, and every rejection."""
 
+import math
 import subprocess
 import sys
 import tomllib
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
 
 from navigation.config import Config, TextureConfig, default_toml, load_config, override
 from navigation.errors import ConfigError
+from navigation.mission.control import ControlParams
+from navigation.mission.params import FusionParams, MissionParams
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -129,7 +133,10 @@ def test_wrong_type(tmp_path, line):
     [
         ({"k": 0}, r"\[texture\] k = 0: use a whole number of at least 1"),
         ({"block_px": 1}, "block_px = 1: use at least 2"),
-        ({"levels": 300}, "levels = 300: use 2 to 256"),
+        ({"levels": 300}, "levels = 300: use at most 256"),
+        ({"levels": 1}, "levels = 1: use 2 to 256"),
+        ({"top_2d": 10**9}, "top_2d = 1000000000: use at most 3486"),
+        ({"block_px": 2.5}, "block_px = 2.5: use a whole number"),
         ({"folds": 1}, "folds = 1: use at least 2"),
         ({"confidence": 1.5}, r"confidence = 1.5: use a value in \(0, 1\)"),
     ],
@@ -197,4 +204,35 @@ def test_a_bad_mission_value_names_the_file_and_key(tmp_path):
     path = tmp_path / "m.toml"
     path.write_text("[control]\ncruise_speed_m_s = 0.9\n")
     with pytest.raises(ConfigError, match=r"m\.toml: \[control\] cruise_speed_m_s = 0\.9"):
+        load_config(path)
+
+
+def _numbers(cls):
+    return [
+        f.name
+        for f in fields(cls)
+        if isinstance(getattr(cls(), f.name), int | float)
+        and not isinstance(getattr(cls(), f.name), bool)
+    ]
+
+
+@pytest.mark.parametrize(
+    ("cls", "section"),
+    [(ControlParams, "control"), (FusionParams, "fusion"), (MissionParams, "mission")],
+)
+def test_every_number_of_a_section_has_a_physical_range(cls, section):
+    # 1e308 is finite: it passed the finite check, then overflowed a wire field or hung a loop
+    for name in _numbers(cls):
+        with pytest.raises(ConfigError, match=rf"\[{section}\] {name} = .*: use "):
+            cls(**{name: 10**12 if isinstance(getattr(cls(), name), int) else 1e308})
+
+
+def test_the_fusion_gate_may_be_infinite_meaning_never():
+    assert FusionParams(gate_sigma=math.inf).gate_sigma == math.inf
+
+
+def test_a_number_beyond_its_range_in_a_file_names_the_file_and_key(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[control]\nmin_speed_m_s = 1e308\n")  # overflowed round() before
+    with pytest.raises(ConfigError, match=r"m.toml: \[control\] min_speed_m_s = 1e\+308: use at"):
         load_config(path)

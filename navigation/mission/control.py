@@ -28,6 +28,32 @@ _STEER_MIN_DISTANCE_M = 0.1
 _DRIVE_MAX_CURVATURE_1_M = 2.0
 
 
+_TURN = 2 * math.pi  # rad/s: a turn a second, beyond any base of this size
+
+# every field's largest sensible value (its physical range's upper end)
+_LIMITS = {
+    "max_speed_m_s": 2.0,
+    "max_turn_rad_s": _TURN,
+    "cruise_speed_m_s": 2.0,
+    "approach_speed_m_s": 2.0,
+    "decel_m_s2": 10.0,
+    "stop_gain_1_s": 100.0,
+    "min_speed_m_s": 2.0,
+    "command_period_s": 1.0,
+    "lateral_gain_1_m": 1000.0,
+    "heading_gain_1_m": 1000.0,
+    "approach_angle_max_rad": math.pi / 2,
+    "turn_gain_1_s": 100.0,
+    "min_turn_rad_s": _TURN,
+    "centred_heading_rad": math.pi / 4,
+    "centred_offset_m": 1.0,
+    "centred_sd_heading_rad": math.pi / 4,
+    "centred_sd_offset_m": 1.0,
+    "facing_tolerance_rad": math.pi / 4,
+    "position_tolerance_m": 1.0,
+}
+
+
 @dataclass(frozen=True)
 class ControlParams:
     """Limits, gains and tolerances of the control laws (SI units; names say the unit).
@@ -83,7 +109,7 @@ class ControlParams:
     position_tolerance_m: float = 0.01
 
     def __post_init__(self) -> None:
-        check_numbers(self, "control")
+        check_numbers(self, "control", _LIMITS)
         for name in ("cruise_speed_m_s", "approach_speed_m_s"):
             if getattr(self, name) > self.max_speed_m_s:
                 raise ConfigError(

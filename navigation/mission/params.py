@@ -8,25 +8,38 @@ Apart from :mod:`.runner` so that the configuration can import it without the vi
 import math
 from dataclasses import dataclass, field
 
-from navigation._validate import check_numbers, positive, whole
+from navigation._validate import at_most, check_numbers, positive, whole
 from navigation.errors import ConfigError
 from navigation.mission.control import ControlParams
 from navigation.mission.fsm import TIMEOUTS_S, State
 
 __all__ = ["FusionParams", "MissionParams"]
 
-_POSITIVE = (
-    "tick_s",
-    "centring_frame_s",
-    "cruising_frame_s",
-    "reading_distance_m",
-    "reading_frame_s",
-    "reapproach_step_m",
-    "obstacle_clear_s",
-    "centring_lead_m",
-    "centring_room_m",
-    "fine_turn_rad_s",
-)
+# [mission]'s times, distances and rates, each with its largest sensible value
+_POSITIVE = {
+    "tick_s": 1.0,
+    "centring_frame_s": 10.0,
+    "cruising_frame_s": 10.0,
+    "reading_distance_m": 10.0,
+    "reading_frame_s": 10.0,
+    "reapproach_step_m": 5.0,
+    "obstacle_clear_s": 600.0,
+    "centring_lead_m": 10.0,
+    "centring_room_m": 10.0,
+    "fine_turn_rad_s": 0.5,
+}
+# ... and its counts
+_COUNTS = {"look_frames": (1, 100), "reading_frames": (1, 100), "max_reapproaches": (0, 100)}
+# [fusion]'s standard deviations and gate, each with its largest sensible value
+_FUSION_LIMITS = {
+    "start_y_sd_m": 10.0,
+    "start_yaw_sd_rad": math.pi,
+    "yaw_drift_rad": 1.0,
+    "yaw_drift_per_turn": 1.0,
+    "lateral_drift_m": 1.0,
+    "heading_step_rad": math.pi / 4,
+    "gate_sigma": 1000.0,
+}
 
 
 @dataclass(frozen=True)
@@ -61,7 +74,7 @@ class FusionParams:
     gate_sigma: float = 4.0
 
     def __post_init__(self) -> None:
-        check_numbers(self, "fusion", infinite_ok=("gate_sigma",))
+        check_numbers(self, "fusion", _FUSION_LIMITS, infinite_ok=("gate_sigma",))
 
 
 @dataclass(frozen=True)
@@ -113,11 +126,12 @@ class MissionParams:
     timeouts_s: tuple[tuple[State, float], ...] = ()
 
     def __post_init__(self) -> None:
-        for name in _POSITIVE:
-            positive(getattr(self, name), f"[mission] {name}", error=ConfigError)
-        for name in ("look_frames", "reading_frames"):
-            whole(getattr(self, name), f"[mission] {name}", least=1, error=ConfigError)
-        whole(self.max_reapproaches, "[mission] max_reapproaches", error=ConfigError)
+        for name, most in _POSITIVE.items():
+            value = positive(getattr(self, name), f"[mission] {name}", error=ConfigError)
+            at_most(value, f"[mission] {name}", most, error=ConfigError)
+        for name, (least, most) in _COUNTS.items():
+            count = whole(getattr(self, name), f"[mission] {name}", least=least, error=ConfigError)
+            at_most(count, f"[mission] {name}", most, error=ConfigError)
 
     def timeout_s(self, state: State) -> float:
         """How long ``state`` may last before its TIMEOUT (infinity for the ends and idle)."""
