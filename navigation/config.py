@@ -201,7 +201,10 @@ def load_config(path: Path | None = None) -> Config:
         with path.open("rb") as file:  # bytes: TOML is UTF-8, whatever the locale says
             data = tomllib.load(file)
     except OSError as err:
-        raise ConfigError(f"{path}: cannot read the configuration ({err.strerror})") from err
+        raise ConfigError(
+            f"{path}: cannot read the configuration ({err.strerror}); give the path of a TOML "
+            "file (`mailbot config` prints one with every key)"
+        ) from err
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from err
     except UnicodeDecodeError as err:

@@ -183,9 +183,22 @@ def test_wrong_pattern_size(capsys, tmp_path, boards):
     assert "use pattern 9x6" in line
 
 
-def test_pattern_text(capsys, tmp_path, boards):
-    code, _, err = run(capsys, "calibrate", boards[0], "--pattern", "9by6", "--out", tmp_path)
-    assert "pattern '9by6': write the inner corners as COLSxROWS" in _error_line(code, err)
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("9by6", "'9by6': write the inner corners as COLSxROWS"),
+        ("1x6", "1x6: use 2 to 50 inner corners each way"),
+        ("100000x100000", "100000x100000: use 2 to 50 inner corners each way"),
+    ],
+)
+@pytest.mark.parametrize(
+    "command", [["calibrate", "b.png"], ["sim", "dataset", "--kind", "chessboard"]]
+)
+def test_pattern_text(capsys, tmp_path, command, text, words):
+    with pytest.raises(SystemExit) as stop:
+        main([*command, "--pattern", text, "--out", str(tmp_path)])
+    assert stop.value.code == 2
+    assert f"argument --pattern: {words}" in capsys.readouterr().err
 
 
 def test_images_of_different_sizes(capsys, tmp_path, boards):

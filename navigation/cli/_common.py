@@ -35,6 +35,7 @@ __all__ = [
     "SQUARE_MM",
     "WORKERS",
     "CommandParser",
+    "board_pattern",
     "emit",
     "load_camera",
     "positive",
@@ -115,6 +116,27 @@ def _number(text: str, most: float, unit: str) -> float:
     if not (math.isfinite(value) and 0 < value <= most):
         raise argparse.ArgumentTypeError(f"{text}: use a positive number{within}")
     return value
+
+
+def board_pattern(text: str) -> tuple[int, int]:
+    """An argparse type: a chessboard's inner corners, ``COLSxROWS`` (``9x6``), each from 2
+    to 50 (a board of 10 x 7 squares is 9x6; none printed has more than 51 squares a side).
+
+    Raises:
+        argparse.ArgumentTypeError: not of that form, or out of range.
+    """
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not match:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: write the inner corners as COLSxROWS, e.g. 9x6 for a board of 10 x 7 "
+            "squares"
+        )
+    cols, rows = int(match[1]), int(match[2])
+    if not (2 <= cols <= 50 and 2 <= rows <= 50):
+        raise argparse.ArgumentTypeError(
+            f"{text}: use 2 to 50 inner corners each way; a board of 10 x 7 squares is 9x6"
+        )
+    return cols, rows
 
 
 WORKERS = whole(1, "use at least 1 worker", most=1024)

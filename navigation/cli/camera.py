@@ -16,7 +16,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import SQUARE_MM, emit, load_camera, progress_bar, up_to
+from navigation.cli._common import SQUARE_MM, board_pattern, emit, load_camera, progress_bar, up_to
 
 if TYPE_CHECKING:
     from vision.calibration import Calibration, Verification
@@ -30,7 +30,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     from vision.calibration import ChessboardPattern, calibrate, detect_corners, verify
     from vision.errors import ImageError
 
-    pattern = ChessboardPattern.parse(args.pattern, args.square_mm / 1000.0)
+    pattern = ChessboardPattern(*args.pattern, args.square_mm / 1000.0)
     detections = []
     for path in progress_bar("corners")(args.images, len(args.images)):
         image = read_image(path, colour="grey")
@@ -160,7 +160,8 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     cal.add_argument("images", type=Path, nargs="+", metavar="IMAGE", help="chessboard images")
     cal.add_argument(
         "--pattern",
-        default="9x6",
+        type=board_pattern,
+        default=(9, 6),
         help="inner corners COLSxROWS (a board of 10 x 7 squares is 9x6; default 9x6)",
     )
     cal.add_argument(

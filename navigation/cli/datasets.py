@@ -3,22 +3,13 @@
 import argparse
 from pathlib import Path
 
-from navigation.cli._common import SEED, SQUARE_MM, print_json, progress_bar, whole
+from navigation.cli._common import SEED, SQUARE_MM, board_pattern, print_json, progress_bar, whole
 
 __all__ = ["add_parsers"]
 
 # the kinds' names, for --kind, without importing the library: a test checks they are the
 # names of navigation.sim.datasets.KINDS, in its order
 _KINDS = ("corridor", "doorplates", "positioning", "texture", "chessboard", "photoplates")
-
-
-def _pattern(text: str) -> tuple[int, int]:
-    cols, sep, rows = text.lower().partition("x")
-    if not sep or not cols.isdigit() or not rows.isdigit():
-        raise argparse.ArgumentTypeError(
-            f"pattern {text!r}: write inner corners as COLSxROWS, e.g. 9x6"
-        )
-    return int(cols), int(rows)
 
 
 def _dataset(args: argparse.Namespace) -> int:
@@ -85,7 +76,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     )
     ds.add_argument(
         "--pattern",
-        type=_pattern,
+        type=board_pattern,
         default=(9, 6),
         help="chessboard inner corners, COLSxROWS (default 9x6)",
     )

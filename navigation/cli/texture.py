@@ -262,7 +262,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     tr.add_argument("--model", type=Path, required=True, help="model file to write (.npz)")
     tr.add_argument(
         "--select",
-        type=whole(1, "keep at least 1 feature", most=84),
+        type=int,  # its range, 1 to the features chosen, is checked once they are known
         help="keep N features chosen by forward selection",
     )
     _common(tr)
