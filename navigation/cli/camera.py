@@ -16,7 +16,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import emit, load_camera, positive, progress_bar
+from navigation.cli._common import SQUARE_MM, board_pattern, emit, load_camera, progress_bar, up_to
 
 if TYPE_CHECKING:
     from vision.calibration import Calibration, Verification
@@ -30,7 +30,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     from vision.calibration import ChessboardPattern, calibrate, detect_corners, verify
     from vision.errors import ImageError
 
-    pattern = ChessboardPattern.parse(args.pattern, args.square_mm / 1000.0)
+    pattern = ChessboardPattern(*args.pattern, args.square_mm / 1000.0)
     detections = []
     for path in progress_bar("corners")(args.images, len(args.images)):
         image = read_image(path, colour="grey")
@@ -160,11 +160,12 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     cal.add_argument("images", type=Path, nargs="+", metavar="IMAGE", help="chessboard images")
     cal.add_argument(
         "--pattern",
-        default="9x6",
+        type=board_pattern,
+        default=(9, 6),
         help="inner corners COLSxROWS (a board of 10 x 7 squares is 9x6; default 9x6)",
     )
     cal.add_argument(
-        "--square-mm", type=positive, default=25.0, help="side of a square in mm (default 25)"
+        "--square-mm", type=SQUARE_MM, default=25.0, help="side of a square in mm (default 25)"
     )
     cal.add_argument("--out", type=Path, required=True, help="output folder")
     cal.add_argument(
@@ -188,7 +189,10 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="camera file: camera.json of `mailbot calibrate`, or OpenCV YAML",
     )
     mea.add_argument(
-        "--distance-m", type=positive, required=True, help="depth Z of the object, metres"
+        "--distance-m",
+        type=up_to(100.0, "m"),
+        required=True,
+        help="depth Z of the object, metres (up to 100)",
     )
     mea.add_argument(
         "--points",
