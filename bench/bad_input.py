@@ -144,9 +144,8 @@ def make_fixtures(fixtures: Path) -> None:
     _png_header_only(fixtures / "huge.png", 20000, 20000)
     Path(fixtures / "adir").mkdir()
     (fixtures / "afile").write_text("x\n", encoding="utf-8")
-    bad_name = os.fsencode(str(fixtures)) + b"/bad\xff\xfe.png"
-    with Path(bad_name).open("wb") as file:
-        file.write(png)
+    # a name that is not UTF-8: str paths carry its bytes as surrogates (os.fsdecode)
+    (fixtures / os.fsdecode(b"bad\xff\xfe.png")).write_bytes(png)
 
     # folders of images for texture and calibrate
     _run_ok(fixtures, "sim", "dataset", "--kind", "texture", "--frames", "3", "--out", "tex")
@@ -173,8 +172,7 @@ def make_fixtures(fixtures: Path) -> None:
         shutil.copy(fixtures / name, folder / name)
     bad_folder = fixtures / "tex_badname"
     shutil.copytree(fixtures / "tex" / classes[0], bad_folder)
-    with Path(os.fsencode(str(bad_folder)) + b"/bad\xff\xfe.png").open("wb") as file:
-        file.write(png)
+    (bad_folder / os.fsdecode(b"bad\xff\xfe.png")).write_bytes(png)
 
     # data sets with bad labels
     labels = (fixtures / "plates" / "labels.jsonl").read_text(encoding="utf-8").splitlines()
