@@ -4,7 +4,8 @@ A simulated board in this process is the independent witness: `mailbot base driv
 another process on the board's pty; each try sends SIGINT, SIGTERM or SIGHUP either while the
 base drives, or at a random moment of the command's start-up (0-0.4 s after it was started,
 while it imports and opens the port). A try passes when the board never moved, or received a
-STOP after the signal and stands still; the exit code is reported beside it.
+STOP after the signal and stands still; the exit status (as a shell reports it) must be
+128 + the signal's number either way.
 
 Bar (issue 11): STOP on the wire before exit, 20/20 for each signal.
 
@@ -69,11 +70,16 @@ def main() -> int:
         for sig in SIGNALS:
             results = [one_try(sig, phase == "during start-up", rng) for _ in range(args.tries)]
             passed = sum(ok for ok, _ in results)
-            codes = Counter(code for _, code in results)
-            failed |= passed < args.tries
+            # a shell reports a process killed by signal N as 128 + N, as the command's own
+            # exit after handling it; "before the handlers" counts those that Python's
+            # start-up had not yet handed to mailbot (the port was not open then)
+            early = sum(code < 0 for _, code in results)
+            codes = Counter(128 - code if code < 0 else code for _, code in results)
+            failed |= passed < args.tries or set(codes) != {128 + sig}
             print(
                 f"{phase:16s} {sig.name:8s}: STOP on the wire (or never moved) "
-                f"{passed}/{args.tries}; exit codes {dict(sorted(codes.items()))}"
+                f"{passed}/{args.tries}; exit status {dict(sorted(codes.items()))}, "
+                f"{early} before the handlers"
             )
     print("bar: every try stops the base:", "FAIL" if failed else "PASS")
     return 1 if failed else 0
