@@ -271,6 +271,10 @@ def test_a_bug_is_not_hidden_behind_an_error_line(monkeypatch):
             ["texture", "train", "--class", "a=b", "--model", "m", "--k", "0"],
             "at least 1 neighbour",
         ),
+        (
+            ["texture", "train", "--class", "a=b", "--model", "m", "--select", "0"],
+            "argument --select: 0: choose at least 1 feature",
+        ),
         (["texture", "train", "--class", "a=b", "--model", "m", "--block", "1.5"], "whole number"),
         # a value that starts with a minus and a digit, or is -inf, reaches the flag's check
         (
@@ -734,9 +738,9 @@ def test_error_bad_select(capsys, tmp_path, texture_train):
             "--model",
             str(tmp_path / "m.npz"),
             "--select",
-            "0",
+            "21",
         ],
-        "select = 0: choose 1 to 20",
+        "--select 21: choose 1 to 20 of the features",
     )
 
 

@@ -181,8 +181,13 @@ def write_npz_with_bad_json(path: Path) -> None:
         )
 
 
+def write_broken_zip(path):  # a zip's magic, then nothing a zip has: zipfile.BadZipFile
+    path.write_bytes(b"PK\x03\x04 not really a zip")
+
+
 @pytest.mark.parametrize(
-    "writer", [write_text, write_npy, write_npz_without_meta, write_npz_with_bad_json]
+    "writer",
+    [write_text, write_npy, write_npz_without_meta, write_npz_with_bad_json, write_broken_zip],
 )
 def test_load_a_file_that_is_not_a_model(tmp_path, writer):
     path = tmp_path / "model.npz"

@@ -6,6 +6,7 @@ names, block size, levels, distance, equalisation, k, selected feature columns).
 """
 
 import json
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -106,7 +107,7 @@ class TextureModel:
             raise ModelError(
                 f"{path}: no such model file; train one with `mailbot texture train`"
             ) from err
-        except (OSError, ValueError, KeyError) as err:
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
             raise ModelError(
                 f"{path}: not a texture model (.npz from `mailbot texture train`); train one"
             ) from err

@@ -297,7 +297,10 @@ class CameraModel:
                 d["fx"], d["fy"], d["cx"], d["cy"], d.get("skew", 0.0), tuple(dist), width, height
             )
         except KeyError as err:
-            raise CameraModelError(f"{source}: missing field {err.args[0]!r}") from err
+            raise CameraModelError(
+                f"{source}: missing field {err.args[0]!r}; a camera file is what `mailbot "
+                "calibrate` writes (camera.json)"
+            ) from err
         except (TypeError, ValueError) as err:  # CameraModelError included
             raise CameraModelError(f"{source}: {err}") from err
 
@@ -326,9 +329,15 @@ class CameraModel:
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
         except OSError as err:
-            raise CameraModelError(f"{path}: cannot read the camera file ({err.strerror})") from err
+            raise CameraModelError(
+                f"{path}: cannot read the camera file ({err.strerror}); give the camera.json "
+                "that `mailbot calibrate` wrote"
+            ) from err
         except (json.JSONDecodeError, UnicodeDecodeError) as err:
-            raise CameraModelError(f"{path}: not a JSON camera file ({err})") from err
+            raise CameraModelError(
+                f"{path}: not a JSON camera file ({err}); give the camera.json that `mailbot "
+                "calibrate` wrote"
+            ) from err
         if not isinstance(data, dict):
             raise CameraModelError(f"{path}: expected a JSON object with fx, fy, cx, cy, ...")
         return cls.from_dict(data, str(path))

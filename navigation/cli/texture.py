@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from navigation.cli._common import SEED, emit, progress_bar, whole
+from navigation.errors import UsageError
 
 if TYPE_CHECKING:
     from navigation.config import TextureConfig
@@ -130,6 +131,10 @@ def _train(args: argparse.Namespace) -> int:
     _writable_parent(args.model, "--model")
     cfg = _settings(args)
     params = _params(cfg)
+    if args.select is not None and args.select > len(params.features):  # before the work
+        raise UsageError(
+            f"--select {args.select}: choose 1 to {len(params.features)} of the features"
+        )
     data = build_dataset(_class_pairs(args.cls, "--class"), params, progress_bar("features"))
     model = train(data, cfg.k, select=args.select)
     model.save(args.model)
@@ -262,7 +267,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     tr.add_argument("--model", type=Path, required=True, help="model file to write (.npz)")
     tr.add_argument(
         "--select",
-        type=int,  # its range, 1 to the features chosen, is checked once they are known
+        type=whole(1, "choose at least 1 feature"),  # at most: once the features are known
         help="keep N features chosen by forward selection",
     )
     _common(tr)
