@@ -246,10 +246,14 @@ def make_fixtures(fixtures: Path) -> None:
                     ("neg", "-1e308"),
                     ("huge", "1e308"),
                 ):
+                    if f.name == "gate_sigma" and label == "inf":
+                        continue  # infinity: the gate that never rejects
                     (fixtures / f"cfgf_{section.name}.{f.name}.{label}.toml").write_text(
                         f"[{section.name}]\n{f.name} = {value}\n", encoding="utf-8"
                     )
             elif isinstance(default, int) and not isinstance(default, bool):
+                if f.name.endswith("seed"):
+                    continue  # any whole number seeds
                 (fixtures / f"cfgi_{section.name}.{f.name}.huge.toml").write_text(
                     f"[{section.name}]\n{f.name} = 9223372036854775807\n", encoding="utf-8"
                 )
