@@ -66,6 +66,8 @@ REMEDY_WORDS = (
     "expected one argument",
     "try ",
     "see ",
+    "replace",
+    "leave it out",
     "train ",
     "retrain",
     "calibrate",
