@@ -11,7 +11,7 @@ import types
 import typing
 from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mbase_driver.config import BaseConfig, SimBoardConfig
 from navigation._validate import at_most, whole
@@ -19,7 +19,10 @@ from navigation.errors import ConfigError
 from navigation.mission.control import ControlParams
 from navigation.mission.params import FusionParams, MissionParams
 
-__all__ = ["Config", "TextureConfig", "default_toml", "load_config", "override"]
+if TYPE_CHECKING:
+    from texture.imagefile import ImageLimit
+
+__all__ = ["Config", "IoConfig", "TextureConfig", "default_toml", "load_config", "override"]
 
 
 # texture.features.FEATURE_SETS's names: a set name is taken without importing the texture
@@ -87,6 +90,32 @@ class TextureConfig:
                 raise ConfigError(f"[texture] features = {self.features!r}: {err}") from None
 
 
+# OpenCV's own ceiling (CV_IO_MAX_IMAGE_PIXELS): it decodes nothing larger, whatever the key
+_OPENCV_MAX_PIXELS = 1 << 30
+
+
+@dataclass(frozen=True)
+class IoConfig:
+    """[io]: reading image files."""
+
+    # the reader's default (texture.imagefile.DEFAULT_LIMIT; a test keeps them one), not
+    # imported: the configuration loads without the image libraries
+    max_image_pixels: int = _doc(
+        50_000_000,
+        "largest image read (width x height, px), refused before decoding: 50 Mpx holds a "
+        "48 Mpx photograph (8000 x 6000) and decodes to 150 MB as BGR",
+    )
+
+    def __post_init__(self) -> None:
+        _counts(self, {"max_image_pixels": _OPENCV_MAX_PIXELS})
+
+    def image_limit(self) -> "ImageLimit":
+        """The reader's limit, named as this key for its message."""
+        from texture.imagefile import ImageLimit
+
+        return ImageLimit(self.max_image_pixels, "[io] max_image_pixels")
+
+
 def _counts(section: Any, limits: dict[str, int]) -> None:
     """Each key of ``limits`` a whole number from 1 to its limit (ConfigError naming it)."""
     for name, most in limits.items():
@@ -106,6 +135,7 @@ class Config:
     mission: MissionParams = field(default_factory=MissionParams)
     control: ControlParams = field(default_factory=ControlParams)
     fusion: FusionParams = field(default_factory=FusionParams)
+    io: IoConfig = field(default_factory=IoConfig)
 
     def mission_params(self) -> MissionParams:
         """The mission's parameters with this file's [control] and [fusion]."""

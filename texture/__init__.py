@@ -16,6 +16,7 @@ from texture.dataset import TextureDataset, TextureParams, build_dataset, read_g
 from texture.errors import (
     DatasetError,
     FeatureNameError,
+    ImageFileError,
     ImageInputError,
     ModelError,
     OutputError,
@@ -39,6 +40,7 @@ __all__ = [
     "BlockFeatures",
     "DatasetError",
     "FeatureNameError",
+    "ImageFileError",
     "ImageInputError",
     "ModelError",
     "OutputError",

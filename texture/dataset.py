@@ -3,7 +3,9 @@
 :func:`build_dataset` reads every image of every class folder (:data:`IMAGE_SUFFIXES`) and
 gives a :class:`TextureDataset`: one row of features per block, with its class, source image
 and position. This module reads files (the edge of the package); the features come from the
-pure :func:`texture.block_features`. Unreadable or unsuitable inputs raise ``DatasetError``.
+pure :func:`texture.block_features`. Files are read by the one reader of image files,
+:func:`texture.imagefile.read_image_file` (an unreadable one raises ``ImageFileError``);
+unsuitable inputs raise ``DatasetError``.
 """
 
 import logging
@@ -11,18 +13,16 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from texture.errors import DatasetError, ImageInputError
 from texture.features import block_features, resolve_features
+from texture.imagefile import DEFAULT_LIMIT, IMAGE_SUFFIXES, ImageLimit, read_image_file, shown_name
 from texture.preprocess import to_grey
 
 __all__ = ["IMAGE_SUFFIXES", "TextureDataset", "TextureParams", "build_dataset", "read_grey"]
 
 log = logging.getLogger(__name__)
-
-IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm"})
 
 
 @dataclass(frozen=True)
@@ -72,34 +72,26 @@ class TextureDataset:
         return len(self.y)
 
 
-def read_grey(path: Path) -> np.ndarray:
+def read_grey(path: Path, limit: ImageLimit = DEFAULT_LIMIT) -> np.ndarray:
     """Read an 8-bit image file as grey (colour is converted, as the thesis's step 1 does).
 
     Args:
         path: the image file.
+        limit: the largest image read (:class:`texture.imagefile.ImageLimit`).
 
     Returns:
         uint8 array (H, W).
 
     Raises:
-        DatasetError: for a file that is missing, not an image, or not 8-bit.
+        ImageFileError: a file that is missing, not an image, truncated or damaged, not 8-bit
+            or above the limit (:func:`texture.imagefile.read_image_file`).
+        DatasetError: an image that cannot be made grey.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"{path}: no such file")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None:
-        raise DatasetError(f"{path}: not a readable image; remove it or replace it with a PNG/JPEG")
-    if image.dtype != np.uint8:
-        bits = image.dtype.itemsize * 8
-        raise DatasetError(
-            f"{path}: {bits}-bit image; convert it to 8-bit first (for example with "
-            "`convert in.png -depth 8 out.png`)"
-        )
+    image = read_image_file(path, limit)
     try:
         return to_grey(image)
     except ImageInputError as err:
-        raise DatasetError(f"{path}: {err}") from err
+        raise DatasetError(f"{shown_name(path)}: {err}") from err
 
 
 def list_images(folder: Path) -> list[Path]:
@@ -133,6 +125,7 @@ def build_dataset(
     params: TextureParams = TextureParams(),
     progress: Callable[[Iterable, int], Iterable] | None = None,
     min_classes: int = 2,
+    limit: ImageLimit = DEFAULT_LIMIT,
 ) -> TextureDataset:
     """Features of every block of every image of every class folder.
 
@@ -141,13 +134,15 @@ def build_dataset(
         params: block size, levels, distance, features.
         progress: optional wrapper (iterable, total) -> iterable, e.g. a progress bar.
         min_classes: fewest classes accepted (2 for training; 1 for a test set of one class).
+        limit: the largest image read.
 
     Returns:
         The features of every block, with class, source image and position of each.
 
     Raises:
-        DatasetError: fewer than ``min_classes`` classes, an empty or missing folder, an
-            unreadable image, a block larger than an image, a class with fewer than 2 blocks.
+        DatasetError: fewer than ``min_classes`` classes, an empty or missing folder, a block
+            larger than an image, a class with fewer than 2 blocks.
+        ImageFileError: an image file that cannot be read (:func:`read_grey`).
     """
     if len(class_dirs) < min_classes:
         raise DatasetError(
@@ -159,7 +154,7 @@ def build_dataset(
     classes = tuple(class_dirs)
     X, y, groups, origins, images = [], [], [], [], []
     for name, path in iterator:
-        grey = read_grey(path)
+        grey = read_grey(path, limit)
         try:
             bf = block_features(
                 grey,
@@ -170,7 +165,7 @@ def build_dataset(
                 params.equalise,
             )
         except ImageInputError as err:
-            raise DatasetError(f"{path}: {err}") from err
+            raise DatasetError(f"{shown_name(path)}: {err}") from err
         X.append(bf.values)
         y.append(np.full(len(bf.values), classes.index(name)))
         groups.append(np.full(len(bf.values), len(images)))

@@ -5,6 +5,9 @@ The tree::
     TextureError
      ├── ImageInputError(TextureError, ValueError)   an image of the wrong dtype, shape or size
      ├── DatasetError(TextureError, ValueError)      folders, files and classes of a data set
+     ├── ImageFileError(TextureError, ValueError)    an image file that cannot be read: missing,
+     │                                               of another format, truncated or damaged,
+     │                                               not 8-bit, or above the pixel limit
      ├── FeatureNameError(TextureError, ValueError)  an unknown feature name
      ├── ModelError(TextureError, ValueError)        a model file that cannot be used
      ├── ParameterError(TextureError, ValueError)    an argument the data cannot support (k, folds)
@@ -24,6 +27,12 @@ class ImageInputError(TextureError, ValueError):
 
 class DatasetError(TextureError, ValueError):
     """A data set cannot be built: missing, empty or unreadable inputs, or too few classes."""
+
+
+class ImageFileError(TextureError, ValueError):
+    """An image file that :func:`texture.imagefile.read_image_file` will not decode: missing,
+    not a file of a supported format, truncated or damaged, not 8-bit, or larger than the
+    pixel limit. The message names the file (printable whatever its name's bytes)."""
 
 
 class FeatureNameError(TextureError, ValueError):

@@ -18,6 +18,7 @@ from texture._markdown import section, table
 from texture.analysis import TextureAnalysis, standardised
 from texture.dataset import TextureDataset, read_grey
 from texture.errors import OutputError
+from texture.imagefile import DEFAULT_LIMIT, ImageLimit
 from texture.knn import CrossValidation, Evaluation
 
 __all__ = ["report_dict", "write_report"]
@@ -319,7 +320,9 @@ def _write_tables(out: Path, rep: dict[str, Any], data: TextureDataset) -> list[
     ]
 
 
-def _write_figures(out: Path, data: TextureDataset, analysis: TextureAnalysis) -> list[Path]:
+def _write_figures(
+    out: Path, data: TextureDataset, analysis: TextureAnalysis, limit: ImageLimit
+) -> list[Path]:
     """The figures: distances, densities and scatters of the best, and each class's first image."""
     names = data.params.features
     settings = analysis.settings
@@ -342,7 +345,7 @@ def _write_figures(out: Path, data: TextureDataset, analysis: TextureAnalysis) -
     p = data.params
     for c, name in enumerate(data.classes):
         first = data.images[int(data.groups[np.flatnonzero(data.y == c)[0]])]
-        grey = read_grey(first)
+        grey = read_grey(first, limit)
         figures.append(
             plots.plot_preprocessing(
                 grey,
@@ -365,6 +368,7 @@ def write_report(
     analysis: TextureAnalysis,
     out_dir: Path,
     test: TextureDataset | None = None,
+    limit: ImageLimit = DEFAULT_LIMIT,
 ) -> list[Path]:
     """Write report.md, report.json, the CSV tables and the figures into ``out_dir``.
 
@@ -375,6 +379,8 @@ def write_report(
         analysis: the result of :func:`texture.analyse` on ``data``.
         out_dir: the folder to write into, created if missing; files in it are replaced.
         test: the independent test set, if the analysis had one.
+        limit: the largest image read again for the figures (the one the data set was read
+            with).
 
     Returns:
         The paths written: report.md, report.json, the CSV tables, then the figures.
@@ -387,7 +393,7 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     rep = report_dict(data, analysis, test)
     tables = _write_tables(out, rep, data)
-    figures = _write_figures(out, data, analysis)
+    figures = _write_figures(out, data, analysis, limit)
     rep["figures"] = [f.name for f in figures]
     json_path = _write_text(out / "report.json", json.dumps(rep, indent=2) + "\n")
     md_path = _write_text(out / "report.md", _markdown(rep, figures))

@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from vision.camera import CameraModel
 
 __all__ = [
+    "OUT_FOLDER",
     "SEED",
     "SQUARE_MM",
     "WORKERS",
@@ -143,6 +144,12 @@ WORKERS = whole(1, "use at least 1 worker", most=1024)
 # a chessboard's square: a printed board's, up to a metre
 SQUARE_MM = up_to(1000.0, "mm")
 SEED = whole(0, "give a non-negative seed")
+
+OUT_FOLDER = (
+    "output folder, written whole when the command ends: an earlier run of the same command "
+    "there is replaced; a folder mailbot did not write is refused"
+)
+"""The help of every ``--out`` that names a run folder (:class:`navigation.io.NewRunFolder`)."""
 
 
 def progress_bar(desc: str, unit: str = "img"):

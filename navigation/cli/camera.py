@@ -16,7 +16,15 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import SQUARE_MM, board_pattern, emit, load_camera, progress_bar, up_to
+from navigation.cli._common import (
+    OUT_FOLDER,
+    SQUARE_MM,
+    board_pattern,
+    emit,
+    load_camera,
+    progress_bar,
+    up_to,
+)
 
 if TYPE_CHECKING:
     from vision.calibration import Calibration, Verification
@@ -25,15 +33,17 @@ __all__ = ["add_parsers"]
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from navigation.io import read_image
-    from navigation.report.calibration import write_calibration_report
+    from navigation.io import check_run_folder, read_image
+    from navigation.report.calibration import COMMAND, write_calibration_report
     from vision.calibration import ChessboardPattern, calibrate, detect_corners, verify
     from vision.errors import ImageError
 
     pattern = ChessboardPattern(*args.pattern, args.square_mm / 1000.0)
+    check_run_folder(args.out, COMMAND, inputs=args.images)
+    limit = args.config_data.io.image_limit()
     detections = []
     for path in progress_bar("corners")(args.images, len(args.images)):
-        image = read_image(path, colour="grey")
+        image = read_image(path, colour="grey", limit=limit)
         try:
             detections.append(detect_corners(image, pattern))
         except ImageError as err:
@@ -96,7 +106,7 @@ def _measure(args: argparse.Namespace) -> int:
     from vision.units import measure_between
 
     camera = load_camera(args.camera)
-    image = read_image(args.image, colour="grey")
+    image = read_image(args.image, colour="grey", limit=args.config_data.io.image_limit())
     height, width = image.shape[:2]
     if (width, height) != camera.size:
         raise CameraModelError(
@@ -167,7 +177,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     cal.add_argument(
         "--square-mm", type=SQUARE_MM, default=25.0, help="side of a square in mm (default 25)"
     )
-    cal.add_argument("--out", type=Path, required=True, help="output folder")
+    cal.add_argument("--out", type=Path, required=True, help=OUT_FOLDER)
     cal.add_argument(
         "--fix-k3", action="store_true", help="keep k3 at 0 (Bouguet's default, the thesis's)"
     )

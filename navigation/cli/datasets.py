@@ -3,7 +3,15 @@
 import argparse
 from pathlib import Path
 
-from navigation.cli._common import SEED, SQUARE_MM, board_pattern, print_json, progress_bar, whole
+from navigation.cli._common import (
+    OUT_FOLDER,
+    SEED,
+    SQUARE_MM,
+    board_pattern,
+    print_json,
+    progress_bar,
+    whole,
+)
 
 __all__ = ["add_parsers"]
 
@@ -67,7 +75,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="images (per class for texture; default 20)",
     )
     ds.add_argument("--seed", type=SEED, default=0, help="random seed, >= 0 (default 0)")
-    ds.add_argument("--out", type=Path, required=True, help="output folder")
+    ds.add_argument("--out", type=Path, required=True, help=OUT_FOLDER)
     ds.add_argument(
         "--map",
         type=Path,

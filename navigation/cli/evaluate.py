@@ -15,7 +15,7 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-from navigation.cli._common import WORKERS, emit, load_camera, progress_bar, up_to
+from navigation.cli._common import OUT_FOLDER, WORKERS, emit, load_camera, progress_bar, up_to
 
 __all__ = ["SUBCOMMANDS", "add_doorplates", "add_parsers", "add_positioning"]
 
@@ -50,6 +50,7 @@ def _positioning(args: argparse.Namespace) -> int:
         params=params,
         workers=args.workers,
         progress=progress_bar("positioning"),
+        limit=args.config_data.io.image_limit(),
     )
     s = results["summary"]
     emit(
@@ -94,7 +95,7 @@ def add_positioning(sub: argparse._SubParsersAction) -> None:
         "thesis's Table 5.3), OUT/index.html and annotated images.",
     )
     p.add_argument("dir", type=Path, metavar="DIR", help="folder of images (and labels.jsonl)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=Path, required=True, help=OUT_FOLDER)
     p.add_argument(
         "--camera",
         type=Path,
@@ -137,6 +138,7 @@ def _doorplates(args: argparse.Namespace) -> int:
         engines=engines,
         workers=args.workers,
         progress=progress_bar("doorplates"),
+        limit=args.config_data.io.image_limit(),
     )
     s = results["summary"]
     emit({"out": str(args.out), **s}, json=args.json, line=lambda: _doorplates_text(s, args.out))
@@ -176,7 +178,7 @@ def add_doorplates(sub: argparse._SubParsersAction) -> None:
         "OUT/index.html, annotated views and crops.",
     )
     p.add_argument("dir", type=Path, metavar="DIR", help="folder of images (and labels.jsonl)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=Path, required=True, help=OUT_FOLDER)
     p.add_argument(
         "--map", type=Path, help="map file with the occupants (default: the thesis corridor)"
     )

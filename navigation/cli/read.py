@@ -16,20 +16,26 @@ def _read(args: argparse.Namespace) -> int:
     from navigation.io import read_image
     from navigation.perception.plates import PlateReader, directory_from_world
     from navigation.world import default_world, load_world
+    from texture.imagefile import shown_name
+    from vision.errors import ImageError
 
     world = load_world(args.directory) if args.directory else default_world()
-    image = read_image(args.image)
+    image = read_image(args.image, limit=args.config_data.io.image_limit())
+    name = shown_name(args.image)
     with PlateReader(directory_from_world(world), args.engine) as reader:
-        reading = reader.read(image)
+        try:
+            reading = reader.read(image)
+        except ImageError as err:  # an image too small to hold a plate, say
+            raise ImageError(f"{name}: {err}") from err
     emit(
-        {"image": str(args.image), **reading.to_dict()},
+        {"image": name, **reading.to_dict()},
         json=args.json,
-        line=lambda: _text(args.image, reading),
+        line=lambda: _text(name, reading),
     )
     return 0
 
 
-def _text(image: Path, reading: "Reading") -> str:
+def _text(image: str, reading: "Reading") -> str:
     """What ``read`` prints: no plate, a plate spoilt by glare, or the text and its match."""
     if not reading.found:
         return f"{image}: no plate found ({reading.reason})"

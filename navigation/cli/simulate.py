@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import SEED, WORKERS, emit, progress_bar, whole
+from navigation.cli._common import OUT_FOLDER, SEED, WORKERS, emit, progress_bar, whole
 from navigation.errors import UsageError
 
 if TYPE_CHECKING:
@@ -67,9 +67,13 @@ def _say(line: str) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from navigation.io import check_run_folder
+    from navigation.report.mission import COMMAND
     from navigation.world import default_world, load_world
 
     world = load_world(args.map) if args.map else default_world()
+    # before the mission: a run folder that cannot be written is found at once, not after it
+    check_run_folder(args.out, COMMAND, [args.map] if args.map else [])
     if args.trials is not None:
         if args.to is not None:
             raise UsageError(
@@ -153,7 +157,11 @@ def _trials_text(summary: dict, paths: dict) -> str:
 def _diagram(args: argparse.Namespace) -> int:
     text = mission_doc()
     if args.out:
-        args.out.write_text(text)
+        from navigation.io import check_out_file, new_file
+
+        check_out_file(args.out, "--out")
+        with new_file(args.out) as partial:
+            partial.write_text(text, encoding="utf-8")
     else:
         print(text, end="")
     return 0
@@ -184,7 +192,9 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         description="Print the mission's state machine as a mermaid "
         "stateDiagram (markdown), generated from its table.",
     )
-    dia.add_argument("--out", type=Path, help="write it to this file instead")
+    dia.add_argument(
+        "--out", type=Path, metavar="FILE", help="write it to this file (replaced) instead"
+    )
     dia.set_defaults(handler=_diagram)
     sim = groups.add_parser(
         "simulate",
@@ -227,7 +237,10 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="processes for --trials (default: every core)",
     )
     sim.add_argument(
-        "--out", type=Path, default=Path("out/simulate"), help="run folder (default out/simulate)"
+        "--out",
+        type=Path,
+        default=Path("out/simulate"),
+        help=f"{OUT_FOLDER} (default out/simulate)",
     )
     sim.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     sim.set_defaults(handler=_simulate)

@@ -6,7 +6,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import SEED, emit, progress_bar, whole
+from navigation.cli._common import OUT_FOLDER, SEED, emit, progress_bar, whole
+from navigation.errors import UsageError
 
 if TYPE_CHECKING:
     from navigation.config import TextureConfig
@@ -63,6 +64,7 @@ def _params(cfg: "TextureConfig") -> "TextureParams":
 
 def _report(args: argparse.Namespace) -> int:
     from navigation.config import override
+    from navigation.io import NewRunFolder
     from texture.analysis import AnalysisSettings, analyse
     from texture.dataset import build_dataset
     from texture.report import write_report
@@ -70,9 +72,17 @@ def _report(args: argparse.Namespace) -> int:
     cfg = override(_settings(args), folds=args.folds, seed=args.seed)
     params = _params(cfg)
     started = time.perf_counter()
-    data = build_dataset(_class_pairs(args.cls, "--class"), params, progress_bar("features"))
+    class_dirs = _class_pairs(args.cls, "--class")
     test_dirs = _class_pairs(args.test, "--test")
-    test = build_dataset(test_dirs, params, progress_bar("test features"), 1) if test_dirs else None
+    new = NewRunFolder(args.out, "texture report", [*class_dirs.values(), *test_dirs.values()])
+    new.check()  # before the features: a folder it cannot write is found at once
+    limit = args.config_data.io.image_limit()
+    data = build_dataset(class_dirs, params, progress_bar("features"), limit=limit)
+    test = (
+        build_dataset(test_dirs, params, progress_bar("test features"), 1, limit)
+        if test_dirs
+        else None
+    )
     settings = AnalysisSettings(
         cfg.k,
         cfg.top_1d,
@@ -84,7 +94,9 @@ def _report(args: argparse.Namespace) -> int:
         cfg.confidence,
     )
     analysis = analyse(data, settings, test)
-    written = write_report(data, analysis, args.out, test)
+    with new as out:
+        written = write_report(data, analysis, out.path, test, limit)
+    written = [new.final(p) for p in written]
     names = params.features
     best_loo = analysis.loo[0]
     cv_all = analysis.cv["all features"].pooled
@@ -114,25 +126,20 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _writable_parent(path: Path, flag: str) -> None:
-    from texture.errors import DatasetError
-
-    if not path.parent.is_dir():
-        raise DatasetError(
-            f"{flag} {path}: the folder {path.parent} does not exist; create it first"
-        )
-
-
 def _train(args: argparse.Namespace) -> int:
+    from navigation.io import check_out_file, new_file
     from texture.dataset import build_dataset
     from texture.model import train
 
-    _writable_parent(args.model, "--model")
+    check_out_file(args.model, "--model")
     cfg = _settings(args)
     params = _params(cfg)
-    data = build_dataset(_class_pairs(args.cls, "--class"), params, progress_bar("features"))
+    limit = args.config_data.io.image_limit()
+    classes = _class_pairs(args.cls, "--class")
+    data = build_dataset(classes, params, progress_bar("features"), limit=limit)
     model = train(data, cfg.k, select=args.select)
-    model.save(args.model)
+    with new_file(args.model) as partial:  # an earlier model stays whole until this one is
+        model.save(partial)
     result = {
         "model": str(args.model),
         "classes": list(model.classes),
@@ -152,34 +159,55 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _map_file(image: Path, out: Path | None) -> Path:
+    """Where ``classify`` writes its map: ``--out`` names the PNG file, or a folder that exists
+    to write ``<image stem>_classes.png`` into; by default that name in the working folder
+    (beside the caller, not beside the image: a map in a class folder would be read as a
+    photograph of that class by the next report)."""
+    name = f"{image.stem}_classes.png"
+    if out is None:
+        return Path(name)
+    if out.is_dir():
+        return out / name
+    if out.suffix.lower() != ".png":
+        raise UsageError(
+            f"--out {out}: the class map is one PNG file; give a file name ending in .png, or "
+            f"a folder that exists to write {name} into"
+        )
+    return out
+
+
 def _classify(args: argparse.Namespace) -> int:
+    from navigation.io import check_out_file, new_file
     from texture import plots
     from texture.dataset import read_grey
     from texture.errors import DatasetError, ImageInputError
+    from texture.imagefile import shown_name
     from texture.model import TextureModel, classify_blocks
 
+    out_png = _map_file(args.image, args.out)
+    check_out_file(out_png, "--out")
     model = TextureModel.load(args.model)
-    grey = read_grey(args.image)
+    grey = read_grey(args.image, args.config_data.io.image_limit())
+    image = shown_name(args.image)
     try:
         result = classify_blocks(model, grey)
     except ImageInputError as err:
-        raise DatasetError(f"{args.image}: {err}") from err
-    # beside the caller, not beside the image: a map in a class folder would be read as a
-    # photograph of that class by the next report
-    out_png = args.out or Path(args.image.stem + "_classes.png")
-    plots.plot_class_map(grey, result.labels, result.classes, result.block_px, out_png)
+        raise DatasetError(f"{image}: {err}") from err
+    with new_file(out_png) as partial:
+        plots.plot_class_map(grey, result.labels, result.classes, result.block_px, partial)
     payload = {
-        "image": str(args.image),
+        "image": image,
         "blocks": list(result.labels.shape),
         "shares": result.shares,
         "majority": max(result.shares, key=result.shares.get),
-        "map": str(out_png),
+        "map": shown_name(out_png),
     }
     shares = ", ".join(f"{c} {100 * s:.1f} %" for c, s in result.shares.items())
     emit(
         payload,
         json=args.json,
-        line=f"{args.image}: {shares} of {result.labels.size} blocks; map {out_png}",
+        line=f"{image}: {shares} of {result.labels.size} blocks; map {payload['map']}",
     )
     return 0
 
@@ -238,7 +266,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         metavar="NAME=DIR",
         help="held-out test images, NAME=DIR per class",
     )
-    rep.add_argument("--out", type=Path, required=True, help="output folder")
+    rep.add_argument("--out", type=Path, required=True, help=OUT_FOLDER)
     rep.add_argument(
         "--folds",
         type=whole(2, "use at least 2 folds", most=1000),
@@ -277,7 +305,11 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     cl.add_argument("image", type=Path, help="image file")
     cl.add_argument("--model", type=Path, required=True, help="model from `mailbot texture train`")
     cl.add_argument(
-        "--out", type=Path, help="PNG map to write (default: ./<image stem>_classes.png)"
+        "--out",
+        type=Path,
+        metavar="PNG_OR_DIR",
+        help="the PNG map to write (a name ending in .png), or a folder that exists to write "
+        "<image stem>_classes.png into (default: ./<image stem>_classes.png)",
     )
     cl.add_argument("--json", action="store_true", help="print JSON on stdout")
     cl.set_defaults(handler=_classify)

@@ -5,9 +5,15 @@ the summary statistics of errors.
 A data set is a folder of images, usually with ``labels.jsonl`` beside them: one JSON object per
 line, ``{"image": "f.png", ...}``, ``image`` (a path relative to the folder) required and every
 other field optional (the simulator's data sets write it; a person can write one for real
-photographs). Without a labels file every image in the folder (``*.png``, ``*.jpg``, ``*.jpeg``,
-``*.bmp``, ``*.tif``, ``*.tiff``) is evaluated, unlabelled. Each evaluation names the fields it
-reads and how to check them (:class:`Field`); a field it does not read is left alone.
+photographs). Without a labels file every image in the folder (the suffixes of
+:data:`IMAGE_SUFFIXES`: ``.png``, ``.jpg``, ``.jpeg``, ``.bmp``, ``.tif``, ``.tiff``, ``.pgm``,
+``.ppm``) is evaluated, unlabelled. Each evaluation names the fields it reads and how to check
+them (:class:`Field`); a field it does not read is left alone.
+
+A label names a file inside its folder: a relative path without ``..``, that is still inside
+the folder once symbolic links are followed (a link to a photograph elsewhere is refused: copy
+the file in). So a labels file from elsewhere cannot make an evaluation read, and copy into its
+report, ``/etc/passwd`` or a file beside the folder.
 """
 
 import json
@@ -20,10 +26,10 @@ from typing import Any
 import numpy as np
 
 from navigation.errors import DatasetError
+from texture.imagefile import IMAGE_SUFFIXES
 
 __all__ = ["IMAGE_SUFFIXES", "Field", "Labelled", "error_stats", "read_dataset"]
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 LABELS = "labels.jsonl"
 
 
@@ -73,7 +79,38 @@ class Labelled:
 
 
 def _images_in(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    images = sorted(
+        p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES
+    )
+    for path in images:
+        _inside(folder, path.name, str(folder))
+    return images
+
+
+def _inside(folder: Path, name: str, where: str) -> Path:
+    """The file ``name`` of ``folder``, refused unless it is inside it (see the module)."""
+    relative = Path(name)
+    if relative.is_absolute():
+        raise DatasetError(
+            f"{where}: the image {name} is an absolute path; a label names a file inside "
+            f"{folder}, relative to it"
+        )
+    if ".." in relative.parts:
+        raise DatasetError(
+            f"{where}: the image {name} leads out of {folder} ('..'); a label names a file "
+            "inside its folder"
+        )
+    path = folder / relative
+    try:
+        real, home = path.resolve(), folder.resolve()
+    except (OSError, ValueError) as err:  # a loop of links, a NUL in the name
+        raise DatasetError(f"{where}: the image {name!r} is not a usable name ({err})") from err
+    if home not in real.parents:
+        raise DatasetError(
+            f"{where}: the image {name} is, through a symbolic link, {real}, outside {folder}; "
+            "copy the file into the folder instead"
+        )
+    return path
 
 
 def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
@@ -85,8 +122,9 @@ def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
 
     Raises:
         DatasetError: a folder that is missing or has no images, a labels file that cannot be
-            read, a line that is not a JSON object, without ``image``, naming a missing file or
-            one named before, or a malformed field (the message names the line).
+            read, a line that is not a JSON object, without ``image``, naming a file outside
+            the folder, a missing file or one named before, or a malformed field (the message
+            names the line); an image file that is a link out of the folder.
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -123,7 +161,7 @@ def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
         if name in seen:
             raise DatasetError(f"{where}: {name} is already labelled on line {seen[name]}")
         seen[name] = number
-        path = folder / name
+        path = _inside(folder, name, where)
         if not path.is_file():
             raise DatasetError(f"{where}: the image {name} is not in {folder}")
         checked = {

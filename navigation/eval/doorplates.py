@@ -24,12 +24,14 @@ import numpy as np
 
 from navigation.errors import DatasetError
 from navigation.eval.dataset import Field, Labelled, read_dataset
-from navigation.io import RunFolder, read_image
+from navigation.io import NewRunFolder, RunFolder, read_image
 from navigation.parallel import run_all
 from navigation.perception.plates import PlateReader, Reading, ReadKind, directory_from_world
 from navigation.report.markdown import num, pct, table
 from navigation.world import World
+from texture.imagefile import DEFAULT_LIMIT, ImageLimit, shown_name
 from vision.directory import MatchKind, canonical
+from vision.errors import ImageError
 from vision.plate.detect import rectify_plate
 
 __all__ = ["FIELDS", "cer", "evaluate_doorplates", "levenshtein"]
@@ -81,6 +83,7 @@ class _Job:
     engines: tuple[str, ...]
     out: RunFolder
     match_px: float
+    limit: ImageLimit
 
 
 _READERS: dict[tuple[str, str], PlateReader] = {}  # per worker process: engines stay open
@@ -95,7 +98,7 @@ def _reader(world: World, engine: str) -> PlateReader:
 
 def _evaluate(job: _Job) -> dict:
     item, labels = job.item, job.item.labels
-    image = read_image(item.path)
+    image = read_image(item.path, limit=job.limit)
     truth_text = labels.get("text")
     truth_corners = labels.get("corners")
     directory = _reader(job.world, job.engines[0]).directory
@@ -114,7 +117,10 @@ def _evaluate(job: _Job) -> dict:
     }
     first = None
     for engine in job.engines:
-        reading = _reader(job.world, engine).read(image)
+        try:
+            reading = _reader(job.world, engine).read(image)
+        except ImageError as err:  # an image too small to hold a plate, say
+            raise ImageError(f"{shown_name(item.path)}: {err}") from err
         first = first or reading
         entry = reading.to_dict()
         if truth_text and reading.text:
@@ -300,18 +306,21 @@ def evaluate_doorplates(
     workers: int | None = None,
     progress: Callable[[Iterable, int], Iterable] | None = None,
     match_px: float = 10.0,
+    limit: ImageLimit = DEFAULT_LIMIT,
 ) -> dict:
     """Evaluate every view of a folder; write results.json, report.md, index.html, pictures.
 
     Args:
         folder: the views, with or without ``labels.jsonl``.
-        out_dir: the report's folder (created).
+        out_dir: the report's folder, written whole or not at all (:class:`~navigation.io.
+            NewRunFolder`); an earlier ``eval doorplates`` report there is replaced.
         world: whose directory the plates are matched against.
         engines: the OCR engines to compare.
         workers: processes (default: one per core).
         progress: wraps the views' iterable, given their count (a progress bar).
         match_px: a detection is right when its corners lie, on median, this close to the
             labelled ones.
+        limit: the largest image read.
 
     Returns:
         The content of ``results.json``: ``{"images": [...], "summary": {...}}``.
@@ -319,16 +328,18 @@ def evaluate_doorplates(
     Raises:
         DatasetError: a missing or empty folder, or labels that are malformed or name missing
             files (from :func:`navigation.eval.dataset.read_dataset`), workers < 1.
-        ImageError: an image that cannot be read.
-        DatasetWriteError: ``out_dir`` or a file in it cannot be written.
+        ImageFileError: an image that cannot be read.
+        DatasetWriteError: ``out_dir`` cannot take the report (a file, a folder that is not
+            an earlier report, one that holds ``folder``), or a file in it cannot be written.
     """
+    new = NewRunFolder(out_dir, "eval doorplates", inputs=[folder])
     items = read_dataset(folder, FIELDS)
     _check_corners(items)
-    out = RunFolder(out_dir)
-    jobs = [_Job(i, world, engines, out, match_px) for i in items]
-    records = run_all(_evaluate, jobs, workers, progress)
-    results = {"images": records, "summary": _summary(records, engines, match_px)}
-    out.json("results.json", results, allow_nan=True)
-    out.text("report.md", _report(results, Path(folder)))
-    out.text("index.html", _html(results))
+    with new as out:
+        jobs = [_Job(i, world, engines, out, match_px, limit) for i in items]
+        records = run_all(_evaluate, jobs, workers, progress)
+        results = {"images": records, "summary": _summary(records, engines, match_px)}
+        out.json("results.json", results, allow_nan=True)
+        out.text("report.md", _report(results, Path(folder)))
+        out.text("index.html", _html(results))
     return results

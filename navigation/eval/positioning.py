@@ -32,9 +32,10 @@ import cv2
 import numpy as np
 
 from navigation.eval.dataset import Field, Labelled, error_stats, read_dataset
-from navigation.io import RunFolder, read_image
+from navigation.io import NewRunFolder, RunFolder, read_image
 from navigation.parallel import run_all
 from navigation.report.markdown import pct, table
+from texture.imagefile import DEFAULT_LIMIT, ImageLimit
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.mount import CameraMount
 from vision.positioning.corridor import (
@@ -158,6 +159,7 @@ class _Job:
     mount: CameraMount
     corridor: CorridorGeometry
     params: PositioningParams
+    limit: ImageLimit
 
 
 def _estimate(e: Estimate | None) -> dict | None:
@@ -167,7 +169,7 @@ def _estimate(e: Estimate | None) -> dict | None:
 def _evaluate(job: _Job) -> dict:
     """One image: analyse it, draw it, and its record for results.json."""
     item = job.item
-    image = read_image(item.path, job.camera)
+    image = read_image(item.path, job.camera, limit=job.limit)
     started = time.perf_counter()
     view = corridor_view(image, job.camera, job.mount, job.corridor, job.params)
     elapsed_ms = 1000 * (time.perf_counter() - started)
@@ -254,18 +256,21 @@ def evaluate_positioning(
     params: PositioningParams = _PARAMS,
     workers: int | None = None,
     progress: Callable[[Iterable, int], Iterable] | None = None,
+    limit: ImageLimit = DEFAULT_LIMIT,
 ) -> dict:
     """Evaluate the positioning on every image of ``folder`` and write the report to ``out``.
 
     Args:
         folder: the images, with or without ``labels.jsonl``.
-        out: the report's folder (created).
+        out: the report's folder, written whole or not at all (:class:`~navigation.io.
+            NewRunFolder`); an earlier ``eval positioning`` report there is replaced.
         camera: the camera model the images were taken with.
         mount: where the camera sits on the robot.
         corridor: the corridor's width and height.
         params: the positioning's parameters and tolerances.
         workers: processes (default: one per core).
         progress: wraps the images' iterable, given their count (a progress bar).
+        limit: the largest image read.
 
     Returns:
         The content of ``results.json``: ``{"images": [...], "summary": {...}}``.
@@ -273,19 +278,22 @@ def evaluate_positioning(
     Raises:
         DatasetError: an unusable folder or labels file (:func:`navigation.eval.dataset.
             read_dataset`), workers < 1.
-        ImageError: an image that cannot be read, is not 8-bit or not the camera's size.
-        DatasetWriteError: OUT or a file in it cannot be written.
+        ImageFileError: an image that cannot be read (missing, damaged, not 8-bit, too large).
+        ImageError: an image of another size than the camera's.
+        DatasetWriteError: OUT cannot take the report (a file, a folder that is not an earlier
+            report, one that holds ``folder``), or a file in it cannot be written.
     """
+    new = NewRunFolder(out, "eval positioning", inputs=[folder])
     items = read_dataset(folder, FIELDS)
-    run = RunFolder(out)
-    jobs = [_Job(item, run, camera, mount, corridor, params) for item in items]
-    camera.distort_maps()  # built once here, inherited by forked workers
-    used = min(len(jobs), workers if workers is not None else os.cpu_count() or 1)
-    records = run_all(_evaluate, jobs, workers, progress)
-    results = {"images": records, "summary": _summary(records, params.tolerances, used)}
-    run.json("results.json", results, indent=1, allow_nan=True)
-    run.text("report.md", _report_md(results, folder))
-    run.text("index.html", _index_html(results, folder))
+    with new as run:
+        jobs = [_Job(item, run, camera, mount, corridor, params, limit) for item in items]
+        camera.distort_maps()  # built once here, inherited by forked workers
+        used = min(len(jobs), workers if workers is not None else os.cpu_count() or 1)
+        records = run_all(_evaluate, jobs, workers, progress)
+        results = {"images": records, "summary": _summary(records, params.tolerances, used)}
+        run.json("results.json", results, indent=1, allow_nan=True)
+        run.text("report.md", _report_md(results, folder))
+        run.text("index.html", _index_html(results, folder))
     return results
 
 

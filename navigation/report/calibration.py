@@ -25,12 +25,15 @@ from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from navigation.errors import UsageError
-from navigation.io import RunFolder
+from navigation.io import NewRunFolder
 from navigation.report.markdown import table
 from vision.calibration import Calibration, Verification
 from vision.camera import CameraModel
 
-__all__ = ["calibration_dict", "distortion_field", "write_calibration_report"]
+__all__ = ["COMMAND", "calibration_dict", "distortion_field", "write_calibration_report"]
+
+COMMAND = "calibrate"
+"""The command whose run folders :func:`write_calibration_report` writes."""
 
 _DIST_NAMES = ("k1", "k2", "p1", "p2", "k3")
 STD_NOTE = (
@@ -379,26 +382,30 @@ def _views(cal: Calibration) -> str:
 
 
 def write_calibration_report(out_dir: Path, cal: Calibration, check: Verification) -> list[Path]:
-    """Write camera.json, camera.yml, report.md and the figures into ``out_dir``.
+    """Write camera.json, camera.yml, report.md and the figures into ``out_dir``, whole or not
+    at all (:class:`~navigation.io.NewRunFolder`: an earlier ``calibrate`` run there is
+    replaced).
 
     Returns:
-        The paths written.
+        The paths written, where they are once the folder is in place.
 
     Raises:
-        DatasetWriteError: when the folder or a file cannot be written.
+        DatasetWriteError: when the folder cannot take the run (a file, a folder mailbot did
+            not write, a run of another command) or a file cannot be written.
     """
-    out = RunFolder(out_dir)
-    # NaN stays allowed as before: a standard deviation of a degenerate set of views may be one
-    camera_json = out.json("camera.json", calibration_dict(cal, check), allow_nan=True)
-    camera_yml = out / "camera.yml"
-    cal.camera.save_opencv_yaml(camera_yml)
-    figures = [
-        out.figure("distortion_radial.png", _plot_distortion(cal, "radial")),
-        out.figure("distortion_tangential.png", _plot_distortion(cal, "tangential")),
-        out.figure("distortion_complete.png", _plot_distortion(cal, "complete")),
-        out.figure("extrinsics_camera.png", _plot_extrinsics_camera(cal)),
-        out.figure("extrinsics_world.png", _plot_extrinsics_world(cal)),
-        out.figure("reprojection_errors.png", _plot_errors(cal)),
-    ]
-    report = out.text("report.md", _markdown(cal, check, figures))
-    return [camera_json, camera_yml, report, *figures]
+    new = NewRunFolder(out_dir, COMMAND)
+    with new as out:
+        # NaN stays allowed: a standard deviation of a degenerate set of views may be one
+        camera_json = out.json("camera.json", calibration_dict(cal, check), allow_nan=True)
+        camera_yml = out / "camera.yml"
+        cal.camera.save_opencv_yaml(camera_yml)
+        figures = [
+            out.figure("distortion_radial.png", _plot_distortion(cal, "radial")),
+            out.figure("distortion_tangential.png", _plot_distortion(cal, "tangential")),
+            out.figure("distortion_complete.png", _plot_distortion(cal, "complete")),
+            out.figure("extrinsics_camera.png", _plot_extrinsics_camera(cal)),
+            out.figure("extrinsics_world.png", _plot_extrinsics_world(cal)),
+            out.figure("reprojection_errors.png", _plot_errors(cal)),
+        ]
+        report = out.text("report.md", _markdown(cal, check, figures))
+    return [new.final(p) for p in (camera_json, camera_yml, report, *figures)]

@@ -31,12 +31,16 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from PIL import Image, ImageDraw, ImageFont
 
-from navigation.io import RunFolder
+from navigation.io import NewRunFolder
 from navigation.mission.fsm import State
 from navigation.sim.records import KeyFrame, MissionRecord
 from navigation.world import Door, World
 
-__all__ = ["annotate_keyframe", "write_run"]
+__all__ = ["COMMAND", "annotate_keyframe", "write_run"]
+
+COMMAND = "simulate"
+"""The command whose run folders :func:`write_run` and ``write_trials`` write: one replaces
+the other's."""
 
 _TRACKS = (  # attribute, label, colour, line style
     ("true", "true", "black", "-"),
@@ -410,7 +414,8 @@ def annotate_keyframe(frame: KeyFrame) -> np.ndarray:
 
 
 def write_run(record: MissionRecord, world: World, out: Path) -> dict[str, Path]:
-    """Write one delivery to the folder ``out`` (created; files in it are overwritten).
+    """Write one delivery to the folder ``out``, whole or not at all
+    (:class:`~navigation.io.NewRunFolder`: an earlier ``simulate`` run there is replaced).
 
     Args:
         record: the delivery.
@@ -418,19 +423,24 @@ def write_run(record: MissionRecord, world: World, out: Path) -> dict[str, Path]
         out: the run folder.
 
     Returns:
-        The paths written: "summary", "trajectory", "timeline", and one per key frame under
-        its relative file name ("keyframes/00_centring.png").
+        The paths written, where they are once the folder is in place: "summary",
+        "trajectory", "timeline", and one per key frame under its relative file name
+        ("keyframes/00_centring.png").
 
     Raises:
-        DatasetWriteError: ``out`` is a file, or a folder or file cannot be written.
+        DatasetWriteError: ``out`` cannot take the run (a file, a folder mailbot did not write,
+            a run of another command), or a folder or file cannot be written.
     """
-    folder = RunFolder(out)
-    paths = {"summary": folder.json("summary.json", record.to_json())}
-    paths["trajectory"] = folder.figure(
-        "trajectory.png", _plot_trajectory(record, world), bbox_inches="tight"
-    )
-    paths["timeline"] = folder.figure("timeline.png", _plot_timeline(record), bbox_inches="tight")
-    for i, frame in enumerate(record.keyframes):
-        name = frame.file_name(i)
-        paths[name] = folder.image(name, annotate_keyframe(frame))
-    return paths
+    new = NewRunFolder(out, COMMAND)
+    with new as folder:
+        paths = {"summary": folder.json("summary.json", record.to_json())}
+        paths["trajectory"] = folder.figure(
+            "trajectory.png", _plot_trajectory(record, world), bbox_inches="tight"
+        )
+        paths["timeline"] = folder.figure(
+            "timeline.png", _plot_timeline(record), bbox_inches="tight"
+        )
+        for i, frame in enumerate(record.keyframes):
+            name = frame.file_name(i)
+            paths[name] = folder.image(name, annotate_keyframe(frame))
+    return {key: new.final(path) for key, path in paths.items()}

@@ -16,34 +16,40 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from navigation.errors import UsageError
-from navigation.io import RunFolder
+from navigation.io import NewRunFolder
 from navigation.report.markdown import num, table
+from navigation.report.mission import COMMAND
 from navigation.sim.records import MissionRecord, TrialsSummary, summarise
 
 __all__ = ["write_trials"]
 
 
 def write_trials(records: Sequence[MissionRecord], out: Path) -> dict[str, Path]:
-    """Write the summary of many deliveries to the folder ``out`` (created).
+    """Write the summary of many deliveries to the folder ``out``, whole or not at all
+    (:class:`~navigation.io.NewRunFolder`: an earlier ``simulate`` run there is replaced).
 
     Returns:
-        The paths written: "json" (trials.json), "markdown" (trials.md), "figure" (trials.png).
+        The paths written, where they are once the folder is in place: "json" (trials.json),
+        "markdown" (trials.md), "figure" (trials.png).
 
     Raises:
         UsageError: no records.
-        DatasetWriteError: ``out`` is a file, or a folder or file cannot be written.
+        DatasetWriteError: ``out`` cannot take the run (a file, a folder mailbot did not write,
+            a run of another command), or a folder or file cannot be written.
     """
     records = list(records)
     if not all(isinstance(r, MissionRecord) for r in records):
         raise UsageError("write_trials takes a list of MissionRecord")
     summary = summarise(records)
-    folder = RunFolder(out)
+    new = NewRunFolder(out, COMMAND)
     data = {"summary": summary.to_json(), "trials": [r.to_json(compact=True) for r in records]}
-    return {
-        "json": folder.json("trials.json", data),
-        "markdown": folder.text("trials.md", _markdown(summary, records)),
-        "figure": folder.figure("trials.png", _plot(summary, records), bbox_inches="tight"),
-    }
+    with new as folder:
+        paths = {
+            "json": folder.json("trials.json", data),
+            "markdown": folder.text("trials.md", _markdown(summary, records)),
+            "figure": folder.figure("trials.png", _plot(summary, records), bbox_inches="tight"),
+        }
+    return {key: new.final(path) for key, path in paths.items()}
 
 
 def _rate(count: int, n: int, ci: tuple[float, float]) -> str:

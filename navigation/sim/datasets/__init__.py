@@ -66,7 +66,8 @@ def write_dataset(kind: str, out_dir: Path, frames: int, seed: int, **options) -
 
     Args:
         kind: the kind.
-        out_dir: the folder (created); an earlier run's images of this kind there are removed.
+        out_dir: the folder, written whole or not at all; an earlier data set there is
+            replaced once this one is complete (a folder mailbot did not write is refused).
         frames: images (per class for texture), >= 1.
         seed: >= 0; the same seed gives the same images, byte for byte.
         **options: ``progress`` (wraps an iterable, given its length: a progress bar) and the

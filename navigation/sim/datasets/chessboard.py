@@ -54,7 +54,7 @@ def write_chessboard_dataset(
     regenerates it with :func:`navigation.sim.chessboard.chessboard_view`.
 
     Args:
-        out_dir: the folder; an earlier run's ``chessboard_NNNN.png`` there are removed.
+        out_dir: the folder; an earlier data set there is replaced once this one is complete.
         frames: views, >= 1.
         seed: >= 0.
         camera: the camera that takes them.
@@ -69,9 +69,7 @@ def write_chessboard_dataset(
         DatasetWriteError: when the folder or a file cannot be written.
         UsageError: for frames < 1, a negative seed, or a bad pattern or square size.
     """
-    # an earlier run's views are only the numbered ones: there are no views without a board
-    stale = ("chessboard_[0-9][0-9][0-9][0-9].png",)
-    writer = DatasetWriter(out_dir, "chessboard", frames, seed, progress=progress, stale=stale)
+    writer = DatasetWriter(out_dir, "chessboard", frames, seed, progress=progress)
     pattern = check_pattern(pattern, square_mm)
     jobs = list(enumerate(int(c.generate_state(1)[0]) for c in writer.seeds()))
     with writer as w:

@@ -188,7 +188,7 @@ def write_render_dataset(
 
     Args:
         kind: one of :data:`RENDER_KINDS`.
-        out_dir: the folder; an earlier run's ``KIND_*.png`` there are removed.
+        out_dir: the folder; an earlier data set there is replaced once this one is complete.
         frames: images, >= 1.
         seed: >= 0; the same seed gives the same bytes.
         world: the corridor (default: the thesis corridor).

@@ -376,7 +376,7 @@ def write_photo_dataset(
     """Write ``frames`` views (every fifth without a plate) and ``labels.jsonl`` to ``out_dir``.
 
     Args:
-        out_dir: the folder; earlier ``photoplates_*.png`` there are removed.
+        out_dir: the folder; an earlier data set there is replaced once this one is complete.
         frames: views, >= 1.
         seed: >= 0; the same seed gives the same bytes.
         world: whose people the plates name (default: the thesis corridor).

@@ -38,8 +38,7 @@ def write_texture_dataset(
         DatasetWriteError: when the folder or a file cannot be written.
         UsageError: for frames < 1 or a negative seed.
     """
-    stale = [f"{name}/{name}_[0-9][0-9][0-9][0-9].png" for name in SURFACES]
-    writer = DatasetWriter(out_dir, "texture", frames, seed, progress=progress, stale=stale)
+    writer = DatasetWriter(out_dir, "texture", frames, seed, progress=progress)
     children = writer.seeds(frames * len(SURFACES))
     jobs = [
         (name, i, int(children[c * frames + i].generate_state(1)[0]))

@@ -7,9 +7,11 @@ one JSON object per image (UTF-8, names with accents as they are).
             w.add(f"corridor_{i:04d}.png", image, label)
     summary = w.summary                                # the folder, labels.jsonl, counts
 
-The writer checks the frame count and the seed, creates the folder, deletes the images an
-earlier run left there (so that the labels list exactly the images in the folder), writes each
-image or raises, and writes ``labels.jsonl`` when the block ends without an error.
+The writer checks the frame count, the seed and the folder, writes each image or raises into
+a fresh folder beside the target (:class:`~navigation.io.NewRunFolder`), and when the block ends
+without an error writes ``labels.jsonl`` and moves the folder into place, replacing an earlier
+data set there: the labels list exactly the images in the folder, of one run. An error leaves
+the target as it was.
 """
 
 import json
@@ -23,11 +25,13 @@ import numpy as np
 
 from navigation._validate import whole
 from navigation.errors import DatasetWriteError, NavigationError, UsageError
-from navigation.io import RunFolder
+from navigation.io import NewRunFolder, RunFolder
 
-__all__ = ["LABELS", "DatasetSummary", "DatasetWriter"]
+__all__ = ["COMMAND", "LABELS", "DatasetSummary", "DatasetWriter"]
 
 LABELS = "labels.jsonl"
+COMMAND = "sim dataset"
+"""The command whose run folders the writer writes (:class:`~navigation.io.NewRunFolder`)."""
 
 Progress = Callable[[Iterable, int], Iterable]
 
@@ -57,17 +61,18 @@ class DatasetWriter:
     """Writes one data set; use it as a context manager (see the module docstring).
 
     Args:
-        out_dir: the folder (created with its parents).
+        out_dir: the folder (its parents are created); an earlier data set there is replaced
+            once this one is complete.
         kind: the data set's kind: the class its images count under unless :meth:`add` is
-            given another, and the prefix of the images an earlier run left.
+            given another.
         frames: how many images (or views, or per class) the caller will draw, >= 1.
         seed: >= 0; the caller's random streams come from it (:meth:`seeds`).
         progress: wraps an iterable, given its length (a progress bar); :meth:`progress`.
-        stale: glob patterns, relative to ``out_dir``, of an earlier run's images, deleted on
-            entry (default: ``KIND_NNNN.png`` and ``KIND_none_*.png``).
 
     Raises:
         UsageError: frames < 1 or a negative seed (or either not a whole number).
+        DatasetWriteError: ``out_dir`` cannot take a data set: a file, a folder mailbot did not
+            write, or a run of another command (:class:`~navigation.io.NewRunFolder`).
     """
 
     def __init__(
@@ -78,14 +83,13 @@ class DatasetWriter:
         seed: int,
         *,
         progress: Progress | None = None,
-        stale: Sequence[str] | None = None,
     ) -> None:
         self.out_dir = Path(out_dir)
         self.kind = kind
         self.frames = whole(frames, "frames", least=1)
         self.seed = whole(seed, "seed")
         self._progress = progress
-        self._stale = tuple(stale or (f"{kind}_[0-9][0-9][0-9][0-9].png", f"{kind}_none_*.png"))
+        self._new = NewRunFolder(self.out_dir, COMMAND)
         self._folder: RunFolder | None = None
         self._labels: list[dict[str, Any]] = []
         self._counts: dict[str, int] = {}
@@ -103,16 +107,7 @@ class DatasetWriter:
         return self._progress(items, len(items)) if self._progress else items
 
     def __enter__(self) -> "DatasetWriter":
-        self._folder = RunFolder(self.out_dir)
-        try:
-            for pattern in self._stale:
-                for old in self.out_dir.glob(pattern):
-                    old.unlink()  # an earlier run's images: the labels will list only these
-        except OSError as err:
-            raise DatasetWriteError(
-                f"{self.out_dir}: cannot delete an earlier run's images ({err}); delete them "
-                "yourself or give another folder"
-            ) from err
+        self._folder = self._new.__enter__()
         return self
 
     def add(self, name: str, image: np.ndarray, label: dict[str, Any], count_as: str = "") -> None:
@@ -143,6 +138,15 @@ class DatasetWriter:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
+        if exc is None:
+            try:
+                # NaN stays allowed: the truth of a plate out of view has NaN corners
+                text = "".join(json.dumps(x, ensure_ascii=False) + "\n" for x in self._labels)
+                self._folder.text(LABELS, text)
+            except BaseException as err:
+                self._new.__exit__(type(err), err, err.__traceback__)
+                raise
+        self._new.__exit__(exc_type, exc, tb)
         if exc is not None:
             if isinstance(exc, OSError) and not isinstance(exc, NavigationError):
                 raise DatasetWriteError(
@@ -150,10 +154,7 @@ class DatasetWriter:
                     "is not full and that you may write there, or give another folder"
                 ) from exc
             return
-        # NaN stays allowed: the truth of a plate out of view has NaN corners
-        text = "".join(json.dumps(label, ensure_ascii=False) + "\n" for label in self._labels)
-        labels = self._folder.text(LABELS, text)
-        self._summary = DatasetSummary(self.out_dir, labels, dict(self._counts))
+        self._summary = DatasetSummary(self.out_dir, self.out_dir / LABELS, dict(self._counts))
 
     @property
     def summary(self) -> DatasetSummary:
