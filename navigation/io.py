@@ -316,7 +316,7 @@ class NewRunFolder:
         where = self.target
         for item in self.inputs:
             real = Path(os.path.realpath(item))
-            if real == self._real or self._real in real.parents:
+            if real.exists() and (real == self._real or self._real in real.parents):
                 raise DatasetWriteError(
                     f"{where}: holds {item}, which this run reads; the run replaces the folder, "
                     "so give an output folder outside what it reads"

@@ -149,14 +149,14 @@ def test_image_that_does_not_open(capsys, tmp_path, boards):
 
 def test_image_that_does_not_exist(capsys, tmp_path):
     code, _, err = run(capsys, "calibrate", tmp_path / "nope.png", "--out", tmp_path / "o")
-    assert f"{tmp_path / 'nope.png'}: no such image file" in _error_line(code, err)
+    assert f"{tmp_path / 'nope.png'}: no such file" in _error_line(code, err)
 
 
 def test_sixteen_bit_image(capsys, tmp_path):
     deep = tmp_path / "deep.png"
     cv2.imwrite(str(deep), np.zeros((480, 640), np.uint16))
     code, _, err = run(capsys, "calibrate", deep, "--out", tmp_path / "o")
-    assert f"{deep}: uint16 image; convert it to 8-bit first" in _error_line(code, err)
+    assert f"{deep}: 16-bit image; convert it to 8-bit first" in _error_line(code, err)
 
 
 def test_no_board_in_any_view(capsys, tmp_path, blank):

@@ -19,6 +19,7 @@ from navigation.eval.positioning import annotate, evaluate_positioning, true_ver
 from navigation.io import read_image
 from navigation.parallel import run_all
 from navigation.sim.datasets.corridor import write_render_dataset
+from texture.errors import ImageFileError
 from vision.errors import ImageError
 from vision.positioning.corridor import Tolerances, Verdict, corridor_view
 
@@ -248,14 +249,14 @@ def test_an_image_labelled_twice(dataset, tmp_path):
 def test_an_unreadable_image(tmp_path):
     (tmp_path / "d").mkdir()
     (tmp_path / "d" / "broken.png").write_bytes(b"\x89PNG not really")
-    with pytest.raises(ImageError, match=r"broken\.png: not a readable image"):
+    with pytest.raises(ImageFileError, match=r"broken\.png: not a readable image"):
         evaluate_positioning(tmp_path / "d", tmp_path / "out", workers=1)
 
 
 def test_a_16_bit_image(tmp_path):
     (tmp_path / "d").mkdir()
     cv2.imwrite(str(tmp_path / "d" / "deep.png"), np.zeros((480, 640), np.uint16))
-    with pytest.raises(ImageError, match="uint16 image; convert it to 8-bit"):
+    with pytest.raises(ImageFileError, match="16-bit image; convert it to 8-bit"):
         evaluate_positioning(tmp_path / "d", tmp_path / "out", workers=1)
 
 

@@ -1,12 +1,16 @@
 """Tests of the simulated data sets: the texture set, the one writer, every kind through it."""
 
 import json
+import subprocess
+import sys
 
 import cv2
 import numpy as np
 import pytest
+from waiting import wait_until
 
 from navigation.errors import DatasetWriteError, UsageError
+from navigation.io import MARKER
 from navigation.sim.datasets import KINDS, write_dataset
 from navigation.sim.datasets.texture import texture_image, write_texture_dataset
 from navigation.sim.datasets.writer import DatasetSummary, DatasetWriter
@@ -89,13 +93,65 @@ def test_the_writer_writes_images_and_utf8_labels(tmp_path):
     assert np.array_equal(cv2.imread(str(tmp_path / "sub/p.png"), cv2.IMREAD_UNCHANGED), image)
 
 
-def test_the_writer_deletes_an_earlier_runs_images_only(tmp_path):
-    for name in ("k_0000.png", "k_0001.png", "k_none_0000.png", "keep.png", "k_0000.jpg"):
-        (tmp_path / name).write_bytes(b"old")
-    with DatasetWriter(tmp_path, "k", 1, 0) as w:
-        w.add("k_0000.png", np.zeros((2, 2), np.uint8), {"image": "k_0000.png"})
-    left = sorted(p.name for p in tmp_path.iterdir())
-    assert left == ["k_0000.jpg", "k_0000.png", "keep.png", "labels.jsonl"]
+def _tree(folder):
+    """Every file under ``folder`` and its bytes."""
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()
+    }
+
+
+def test_the_writer_refuses_a_folder_it_did_not_write_and_leaves_it_alone(tmp_path):
+    for name in ("k_0000.png", "notes.txt"):
+        (tmp_path / name).write_bytes(b"the user's")
+    before = _tree(tmp_path)
+    with pytest.raises(
+        DatasetWriteError, match=r"a folder that mailbot did not write .*new folder"
+    ):
+        DatasetWriter(tmp_path, "k", 1, 0)
+    assert _tree(tmp_path) == before
+
+
+def test_the_writer_refuses_another_commands_run_folder(tmp_path):
+    (tmp_path / MARKER).write_text('{"command": "eval positioning"}\n', encoding="utf-8")
+    with pytest.raises(DatasetWriteError, match="holds a `eval positioning` run of mailbot"):
+        DatasetWriter(tmp_path, "k", 1, 0)
+
+
+def test_an_interrupted_data_set_leaves_the_earlier_one_whole(tmp_path):
+    out = tmp_path / "set"
+    write_texture_dataset(out, frames=2, seed=1)
+    before = _tree(out)
+    with pytest.raises(KeyboardInterrupt), DatasetWriter(out, "texture", 1, 9) as w:
+        w.add("floor/floor_0000.png", np.zeros((4, 4), np.uint8), {"image": "floor/floor_0000.png"})
+        raise KeyboardInterrupt  # Ctrl-C halfway
+    assert _tree(out) == before  # the old labels still label the old images
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["set"]  # no half-written folder
+
+
+def test_a_killed_writer_leaves_a_partial_folder_beside_the_untouched_target(tmp_path):
+    out = tmp_path / "set"
+    write_texture_dataset(out, frames=1, seed=1)
+    before = _tree(out)
+    script = (
+        "import sys, time, numpy as np\n"
+        "from navigation.sim.datasets.writer import DatasetWriter\n"
+        "with DatasetWriter(sys.argv[1], 'texture', 1, 2) as w:\n"
+        "    w.add('a.png', np.zeros((4, 4), np.uint8), {'image': 'a.png'})\n"
+        "    time.sleep(600)\n"
+    )
+    child = subprocess.Popen([sys.executable, "-c", script, str(out)])
+    partial = tmp_path / f"set.partial-{child.pid}"
+    try:
+        wait_until(lambda: (partial / "a.png").exists(), 60, what="the child's first image")
+    finally:
+        child.kill()
+        child.wait(timeout=60)
+    assert _tree(out) == before
+    assert json.loads((partial / MARKER).read_text(encoding="utf-8"))["command"] == "sim dataset"
+    assert not (partial / "labels.jsonl").exists()
+    # the next run is not disturbed by it, and leaves it for its owner to see
+    write_texture_dataset(out, frames=1, seed=3)
+    assert partial.is_dir() and _tree(out) != before
 
 
 def test_an_error_in_the_block_writes_no_labels_and_passes_through(tmp_path):

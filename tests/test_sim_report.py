@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from navigation.errors import DatasetWriteError, UsageError
+from navigation.io import MARKER
 from navigation.mission.fsm import Event, State
 from navigation.mission.records import ReadRecord, TransitionRecord
 from navigation.perception.plates import ReadKind
@@ -98,7 +99,7 @@ def test_write_run_writes_every_file(run):
     }
     assert {p.relative_to(out).as_posix() for p in paths.values()} == expected
     on_disk = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
-    assert on_disk == expected
+    assert on_disk == {*expected, MARKER}
     assert set(paths) == {
         "summary",
         "trajectory",
@@ -264,6 +265,7 @@ def test_write_trials_writes_json_markdown_and_figure(tmp_path):
         "trials.json",
         "trials.md",
         "trials.png",
+        MARKER,
     }
     j = json.loads(paths["json"].read_text(encoding="utf-8"))
     assert j["summary"] == json.loads(json.dumps(summarise(records).to_json()))

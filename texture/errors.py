@@ -5,7 +5,7 @@ The tree::
     TextureError
      ├── ImageInputError(TextureError, ValueError)   an image of the wrong dtype, shape or size
      ├── DatasetError(TextureError, ValueError)      folders, files and classes of a data set
-     ├── ImageFileError(TextureError, ValueError)    an image file that cannot be read: missing,
+     │    └── ImageFileError(DatasetError)           an image file that cannot be read: missing,
      │                                               of another format, truncated or damaged,
      │                                               not 8-bit, or above the pixel limit
      ├── FeatureNameError(TextureError, ValueError)  an unknown feature name
@@ -29,7 +29,7 @@ class DatasetError(TextureError, ValueError):
     """A data set cannot be built: missing, empty or unreadable inputs, or too few classes."""
 
 
-class ImageFileError(TextureError, ValueError):
+class ImageFileError(DatasetError):
     """An image file that :func:`texture.imagefile.read_image_file` will not decode: missing,
     not a file of a supported format, truncated or damaged, not 8-bit, or larger than the
     pixel limit. The message names the file (printable whatever its name's bytes)."""

@@ -150,8 +150,8 @@ def read_image_file(
     image = _decode(data, name)
     if image.dtype != np.uint8:
         raise ImageFileError(
-            f"{name}: a {image.dtype.itemsize * 8}-bit image ({image.dtype}); convert it to 8-bit "
-            "first, e.g. `convert in.png -depth 8 out.png`"
+            f"{name}: {image.dtype.itemsize * 8}-bit image; convert it to 8-bit first, e.g. "
+            "`convert in.png -depth 8 out.png`"
         )
     return image
 

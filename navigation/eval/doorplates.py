@@ -332,8 +332,8 @@ def evaluate_doorplates(
         DatasetWriteError: ``out_dir`` cannot take the report (a file, a folder that is not
             an earlier report, one that holds ``folder``), or a file in it cannot be written.
     """
-    new = NewRunFolder(out_dir, "eval doorplates", inputs=[folder])
     items = read_dataset(folder, FIELDS)
+    new = NewRunFolder(out_dir, "eval doorplates", inputs=[folder])
     _check_corners(items)
     with new as out:
         jobs = [_Job(i, world, engines, out, match_px, limit) for i in items]

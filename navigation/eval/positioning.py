@@ -283,8 +283,8 @@ def evaluate_positioning(
         DatasetWriteError: OUT cannot take the report (a file, a folder that is not an earlier
             report, one that holds ``folder``), or a file in it cannot be written.
     """
-    new = NewRunFolder(out, "eval positioning", inputs=[folder])
     items = read_dataset(folder, FIELDS)
+    new = NewRunFolder(out, "eval positioning", inputs=[folder])
     with new as run:
         jobs = [_Job(item, run, camera, mount, corridor, params, limit) for item in items]
         camera.distort_maps()  # built once here, inherited by forked workers
