@@ -1,8 +1,11 @@
-"""Tests of navigation.io.RunFolder: the one writer of run and report folders."""
+"""Tests of navigation.io: RunFolder, the one writer of files in run and report folders;
+NewRunFolder, which writes a run folder whole or not at all; single output files."""
 
 import json
 import math
+import os
 import pickle
+import tempfile
 
 import cv2
 import matplotlib
@@ -14,7 +17,15 @@ import numpy as np
 import pytest
 
 from navigation.errors import DatasetWriteError
-from navigation.io import RunFolder, read_image
+from navigation.io import (
+    MARKER,
+    NewRunFolder,
+    RunFolder,
+    check_out_file,
+    check_run_folder,
+    new_file,
+    read_image,
+)
 
 
 def test_the_folder_and_its_parents_are_created(tmp_path):
@@ -107,3 +118,204 @@ def test_the_json_it_writes_loads_back(tmp_path):
     data = {"summary": {"trials": 3, "who": "Begoña"}, "trials": [{"t_s": 1.5}]}
     path = RunFolder(tmp_path).json("trials.json", data)
     assert json.loads(path.read_text(encoding="utf-8")) == data
+
+
+# --- run folders, whole or not at all ---------------------------------------------------------
+
+
+def _tree(folder):
+    files = (p for p in folder.rglob("*") if p.is_file())
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in files}
+
+
+def _write(target, command="eval positioning", text="new", **kw):
+    """One run writing report.md; while it writes, the target has not changed."""
+    new = NewRunFolder(target, command, **kw)
+    before = _tree(target) if target.exists() else None
+    with new as out:
+        written = out.text("report.md", text)
+        assert written.parent == new.partial
+        assert (_tree(target) if target.exists() else None) == before
+    return new, written
+
+
+def test_a_run_folder_appears_whole_with_its_marker(tmp_path):
+    target = tmp_path / "a" / "run"
+    new, written = _write(target)
+    assert new.partial == target.with_name(f"run.partial-{os.getpid()}")
+    assert new.final(written) == target / "report.md"
+    assert (target / "report.md").read_text(encoding="utf-8") == "new"
+    marker = json.loads((target / MARKER).read_text(encoding="utf-8"))
+    assert marker == {"command": "eval positioning", "pid": os.getpid()}
+    assert sorted(p.name for p in target.parent.iterdir()) == ["run"]
+
+
+def test_an_earlier_run_of_the_same_command_is_replaced_whole(tmp_path):
+    target = tmp_path / "run"
+    with NewRunFolder(target, "eval positioning") as out:
+        out.text("old.md", "old")
+        out.image("annotated/x.png", np.zeros((2, 2), np.uint8))
+    _write(target)
+    assert sorted(_tree(target)) == [MARKER, "report.md"]  # nothing of the old run is left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_an_empty_folder_is_taken(tmp_path):
+    target = tmp_path / "made-by-hand"
+    target.mkdir()
+    _write(target)
+    assert sorted(_tree(target)) == [MARKER, "report.md"]
+
+
+def test_a_folder_mailbot_did_not_write_is_refused_and_left_alone(tmp_path):
+    target = tmp_path / "photos"
+    target.mkdir()
+    (target / "holiday.jpg").write_bytes(b"precious")
+    with pytest.raises(DatasetWriteError, match=r"photos: a folder that mailbot did not write"):
+        NewRunFolder(target, "eval positioning")
+    assert _tree(target) == {"holiday.jpg": b"precious"}
+
+
+def test_a_run_of_another_command_is_refused_and_left_alone(tmp_path):
+    target = tmp_path / "data"
+    with NewRunFolder(target, "sim dataset") as out:
+        out.text("labels.jsonl", "{}\n")
+    before = _tree(target)
+    with pytest.raises(DatasetWriteError, match=r"holds a `sim dataset` run .* `calibrate` run"):
+        NewRunFolder(target, "calibrate")
+    assert _tree(target) == before
+
+
+def test_a_marker_that_is_not_json_is_not_taken_for_this_command(tmp_path):
+    (tmp_path / MARKER).write_text("{broken", encoding="utf-8")
+    with pytest.raises(DatasetWriteError, match="holds a run of mailbot, which this `k` run"):
+        NewRunFolder(tmp_path, "k")
+
+
+def test_a_file_is_refused_as_a_run_folder(tmp_path):
+    (tmp_path / "taken").write_text("x", encoding="utf-8")
+    with pytest.raises(DatasetWriteError, match="taken: is a file, not a folder"):
+        NewRunFolder(tmp_path / "taken", "k")
+
+
+def test_a_run_folder_that_holds_an_input_is_refused(tmp_path):
+    target = tmp_path / "run"
+    with NewRunFolder(target, "k") as out:
+        out.text("photo.png", "input")
+    with pytest.raises(DatasetWriteError, match=r"run: holds .*photo\.png, which this run reads"):
+        NewRunFolder(target, "k", inputs=[target / "photo.png"])
+    with pytest.raises(DatasetWriteError, match="which this run reads"):
+        NewRunFolder(target, "k", inputs=[target])
+    NewRunFolder(target, "k", inputs=[target / "not-there.png", tmp_path / "elsewhere"])
+
+
+def test_an_error_inside_leaves_the_earlier_run_whole_and_no_half_folder(tmp_path):
+    target = tmp_path / "run"
+    _write(target, text="old")
+    before = _tree(target)
+    with (
+        pytest.raises(RuntimeError, match="halfway"),
+        NewRunFolder(target, "eval positioning") as out,
+    ):
+        out.text("report.md", "half")
+        raise RuntimeError("halfway")
+    assert _tree(target) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_an_error_inside_a_first_run_leaves_nothing(tmp_path):
+    with pytest.raises(KeyboardInterrupt), NewRunFolder(tmp_path / "run", "k") as out:
+        out.text("report.md", "half")
+        raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_target_taken_meanwhile_keeps_the_finished_run_beside_it(tmp_path):
+    target = tmp_path / "run"
+    new = NewRunFolder(target, "k")
+    with (
+        pytest.raises(DatasetWriteError, match=r"did not write .*the finished run is in .*partial"),
+        new as out,
+    ):
+        out.text("report.md", "done")
+        target.mkdir()
+        (target / "theirs.txt").write_text("someone else's", encoding="utf-8")
+    assert _tree(target) == {"theirs.txt": b"someone else's"}
+    assert (new.partial / "report.md").read_text(encoding="utf-8") == "done"
+
+
+def test_check_finds_an_unwritable_place_before_any_work(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x", encoding="utf-8")
+    with pytest.raises(DatasetWriteError, match=r"file/out: cannot create the folder"):
+        check_run_folder(blocker / "out", "k")
+    check_run_folder(tmp_path / "fresh" / "out", "k")
+    assert sorted(p.name for p in (tmp_path / "fresh").iterdir()) == []  # the probe is gone
+
+
+def test_a_link_to_a_run_folder_stays_a_link_to_the_new_run(tmp_path):
+    real = tmp_path / "real"
+    _write(real, text="old")
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    new, written = _write(link)
+    assert link.is_symlink() and (real / "report.md").read_text(encoding="utf-8") == "new"
+    assert new.final(written) == link / "report.md"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
+# --- single output files ---------------------------------------------------------------------
+
+
+def test_new_file_replaces_the_file_whole(tmp_path):
+    path = tmp_path / "m.npz"
+    path.write_bytes(b"old")
+    with new_file(path) as partial:
+        assert partial.parent == tmp_path and partial.suffix == ".npz" and partial != path
+        partial.write_bytes(b"new")
+        assert path.read_bytes() == b"old"
+    assert path.read_bytes() == b"new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
+
+
+def test_new_file_left_by_an_error_leaves_the_old_file(tmp_path):
+    path = tmp_path / "m.npz"
+    path.write_bytes(b"old")
+    with pytest.raises(RuntimeError), new_file(path) as partial:
+        partial.write_bytes(b"half")
+        raise RuntimeError
+    assert path.read_bytes() == b"old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
+
+
+def test_new_file_that_cannot_be_moved_into_place(tmp_path):
+    (tmp_path / "m.npz").mkdir()  # a non-empty folder where the file should go
+    (tmp_path / "m.npz" / "x").write_text("x", encoding="utf-8")
+    with (
+        pytest.raises(DatasetWriteError, match=r"m\.npz: cannot write it"),
+        new_file(tmp_path / "m.npz") as partial,
+    ):
+        partial.write_bytes(b"new")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
+
+
+@pytest.mark.parametrize(
+    ("make", "name", "match"),
+    [
+        (lambda p: p.mkdir(), "out.png", "--out .*out.png: is a folder; give the name of a file"),
+        (lambda p: None, "no/out.png", "the folder .*no does not exist; create it first"),
+    ],
+)
+def test_check_out_file_refuses(tmp_path, make, name, match):
+    make(tmp_path / name)
+    with pytest.raises(DatasetWriteError, match=match):
+        check_out_file(tmp_path / name, "--out")
+
+
+def test_check_out_file_finds_a_folder_that_takes_no_files(tmp_path, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "TemporaryFile", refuse)
+    with pytest.raises(DatasetWriteError, match=r"--model .*m\.npz: cannot write in .*denied"):
+        check_out_file(tmp_path / "m.npz", "--model")
