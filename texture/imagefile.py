@@ -418,7 +418,7 @@ def _decode(data: bytes, name: str) -> np.ndarray:
         try:
             image = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
         except cv2.error as err:  # OpenCV's own checks (its pixel limit, a bad header)
-            image, failure = None, f"OpenCV: {err.err}"
+            image, failure = None, f"OpenCV: {getattr(err, 'err', None) or err}"
     words = " ".join(" ".join([*said, failure]).split())
     if image is None or _DAMAGE.search(words):
         because = f"the decoder says: {words}" if words else "OpenCV cannot decode it"
