@@ -214,18 +214,11 @@ def test_an_image_file_error_is_a_data_set_error_of_texture():
 # --- damaged structures ----------------------------------------------------------------------
 
 
-def _jpeg_segments(data: bytes) -> bytes:
-    """The bytes after SOI of a real JPEG (to rearrange)."""
-    assert data[:2] == b"\xff\xd8"
-    return data[2:]
-
-
 def _replace(data: bytes, old: bytes, new: bytes) -> bytes:
     assert old in data
     return data.replace(old, new, 1)
 
 
-_SMALL_JPEG = encoded(noise((8, 8)), ".jpg")
 _SMALL_BMP = encoded(noise((4, 4, 3)), ".bmp")
 _SMALL_TIFF = encoded(noise((4, 4)), ".tif")
 
@@ -253,7 +246,6 @@ _SMALL_TIFF = encoded(noise((4, 4)), ".tif")
 def test_a_damaged_structure_is_named(data, words):
     with pytest.raises(ImageFileError, match=words):
         image_header(data)
-    assert _SMALL_JPEG  # the samples above were made from real files
 
 
 def test_a_jpeg_with_corrupt_data_is_refused_with_the_decoders_words_and_no_noise(tmp_path, capfd):
