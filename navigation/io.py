@@ -171,7 +171,8 @@ class RunFolder:
         return self.text(name, text + "\n")
 
     def image(self, name: str, image: np.ndarray) -> Path:
-        """Write an image with OpenCV (the format from the name's suffix: PNG, JPEG, ...).
+        """Write an image, encoded by OpenCV (the format from the name's suffix: PNG, JPEG,
+        ...) and written by Python (``cv2.imwrite`` crashes on a name that is not UTF-8).
 
         Args:
             name: the file.
@@ -181,19 +182,27 @@ class RunFolder:
             The file's path.
 
         Raises:
-            DatasetWriteError: naming the file, when OpenCV cannot write it (``cv2.imwrite``
-                returns false or raises).
+            DatasetWriteError: naming the file, when OpenCV cannot encode it (an unknown
+                suffix, an image it cannot take) or the file cannot be written.
         """
         path = self._target(name)
         try:
-            ok = cv2.imwrite(str(path), image)
+            ok, encoded = cv2.imencode(path.suffix, image)
         except cv2.error as err:
             raise DatasetWriteError(
-                f"{path}: OpenCV could not write the image ({err}); give a uint8 grey or BGR "
-                "image and a .png or .jpg name"
+                f"{shown_name(path)}: OpenCV could not encode the image "
+                f"({getattr(err, 'err', None) or err}); give a uint8 grey or BGR image and a "
+                ".png or .jpg name"
             ) from err
         if not ok:
-            raise DatasetWriteError(f"{path}: OpenCV could not write the image; {_REMEDY}")
+            raise DatasetWriteError(
+                f"{shown_name(path)}: OpenCV could not encode the image; give a uint8 grey or "
+                "BGR image and a .png or .jpg name"
+            )
+        try:
+            path.write_bytes(encoded.tobytes())
+        except OSError as err:
+            raise DatasetWriteError(f"{shown_name(path)}: cannot write ({err}); {_REMEDY}") from err
         return path
 
     def figure(

@@ -64,16 +64,29 @@ def test_an_image_round_trips_into_a_new_subfolder(tmp_path):
     assert np.array_equal(read_image(path), image)
 
 
-def test_an_image_opencv_does_not_write_raises_naming_the_file(tmp_path, monkeypatch):
-    monkeypatch.setattr(cv2, "imwrite", lambda *a, **k: False)
-    with pytest.raises(DatasetWriteError, match=r"x\.png: OpenCV could not write the image"):
+def test_an_image_opencv_does_not_encode_raises_naming_the_file(tmp_path, monkeypatch):
+    monkeypatch.setattr(cv2, "imencode", lambda *a, **k: (False, None))
+    with pytest.raises(DatasetWriteError, match=r"x\.png: OpenCV could not encode the image"):
         RunFolder(tmp_path).image("x.png", np.zeros((4, 4), np.uint8))
 
 
 def test_an_image_opencv_refuses_raises_naming_the_file(tmp_path):
-    with pytest.raises(DatasetWriteError, match=r"x\.nosuchformat: OpenCV could not write") as e:
+    with pytest.raises(DatasetWriteError, match=r"x\.nosuchformat: OpenCV could not encode") as e:
         RunFolder(tmp_path).image("x.nosuchformat", np.zeros((4, 4), np.uint8))
     assert isinstance(e.value.__cause__, cv2.error)
+
+
+def test_an_image_file_that_cannot_be_written_names_it(tmp_path):
+    (tmp_path / "x.png").mkdir()
+    with pytest.raises(DatasetWriteError, match=r"x\.png: cannot write .*give another folder"):
+        RunFolder(tmp_path).image("x.png", np.zeros((4, 4), np.uint8))
+
+
+def test_an_image_of_a_name_that_is_not_utf8_is_written(tmp_path):
+    image = np.arange(12, dtype=np.uint8).reshape(3, 4)
+    path = RunFolder(tmp_path).image(os.fsdecode(b"bad\xff.png"), image)
+    assert [os.fsencode(p.name) for p in tmp_path.iterdir()] == [b"bad\xff.png"]
+    assert np.array_equal(read_image(path, colour="grey"), image)
 
 
 def test_a_figure_is_saved_and_closed(tmp_path):

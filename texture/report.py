@@ -3,7 +3,9 @@
 The JSON holds at least ``n_samples``, ``classes``, ``features``, ``bd_1d``
 (``[{"features": [name], "bd": x}]``), ``bd_2d`` (``[{"features": [a, b], "bd": x}]``) and
 ``loo`` (``[{"features": [...], "error": x}]``), each sorted best first. Text files are
-UTF-8; a file that cannot be written raises :class:`texture.errors.OutputError` naming it.
+UTF-8 (file names that are not are shown with ``\\xff`` escapes,
+:func:`texture.imagefile.shown_name`); a file that cannot be written raises
+:class:`texture.errors.OutputError` naming it.
 """
 
 import csv
@@ -18,7 +20,7 @@ from texture._markdown import section, table
 from texture.analysis import TextureAnalysis, standardised
 from texture.dataset import TextureDataset, read_grey
 from texture.errors import OutputError
-from texture.imagefile import DEFAULT_LIMIT, ImageLimit
+from texture.imagefile import DEFAULT_LIMIT, ImageLimit, shown_name
 from texture.knn import CrossValidation, Evaluation
 
 __all__ = ["report_dict", "write_report"]
@@ -130,7 +132,7 @@ def _unwritable(path: Path, err: OSError) -> OutputError:
 
 def _write_text(path: Path, text: str) -> Path:
     try:
-        path.write_text(text, encoding="utf-8")
+        path.write_text(text, encoding="utf-8", errors="backslashreplace")
     except OSError as err:
         raise _unwritable(path, err) from err
     return path
@@ -138,7 +140,7 @@ def _write_text(path: Path, text: str) -> Path:
 
 def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> Path:
     try:
-        with path.open("w", encoding="utf-8", newline="") as fh:
+        with path.open("w", encoding="utf-8", newline="", errors="backslashreplace") as fh:
             writer = csv.writer(fh)
             writer.writerow(header)
             writer.writerows(rows)
@@ -297,7 +299,7 @@ def _write_tables(out: Path, rep: dict[str, Any], data: TextureDataset) -> list[
         [name, i, e] for name, cv in rep["cv"].items() for i, e in enumerate(cv["fold_errors"], 1)
     ]
     samples = [
-        [data.classes[c], data.images[g].name, int(o[0]), int(o[1]), *row]
+        [data.classes[c], shown_name(data.images[g].name), int(o[0]), int(o[1]), *row]
         for c, g, o, row in zip(data.y, data.groups, data.origins_xy, data.X, strict=True)
     ]
     return [
@@ -350,14 +352,14 @@ def _write_figures(
             plots.plot_preprocessing(
                 grey,
                 p.levels,
-                f"{name} ({first.name})",
+                f"{name} ({shown_name(first.name)})",
                 p.equalise,
                 out / f"preprocessing_{name}.png",
             )
         )
         figures.append(
             plots.plot_block_grid(
-                grey, p.block_px, f"{name}: {first.name}", out / f"blocks_{name}.png"
+                grey, p.block_px, f"{name}: {shown_name(first.name)}", out / f"blocks_{name}.png"
             )
         )
     return figures

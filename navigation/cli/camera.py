@@ -35,6 +35,7 @@ __all__ = ["add_parsers"]
 def _calibrate(args: argparse.Namespace) -> int:
     from navigation.io import check_run_folder, read_image
     from navigation.report.calibration import COMMAND, write_calibration_report
+    from texture.imagefile import shown_name
     from vision.calibration import ChessboardPattern, calibrate, detect_corners, verify
     from vision.errors import ImageError
 
@@ -47,8 +48,9 @@ def _calibrate(args: argparse.Namespace) -> int:
         try:
             detections.append(detect_corners(image, pattern))
         except ImageError as err:
-            raise ImageError(f"{path}: {err}") from err
-    cal = calibrate(detections, pattern, [str(p) for p in args.images], fix_k3=args.fix_k3)
+            raise ImageError(f"{shown_name(path)}: {err}") from err
+    names = [shown_name(p) for p in args.images]  # printable, whatever the names' bytes
+    cal = calibrate(detections, pattern, names, fix_k3=args.fix_k3)
     check = verify(cal)
     written = write_calibration_report(args.out, cal, check)
     emit(

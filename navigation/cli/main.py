@@ -120,6 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
+    # a file name that is not UTF-8 prints as the bytes it is, as `ls` prints it, whatever
+    # the locale (under a UTF-8 one the default is to raise on it)
+    reconfigure = getattr(sys.stdout, "reconfigure", None)
+    if reconfigure is not None:
+        reconfigure(errors="surrogateescape")
     with handled():
         try:
             return _run(argv)

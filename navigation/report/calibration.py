@@ -13,6 +13,7 @@ extrinsics camera-centred and board-centred in 3-D (Figs. 5.3-5.4), and the repr
 of every view with the scatter of all corner residuals.
 """
 
+import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -397,8 +398,11 @@ def write_calibration_report(out_dir: Path, cal: Calibration, check: Verificatio
     with new as out:
         # NaN stays allowed: a standard deviation of a degenerate set of views may be one
         camera_json = out.json("camera.json", calibration_dict(cal, check), allow_nan=True)
-        camera_yml = out / "camera.yml"
-        cal.camera.save_opencv_yaml(camera_yml)
+        with tempfile.TemporaryDirectory() as plain:
+            # OpenCV's FileStorage crashes on a name that is not UTF-8: it writes a plain one
+            cal.camera.save_opencv_yaml(Path(plain) / "camera.yml")
+            yml = (Path(plain) / "camera.yml").read_text(encoding="utf-8")
+        camera_yml = out.text("camera.yml", yml)
         figures = [
             out.figure("distortion_radial.png", _plot_distortion(cal, "radial")),
             out.figure("distortion_tangential.png", _plot_distortion(cal, "tangential")),
