@@ -231,8 +231,8 @@ def test_dataset_unwritable_destination(tmp_path):
 
 
 def test_dataset_image_that_cannot_be_written(tmp_path, monkeypatch):
-    monkeypatch.setattr(cv2, "imwrite", lambda *a, **k: False)
-    with pytest.raises(DatasetWriteError, match="OpenCV could not write"):
+    monkeypatch.setattr(cv2, "imencode", lambda *a, **k: (False, None))
+    with pytest.raises(DatasetWriteError, match="OpenCV could not encode"):
         write_chessboard_dataset(tmp_path, frames=1, seed=0)
 
 

@@ -81,6 +81,6 @@ def test_a_picture_that_cannot_be_written_is_an_error_not_a_gap(tmp_path, monkey
 
     data = tmp_path / "plates"
     write_render_dataset("doorplates", data, 1, 3)
-    monkeypatch.setattr(cv2, "imwrite", lambda *a, **k: False)
-    with pytest.raises(DatasetWriteError, match=r"doorplates_0000\.\w+: OpenCV could not write"):
+    monkeypatch.setattr(cv2, "imencode", lambda *a, **k: (False, None))
+    with pytest.raises(DatasetWriteError, match=r"doorplates_0000\.\w+: OpenCV could not encode"):
         evaluate_doorplates(data, tmp_path / "o", default_world(), engines=("template",), workers=1)

@@ -310,11 +310,11 @@ def test_an_opencv_error_in_decoding_is_refused_with_its_words(tmp_path, monkeyp
     path = tmp_path / "x.png"
     path.write_bytes(encoded(noise((4, 4)), ".png"))
 
-    def decode(buffer, flags):
-        raise cv2.error("imdecode_: image is too big")
+    def decode(buffer, flags):  # a genuine cv2.error, as OpenCV raises it
+        cv2.imencode(".nosuchformat", np.zeros((1, 1), np.uint8))
 
     monkeypatch.setattr(cv2, "imdecode", decode)
-    with pytest.raises(ImageFileError, match=r"the decoder says: OpenCV: .*too big"):
+    with pytest.raises(ImageFileError, match=r"the decoder says: OpenCV: could not find encoder"):
         read_image_file(path)
 
 
