@@ -34,14 +34,17 @@ from vision.camera import THESIS_CAMERA
 ROOT = Path(__file__).resolve().parent.parent
 BAD_NAME = b"bad\xff\xfe.png"
 SHOWN = "bad\\xff\\xfe.png"  # how a message prints it
-CLI = "import sys; from navigation.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
 def mailbot(*argv, cwd: Path | None = None) -> subprocess.CompletedProcess:
     """``mailbot ARGV`` in a process of its own (arguments may be bytes: any file name)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run(
-        [sys.executable, "-c", CLI, *argv], capture_output=True, timeout=600, env=env, cwd=cwd
+        [sys.executable, "-m", "navigation.cli.entry", *argv],
+        capture_output=True,
+        timeout=600,
+        env=env,
+        cwd=cwd,
     )
 
 
