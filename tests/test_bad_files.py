@@ -416,18 +416,24 @@ def test_a_second_data_set_replaces_the_first_one_whole(tmp_path, capfd):
 # --- single output files ----------------------------------------------------------------------
 
 
-def test_classify_out_names_the_png_or_a_folder_to_put_it_in(tmp_path, texture_train, model, capfd):
+def test_classify_out_names_the_png_it_replaces_whole(tmp_path, texture_train, model, capfd):
     image = texture_train / "floor" / "floor_0000.png"
-    folder = tmp_path / "maps"
-    folder.mkdir()
-    code, _out, err = run(capfd, "texture", "classify", image, "--model", model, "--out", folder)
-    assert code == 0, err
-    assert [p.name for p in folder.iterdir()] == ["floor_0000_classes.png"]
     png = tmp_path / "map.png"
     png.write_bytes(b"an earlier map")
     assert run(capfd, "texture", "classify", image, "--model", model, "--out", png)[0] == 0
     assert cv2.imread(str(png)) is not None
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["map.png", "maps"]
+    assert [p.name for p in tmp_path.iterdir()] == ["map.png"]
+
+
+def test_classify_out_naming_a_folder_is_refused_before_the_work(
+    tmp_path, texture_train, model, capsys
+):
+    image = texture_train / "floor" / "floor_0000.png"
+    code = main(["texture", "classify", str(image), "--model", str(model), "--out", str(tmp_path)])
+    line = one_error_line(code, capsys.readouterr().err)
+    assert f"--out {tmp_path}: is a folder; give the name of the PNG file" in line
+    assert f"{tmp_path / 'floor_0000_classes.png'}" in line
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_classify_out_without_png_is_refused_before_the_work(

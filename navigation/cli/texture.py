@@ -160,19 +160,21 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _map_file(image: Path, out: Path | None) -> Path:
-    """Where ``classify`` writes its map: ``--out`` names the PNG file, or a folder that exists
-    to write ``<image stem>_classes.png`` into; by default that name in the working folder
-    (beside the caller, not beside the image: a map in a class folder would be read as a
-    photograph of that class by the next report)."""
+    """Where ``classify`` writes its map: ``--out``, a PNG file (not a folder: a file flag
+    names the file, as ``train --model`` does); by default ``<image stem>_classes.png`` in the
+    working folder (beside the caller, not beside the image: a map in a class folder would be
+    read as a photograph of that class by the next report)."""
     name = f"{image.stem}_classes.png"
     if out is None:
         return Path(name)
     if out.is_dir():
-        return out / name
+        raise UsageError(
+            f"--out {out}: is a folder; give the name of the PNG file to write, e.g. {out / name}"
+        )
     if out.suffix.lower() != ".png":
         raise UsageError(
-            f"--out {out}: the class map is one PNG file; give a file name ending in .png, or "
-            f"a folder that exists to write {name} into"
+            f"--out {out}: the class map is one PNG file; give a file name ending in .png, "
+            f"e.g. {name}"
         )
     return out
 
@@ -307,9 +309,8 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     cl.add_argument(
         "--out",
         type=Path,
-        metavar="PNG_OR_DIR",
-        help="the PNG map to write (a name ending in .png), or a folder that exists to write "
-        "<image stem>_classes.png into (default: ./<image stem>_classes.png)",
+        metavar="FILE.png",
+        help="the PNG map to write, replaced if it exists (default: ./<image stem>_classes.png)",
     )
     cl.add_argument("--json", action="store_true", help="print JSON on stdout")
     cl.set_defaults(handler=_classify)
