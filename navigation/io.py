@@ -261,7 +261,9 @@ class NewRunFolder:
     Constructing it checks the target (nothing is written); entering creates the partial
     folder ``NAME.partial-PID`` with its :data:`MARKER` and gives a :class:`RunFolder` in it;
     leaving without an error renames it to ``NAME``, replacing an earlier run of the same
-    command there; leaving with an error removes it, and the target is as it was.
+    command there; leaving with an error removes it, and the target is as it was. (An earlier
+    run is renamed ``NAME.replaced-PID`` before the new one takes its name, then deleted: a
+    process killed between the two renames leaves both, each whole and named as what it is.)
 
     Args:
         path: the target folder (its parents are created).
