@@ -361,6 +361,12 @@ class NewRunFolder:
     def _create(self) -> None:
         if self.partial.exists():  # a process of the same pid before, killed: its leftovers
             shutil.rmtree(self.partial, ignore_errors=True)
+        blocker = _file_above(self.partial)
+        if blocker is not None:
+            raise DatasetWriteError(
+                f"{self.target}: cannot create the folder: {blocker} is a file, not a folder; "
+                "give a folder to write the run into"
+            )
         try:
             self.partial.parent.mkdir(parents=True, exist_ok=True)
             self.partial.mkdir()
@@ -394,6 +400,15 @@ class NewRunFolder:
                 log.warning("%s: could not delete the replaced run; delete it yourself", old)
 
 
+def _file_above(path: Path) -> Path | None:
+    """The nearest existing folder above ``path``, when it is not a folder (a file in the way
+    of creating ``path``), else None."""
+    for parent in Path(path).parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
 def check_run_folder(path: Path, command: str, inputs: Iterable[Path] = ()) -> None:
     """Check, before a command's work, that its run folder can be written there.
 
@@ -420,9 +435,15 @@ def check_out_file(path: Path, flag: str) -> None:
     path = Path(path)
     if path.is_dir():
         raise DatasetWriteError(f"{flag} {path}: is a folder; give the name of a file")
+    blocker = _file_above(path)
+    if blocker is not None:
+        raise DatasetWriteError(
+            f"{flag} {path}: {blocker} is a file, not a folder; give a file in a folder"
+        )
     if not path.parent.is_dir():
         raise DatasetWriteError(
-            f"{flag} {path}: the folder {path.parent} does not exist; create it first"
+            f"{flag} {path}: the folder {path.parent} does not exist; create it first, or give "
+            "a file in a folder that exists"
         )
     try:
         with tempfile.TemporaryFile(dir=path.parent):

@@ -268,7 +268,7 @@ def test_a_label_through_a_link_out_of_the_folder_is_refused(tmp_path):
     with pytest.raises(DatasetError, match=r"link\.png is, through a symbolic link, .*elsewhere"):
         read_dataset(folder, ())
     (folder / "labels.jsonl").unlink()  # unlabelled: every image of the folder, links too
-    with pytest.raises(DatasetError, match="copy the file into the folder instead"):
+    with pytest.raises(DatasetError, match="copy the file into the folder, or give"):
         read_dataset(folder, ())
 
 

@@ -184,8 +184,8 @@ def test_a_name_that_is_not_utf8_is_read_and_printed(tmp_path):
         (lambda p: os.mkfifo(p), "not a regular file"),
         (lambda p: p.write_bytes(b""), "the file is empty"),
         (lambda p: p.write_bytes(b"hello world"), r"not a PNG, .* \(it begins with 68 65 6c 6c"),
-        (lambda p: p.write_bytes(b"RIFF\0\0\0\0WEBPVP8 "), "a WebP file; convert it to PNG"),
-        (lambda p: p.write_bytes(b"GIF89a" + bytes(20)), "a GIF file; convert it to PNG"),
+        (lambda p: p.write_bytes(b"RIFF\0\0\0\0WEBPVP8 "), "a WebP file; save it as PNG"),
+        (lambda p: p.write_bytes(b"GIF89a" + bytes(20)), "a GIF file; save it as PNG"),
     ],
 )
 def test_what_is_not_an_image_file_is_named(tmp_path, make, words, no_decoding):

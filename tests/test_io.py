@@ -317,6 +317,7 @@ def test_new_file_that_cannot_be_moved_into_place(tmp_path):
     [
         (lambda p: p.mkdir(), "out.png", "--out .*out.png: is a folder; give the name of a file"),
         (lambda p: None, "no/out.png", "the folder .*no does not exist; create it first"),
+        (lambda p: p.parent.write_text("x"), "f/out.png", "f is a file, not a folder; give"),
     ],
 )
 def test_check_out_file_refuses(tmp_path, make, name, match):

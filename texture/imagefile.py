@@ -64,7 +64,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".pp
 """The suffixes of the files a folder of images is made of (lower case)."""
 
 _FORMATS = "PNG, JPEG, BMP, TIFF, PGM or PPM"
-_CONVERT = "convert it to PNG or JPEG (e.g. `convert in.webp out.png`), or leave it out"
+_CONVERT = "save it as PNG or JPEG (e.g. `convert in.webp out.png`), or leave it out"
 _RESAVE = "save it again from the original, or leave it out"
 
 
@@ -161,9 +161,11 @@ def _file_bytes(path: str | bytes | os.PathLike, name: str, limit: ImageLimit) -
     try:
         info = path.stat()
         if stat.S_ISDIR(info.st_mode):
-            raise ImageFileError(f"{name}: a folder, not an image file; name an image file")
+            raise ImageFileError(f"{name}: a folder, not an image file; give an image file")
         if not stat.S_ISREG(info.st_mode):
-            raise ImageFileError(f"{name}: not a regular file; name an image file")
+            raise ImageFileError(
+                f"{name}: not a regular file (a device, a pipe); give an image file"
+            )
         if info.st_size > limit.max_bytes:
             raise ImageFileError(
                 f"{name}: {info.st_size:,} bytes, more than any image within the limit of "
@@ -193,7 +195,7 @@ def image_header(data: bytes) -> ImageHeader:
             damaged (the message says which, without the file's name).
     """
     if not data:
-        raise ImageFileError("the file is empty (0 bytes)")
+        raise ImageFileError(f"the file is empty (0 bytes); {_RESAVE}")
     for magic, parse in _PARSERS:
         if data.startswith(magic):
             return parse(data)

@@ -92,23 +92,25 @@ def _inside(folder: Path, name: str, where: str) -> Path:
     relative = Path(name)
     if relative.is_absolute():
         raise DatasetError(
-            f"{where}: the image {name} is an absolute path; a label names a file inside "
-            f"{folder}, relative to it"
+            f"{where}: the image {name} is an absolute path; a label names a file inside its "
+            f"folder: give its path relative to {folder}"
         )
     if ".." in relative.parts:
         raise DatasetError(
             f"{where}: the image {name} leads out of {folder} ('..'); a label names a file "
-            "inside its folder"
+            "inside its folder: give a path without '..'"
         )
     path = folder / relative
     try:
         real, home = path.resolve(), folder.resolve()
     except (OSError, ValueError) as err:  # a loop of links, a NUL in the name
-        raise DatasetError(f"{where}: the image {name!r} is not a usable name ({err})") from err
+        raise DatasetError(
+            f"{where}: the image {name!r} is not a usable name ({err}); give a file's name"
+        ) from err
     if home not in real.parents:
         raise DatasetError(
             f"{where}: the image {name} is, through a symbolic link, {real}, outside {folder}; "
-            "copy the file into the folder instead"
+            "copy the file into the folder, or give a file that is there"
         )
     return path
 
@@ -128,7 +130,8 @@ def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise DatasetError(f"{folder}: no such folder of images")
+        what = "a file, not a folder" if folder.exists() else "no such folder"
+        raise DatasetError(f"{folder}: {what} of images; give the folder of the data set")
     labels = folder / LABELS
     if not labels.exists():
         images = _images_in(folder)
@@ -141,7 +144,9 @@ def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
     try:
         text = labels.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
-        raise DatasetError(f"{labels}: cannot read the labels ({err})") from err
+        raise DatasetError(
+            f"{labels}: cannot read the labels ({err}); save it as UTF-8 text, or remove it"
+        ) from err
     out: list[Labelled] = []
     seen: dict[str, int] = {}
     wanted = {f.name: f for f in fields}
@@ -157,13 +162,21 @@ def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
             raise DatasetError(f'{where}: a JSON object {{"image": ...}} is expected')
         name = record.get("image")
         if not isinstance(name, str) or not name.strip():
-            raise DatasetError(f'{where}: "image" is missing or not a file name')
+            raise DatasetError(
+                f'{where}: "image" is missing or not a file name; give each line its image, '
+                '{"image": "view_0000.png", ...}'
+            )
         if name in seen:
-            raise DatasetError(f"{where}: {name} is already labelled on line {seen[name]}")
+            raise DatasetError(
+                f"{where}: {name} is already labelled on line {seen[name]}; give each image "
+                "one line"
+            )
         seen[name] = number
         path = _inside(folder, name, where)
         if not path.is_file():
-            raise DatasetError(f"{where}: the image {name} is not in {folder}")
+            raise DatasetError(
+                f"{where}: the image {name} is not in {folder}; check the name, or remove the line"
+            )
         checked = {
             key: wanted[key].check(value, where)
             for key, value in record.items()
