@@ -22,9 +22,12 @@ _KINDS = ("corridor", "doorplates", "positioning", "texture", "chessboard", "pho
 
 def _dataset(args: argparse.Namespace) -> int:
     # the library only here: `mailbot` starts without OpenCV and NumPy
+    from navigation.io import check_run_folder
     from navigation.sim.datasets import KINDS, write_dataset
+    from navigation.sim.datasets.writer import COMMAND
     from navigation.world import default_world, load_world
 
+    check_run_folder(args.out, COMMAND)  # before the renderer is built
     takes = KINDS[args.kind].options
     options: dict = {"progress": progress_bar(f"sim {args.kind}")}
     if "world" in takes:
