@@ -2,7 +2,8 @@
 
 1. Cost: reading a camera-sized image (640 x 480, PNG and JPEG) through read_image_file (file
    opened by Python, header and structure walked to the end, decoder's stderr caught, then
-   cv2.imdecode) against cv2.imread of the same file, in the same run: median of N reads.
+   cv2.imdecode) against cv2.imread of the same file: N rounds, each timing one read of each,
+   medians and the median of the rounds' differences.
 2. Refusal: a real 20000 x 20000 PNG (grey, 400 Mpx, a few hundred kB compressed) given to
    read_image_file with the default limit, in a fresh process: time to the error and growth of
    the peak resident set (ru_maxrss) over the process's peak before it. cv2.imread of the same
@@ -46,14 +47,18 @@ def camera_image(seed: int = 0) -> np.ndarray:
     return cv2.GaussianBlur(noise, (0, 0), 1.5)
 
 
-def median_ms(read, path: Path, reads: int) -> float:
-    read(path)  # warm: the file in the page cache, OpenCV's decoder loaded
-    times = []
+def paired_ms(ours, theirs, path: Path, reads: int) -> tuple[float, float, float]:
+    """Medians (ms) of ``ours(path)``, ``theirs(path)`` and of their difference, the two timed
+    one after the other in each round (so that the machine's load falls on both alike)."""
+    ours(path), theirs(path)  # warm: the file in the page cache, OpenCV's decoders loaded
+    a, b = [], []
     for _ in range(reads):
-        start = time.perf_counter()
-        read(path)
-        times.append(time.perf_counter() - start)
-    return 1000 * float(np.median(times))
+        for read, times in ((ours, a), (theirs, b)):
+            start = time.perf_counter()
+            read(path)
+            times.append(time.perf_counter() - start)
+    a_ms, b_ms = 1000 * np.array(a), 1000 * np.array(b)
+    return float(np.median(a_ms)), float(np.median(b_ms)), float(np.median(a_ms - b_ms))
 
 
 def big_png(path: Path, width: int, height: int) -> None:
@@ -149,14 +154,17 @@ def main() -> int:
         for suffix in (".png", ".jpg"):
             path = folder / f"camera{suffix}"
             cv2.imwrite(str(path), image)
-            ours = median_ms(read_image_file, path, args.reads)
-            theirs = median_ms(lambda p: cv2.imread(str(p), cv2.IMREAD_UNCHANGED), path, args.reads)
-            cost = ours - theirs
+            ours, theirs, cost = paired_ms(
+                read_image_file,
+                lambda p: cv2.imread(str(p), cv2.IMREAD_UNCHANGED),
+                path,
+                args.reads,
+            )
             ok = cost <= COST_BAR_MS
             passed &= ok
             print(
                 f"   {suffix[1:].upper():4} {path.stat().st_size / 1024:6.0f} kB: read_image_file "
-                f"{ours:6.2f} ms, cv2.imread {theirs:6.2f} ms, checks cost {cost:+.2f} ms "
+                f"{ours:6.2f} ms, cv2.imread {theirs:6.2f} ms, difference {cost:+.2f} ms "
                 f"(bar <= {COST_BAR_MS:.0f} ms: {'PASS' if ok else 'FAIL'})"
             )
 

@@ -226,7 +226,7 @@ _SMALL_TIFF = encoded(noise((4, 4)), ".tif")
 @pytest.mark.parametrize(
     ("data", "words"),
     [
-        (png(4, 4)[:-4] + b"\0\0\0\0", "the CRC of its IEND chunk does not match"),
+        (png(4, 4)[:29] + b"\0\0\0\0" + png(4, 4)[33:], "the CRC of its IHDR chunk"),
         (b"\x89PNG\r\n\x1a\n" + chunk(b"IDAT", b"x") + chunk(b"IEND", b""), "begin with an IHDR"),
         (png(0, 4), "a size of 0 x 4 px"),
         (b"\xff\xd8\x00\x00", "no marker at byte 2"),
@@ -258,6 +258,18 @@ def test_a_jpeg_with_corrupt_data_is_refused_with_the_decoders_words_and_no_nois
     with pytest.raises(
         ImageFileError, match=r"corrupt\.jpg: .*the decoder says: Corrupt JPEG data"
     ):
+        read_image_file(path)
+    assert capfd.readouterr().err == ""
+
+
+def test_a_png_with_a_bad_crc_is_refused_with_the_decoders_words_and_no_noise(tmp_path, capfd):
+    data = bytearray(encoded(noise((16, 16)), ".png"))
+    at = data.find(b"IDAT")
+    length = int.from_bytes(data[at - 4 : at], "big")
+    data[at + 4 + length] ^= 0xFF  # the chunk's CRC, its data intact
+    path = tmp_path / "crc.png"
+    path.write_bytes(bytes(data))
+    with pytest.raises(ImageFileError, match=r"crc\.png: .*the decoder says: libpng error: .*CRC"):
         read_image_file(path)
     assert capfd.readouterr().err == ""
 

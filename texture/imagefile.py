@@ -12,9 +12,9 @@ the file's structure is walked to its end, so that
 * a file of another format than those below is refused by name, as is an empty one;
 * an image above the pixel limit is refused before its pixels take memory (a 20000 x 20000
   PNG of a few megabytes would decode to 1.2 GB);
-* a truncated or damaged file (a JPEG without its end-of-image marker, a PNG without its IEND
-  chunk or with a chunk whose CRC does not match, a BMP, TIFF or PNM shorter than its pixels)
-  is refused, and the decoder never sees it.
+* a truncated file (a JPEG without its end-of-image marker, a PNG without its IEND chunk, a
+  BMP, TIFF or PNM shorter than its pixels) or one whose structure is damaged is refused, and
+  the decoder never sees it.
 
 What the decoders still print (libjpeg's "Corrupt JPEG data", libpng's warnings) goes to a
 buffer while they run, not to the terminal: damage they report refuses the file, with their
@@ -220,7 +220,8 @@ def _sized(fmt: str, width: int, height: int) -> ImageHeader:
 
 
 def _png(data: bytes) -> ImageHeader:
-    view = memoryview(data)
+    # The chunks are walked to IEND (a cut file ends before it); only IHDR's CRC is checked
+    # here: the decoder checks the others, and its words on a bad one refuse the file.
     pos, size = 8, None
     while True:
         if pos + 12 > len(data):
@@ -229,12 +230,12 @@ def _png(data: bytes) -> ImageHeader:
         end = pos + 12 + length
         if end > len(data):
             raise _truncated(f"its {kind.decode('latin-1')} chunk is cut short")
-        (crc,) = struct.unpack_from(">I", data, end - 4)
-        if zlib.crc32(view[pos + 8 : end - 4], zlib.crc32(kind)) != crc:
-            raise _damaged(f"the CRC of its {kind.decode('latin-1')} chunk does not match")
         if size is None:
+            (crc,) = struct.unpack_from(">I", data, end - 4)
             if kind != b"IHDR" or length != 13:
                 raise _damaged("it does not begin with an IHDR chunk")
+            if zlib.crc32(data[pos + 4 : end - 4]) != crc:
+                raise _damaged("the CRC of its IHDR chunk does not match")
             size = _sized("PNG", *struct.unpack_from(">II", data, pos + 8))
         if kind == b"IEND":
             return size
