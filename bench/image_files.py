@@ -69,10 +69,10 @@ def big_png(path: Path, width: int, height: int) -> None:
         return len(data).to_bytes(4, "big") + kind + data + crc
 
     packer = zlib.compressobj(9)
-    rows = (b"\x00" + bytes(range(256)) * (width // 256) + bytes(width % 256)) * 100
+    row = b"\x00" + bytes(range(256)) * (width // 256) + bytes(width % 256)  # filter 0, a ramp
     body = bytearray()
-    for _ in range(height // 100):
-        body += packer.compress(rows)
+    for start in range(0, height, 100):
+        body += packer.compress(row * min(100, height - start))
     body += packer.flush()
     ihdr = width.to_bytes(4, "big") + height.to_bytes(4, "big") + bytes([8, 0, 0, 0, 0])
     path.write_bytes(
