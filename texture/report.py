@@ -3,7 +3,9 @@
 The JSON holds at least ``n_samples``, ``classes``, ``features``, ``bd_1d``
 (``[{"features": [name], "bd": x}]``), ``bd_2d`` (``[{"features": [a, b], "bd": x}]``) and
 ``loo`` (``[{"features": [...], "error": x}]``), each sorted best first. Text files are
-UTF-8; a file that cannot be written raises :class:`texture.errors.OutputError` naming it.
+UTF-8 (file names that are not are shown with ``\\xff`` escapes,
+:func:`texture.imagefile.shown_name`); a file that cannot be written raises
+:class:`texture.errors.OutputError` naming it.
 """
 
 import csv
@@ -18,6 +20,7 @@ from texture._markdown import section, table
 from texture.analysis import TextureAnalysis, standardised
 from texture.dataset import TextureDataset, read_grey
 from texture.errors import OutputError
+from texture.imagefile import DEFAULT_LIMIT, ImageLimit, shown_name
 from texture.knn import CrossValidation, Evaluation
 
 __all__ = ["report_dict", "write_report"]
@@ -129,7 +132,7 @@ def _unwritable(path: Path, err: OSError) -> OutputError:
 
 def _write_text(path: Path, text: str) -> Path:
     try:
-        path.write_text(text, encoding="utf-8")
+        path.write_text(text, encoding="utf-8", errors="backslashreplace")
     except OSError as err:
         raise _unwritable(path, err) from err
     return path
@@ -137,7 +140,7 @@ def _write_text(path: Path, text: str) -> Path:
 
 def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> Path:
     try:
-        with path.open("w", encoding="utf-8", newline="") as fh:
+        with path.open("w", encoding="utf-8", newline="", errors="backslashreplace") as fh:
             writer = csv.writer(fh)
             writer.writerow(header)
             writer.writerows(rows)
@@ -296,7 +299,7 @@ def _write_tables(out: Path, rep: dict[str, Any], data: TextureDataset) -> list[
         [name, i, e] for name, cv in rep["cv"].items() for i, e in enumerate(cv["fold_errors"], 1)
     ]
     samples = [
-        [data.classes[c], data.images[g].name, int(o[0]), int(o[1]), *row]
+        [data.classes[c], shown_name(data.images[g].name), int(o[0]), int(o[1]), *row]
         for c, g, o, row in zip(data.y, data.groups, data.origins_xy, data.X, strict=True)
     ]
     return [
@@ -319,7 +322,9 @@ def _write_tables(out: Path, rep: dict[str, Any], data: TextureDataset) -> list[
     ]
 
 
-def _write_figures(out: Path, data: TextureDataset, analysis: TextureAnalysis) -> list[Path]:
+def _write_figures(
+    out: Path, data: TextureDataset, analysis: TextureAnalysis, limit: ImageLimit
+) -> list[Path]:
     """The figures: distances, densities and scatters of the best, and each class's first image."""
     names = data.params.features
     settings = analysis.settings
@@ -342,19 +347,19 @@ def _write_figures(out: Path, data: TextureDataset, analysis: TextureAnalysis) -
     p = data.params
     for c, name in enumerate(data.classes):
         first = data.images[int(data.groups[np.flatnonzero(data.y == c)[0]])]
-        grey = read_grey(first)
+        grey = read_grey(first, limit)
         figures.append(
             plots.plot_preprocessing(
                 grey,
                 p.levels,
-                f"{name} ({first.name})",
+                f"{name} ({shown_name(first.name)})",
                 p.equalise,
                 out / f"preprocessing_{name}.png",
             )
         )
         figures.append(
             plots.plot_block_grid(
-                grey, p.block_px, f"{name}: {first.name}", out / f"blocks_{name}.png"
+                grey, p.block_px, f"{name}: {shown_name(first.name)}", out / f"blocks_{name}.png"
             )
         )
     return figures
@@ -365,6 +370,7 @@ def write_report(
     analysis: TextureAnalysis,
     out_dir: Path,
     test: TextureDataset | None = None,
+    limit: ImageLimit = DEFAULT_LIMIT,
 ) -> list[Path]:
     """Write report.md, report.json, the CSV tables and the figures into ``out_dir``.
 
@@ -375,6 +381,8 @@ def write_report(
         analysis: the result of :func:`texture.analyse` on ``data``.
         out_dir: the folder to write into, created if missing; files in it are replaced.
         test: the independent test set, if the analysis had one.
+        limit: the largest image read again for the figures (the one the data set was read
+            with).
 
     Returns:
         The paths written: report.md, report.json, the CSV tables, then the figures.
@@ -387,7 +395,7 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     rep = report_dict(data, analysis, test)
     tables = _write_tables(out, rep, data)
-    figures = _write_figures(out, data, analysis)
+    figures = _write_figures(out, data, analysis, limit)
     rep["figures"] = [f.name for f in figures]
     json_path = _write_text(out / "report.json", json.dumps(rep, indent=2) + "\n")
     md_path = _write_text(out / "report.md", _markdown(rep, figures))

@@ -3,7 +3,15 @@
 import argparse
 from pathlib import Path
 
-from navigation.cli._common import SEED, SQUARE_MM, board_pattern, print_json, progress_bar, whole
+from navigation.cli._common import (
+    OUT_FOLDER,
+    SEED,
+    SQUARE_MM,
+    board_pattern,
+    print_json,
+    progress_bar,
+    whole,
+)
 
 __all__ = ["add_parsers"]
 
@@ -14,9 +22,12 @@ _KINDS = ("corridor", "doorplates", "positioning", "texture", "chessboard", "pho
 
 def _dataset(args: argparse.Namespace) -> int:
     # the library only here: `mailbot` starts without OpenCV and NumPy
+    from navigation.io import check_run_folder
     from navigation.sim.datasets import KINDS, write_dataset
+    from navigation.sim.datasets.writer import COMMAND
     from navigation.world import default_world, load_world
 
+    check_run_folder(args.out, COMMAND)  # before the renderer is built
     takes = KINDS[args.kind].options
     options: dict = {"progress": progress_bar(f"sim {args.kind}")}
     if "world" in takes:
@@ -67,7 +78,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         help="images (per class for texture; default 20)",
     )
     ds.add_argument("--seed", type=SEED, default=0, help="random seed, >= 0 (default 0)")
-    ds.add_argument("--out", type=Path, required=True, help="output folder")
+    ds.add_argument("--out", type=Path, required=True, help=OUT_FOLDER)
     ds.add_argument(
         "--map",
         type=Path,

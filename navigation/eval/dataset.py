@@ -5,9 +5,15 @@ the summary statistics of errors.
 A data set is a folder of images, usually with ``labels.jsonl`` beside them: one JSON object per
 line, ``{"image": "f.png", ...}``, ``image`` (a path relative to the folder) required and every
 other field optional (the simulator's data sets write it; a person can write one for real
-photographs). Without a labels file every image in the folder (``*.png``, ``*.jpg``, ``*.jpeg``,
-``*.bmp``, ``*.tif``, ``*.tiff``) is evaluated, unlabelled. Each evaluation names the fields it
-reads and how to check them (:class:`Field`); a field it does not read is left alone.
+photographs). Without a labels file every image in the folder (the suffixes of
+:data:`IMAGE_SUFFIXES`: ``.png``, ``.jpg``, ``.jpeg``, ``.bmp``, ``.tif``, ``.tiff``, ``.pgm``,
+``.ppm``) is evaluated, unlabelled. Each evaluation names the fields it reads and how to check
+them (:class:`Field`); a field it does not read is left alone.
+
+A label names a file inside its folder: a relative path without ``..``, that is still inside
+the folder once symbolic links are followed (a link to a photograph elsewhere is refused: copy
+the file in). So a labels file from elsewhere cannot make an evaluation read, and copy into its
+report, ``/etc/passwd`` or a file beside the folder.
 """
 
 import json
@@ -20,10 +26,10 @@ from typing import Any
 import numpy as np
 
 from navigation.errors import DatasetError
+from texture.imagefile import IMAGE_SUFFIXES
 
 __all__ = ["IMAGE_SUFFIXES", "Field", "Labelled", "error_stats", "read_dataset"]
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 LABELS = "labels.jsonl"
 
 
@@ -73,7 +79,40 @@ class Labelled:
 
 
 def _images_in(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    images = sorted(
+        p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES
+    )
+    for path in images:
+        _inside(folder, path.name, str(folder))
+    return images
+
+
+def _inside(folder: Path, name: str, where: str) -> Path:
+    """The file ``name`` of ``folder``, refused unless it is inside it (see the module)."""
+    relative = Path(name)
+    if relative.is_absolute():
+        raise DatasetError(
+            f"{where}: the image {name} is an absolute path; a label names a file inside its "
+            f"folder: give its path relative to {folder}"
+        )
+    if ".." in relative.parts:
+        raise DatasetError(
+            f"{where}: the image {name} leads out of {folder} ('..'); a label names a file "
+            "inside its folder: give a path without '..'"
+        )
+    path = folder / relative
+    try:
+        real, home = path.resolve(), folder.resolve()
+    except (OSError, ValueError) as err:  # a loop of links, a NUL in the name
+        raise DatasetError(
+            f"{where}: the image {name!r} is not a usable name ({err}); give a file's name"
+        ) from err
+    if home not in real.parents:
+        raise DatasetError(
+            f"{where}: the image {name} is, through a symbolic link, {real}, outside {folder}; "
+            "copy the file into the folder, or give a file that is there"
+        )
+    return path
 
 
 def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
@@ -85,12 +124,14 @@ def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
 
     Raises:
         DatasetError: a folder that is missing or has no images, a labels file that cannot be
-            read, a line that is not a JSON object, without ``image``, naming a missing file or
-            one named before, or a malformed field (the message names the line).
+            read, a line that is not a JSON object, without ``image``, naming a file outside
+            the folder, a missing file or one named before, or a malformed field (the message
+            names the line); an image file that is a link out of the folder.
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise DatasetError(f"{folder}: no such folder of images")
+        what = "a file, not a folder" if folder.exists() else "no such folder"
+        raise DatasetError(f"{folder}: {what} of images; give the folder of the data set")
     labels = folder / LABELS
     if not labels.exists():
         images = _images_in(folder)
@@ -103,7 +144,9 @@ def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
     try:
         text = labels.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
-        raise DatasetError(f"{labels}: cannot read the labels ({err})") from err
+        raise DatasetError(
+            f"{labels}: cannot read the labels ({err}); save it as UTF-8 text, or remove it"
+        ) from err
     out: list[Labelled] = []
     seen: dict[str, int] = {}
     wanted = {f.name: f for f in fields}
@@ -119,13 +162,21 @@ def read_dataset(folder: Path, fields: Sequence[Field]) -> tuple[Labelled, ...]:
             raise DatasetError(f'{where}: a JSON object {{"image": ...}} is expected')
         name = record.get("image")
         if not isinstance(name, str) or not name.strip():
-            raise DatasetError(f'{where}: "image" is missing or not a file name')
+            raise DatasetError(
+                f'{where}: "image" is missing or not a file name; give each line its image, '
+                '{"image": "view_0000.png", ...}'
+            )
         if name in seen:
-            raise DatasetError(f"{where}: {name} is already labelled on line {seen[name]}")
+            raise DatasetError(
+                f"{where}: {name} is already labelled on line {seen[name]}; give each image "
+                "one line"
+            )
         seen[name] = number
-        path = folder / name
+        path = _inside(folder, name, where)
         if not path.is_file():
-            raise DatasetError(f"{where}: the image {name} is not in {folder}")
+            raise DatasetError(
+                f"{where}: the image {name} is not in {folder}; check the name, or remove the line"
+            )
         checked = {
             key: wanted[key].check(value, where)
             for key, value in record.items()
