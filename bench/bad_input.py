@@ -311,9 +311,11 @@ def cases(fixtures: Path) -> list[Case]:
             "200,200",
         ],
     }
+    # a good image under a name that is not UTF-8 is read (it crashed cv2.imread)
+    works = {"non-utf8-name": (0, 1)}
     for cmd, argv in one_image.items():
         for what, (path, names) in images.items():
-            add(f"{cmd}: image {what}", argv(path), names)
+            add(f"{cmd}: image {what}", argv(path), names, codes=works.get(what, (1, 2)))
     add("read: tiny image", ["read", f"{F}/tiny.png"], ("tiny.png",), codes=(0, 1))
     # images inside folders
     for folder in ("half_jpg", "text_png", "tiny_png", "huge_png", "empty_png", "badname"):
@@ -332,6 +334,7 @@ def cases(fixtures: Path) -> list[Case]:
             ],
             names,
             out=f"out_rep_{folder}",
+            codes=works.get(what, (1, 2)) if folder != "badname" else (0, 1),
         )
         add(
             f"texture train: folder with {what}",
@@ -346,6 +349,7 @@ def cases(fixtures: Path) -> list[Case]:
             ],
             names,
             out=f"out_model_{folder}.npz",
+            codes=(0, 1) if folder == "badname" else (1, 2),
         )
     chess = sorted(str(p) for p in (fixtures / "chess").glob("*.png"))
     for what, (path, names) in images.items():
@@ -354,6 +358,7 @@ def cases(fixtures: Path) -> list[Case]:
             ["calibrate", *chess, path, "--out", f"{F}/out_cal"],
             names,
             out="out_cal",
+            codes=works.get(what, (1, 2)),
         )
     # folders of labelled images
     for ds, names in {
@@ -371,9 +376,11 @@ def cases(fixtures: Path) -> list[Case]:
         for kind in ("doorplates", "positioning"):
             add(
                 f"eval {kind}: {ds}",
-                ["eval", kind, f"{F}/{ds}", "--out", f"{F}/out_ev_{ds}"],
+                ["eval", kind, f"{F}/{ds}", "--out", f"{F}/out_ev_{kind}_{ds}"],
                 names,
-                out=f"out_ev_{ds}",
+                out=f"out_ev_{kind}_{ds}",
+                # a folder of images without labels is evaluated unlabelled
+                codes=(0, 1) if ds == "ds_nolabels" else (1, 2),
             )
     # maps, cameras, models, captures
     maps = {
@@ -835,7 +842,7 @@ def run_case(case: Case, fixtures: Path) -> Outcome:
                 problems.append(f"message does not name {name!r}")
         if errors and not any(w in message.lower() for w in REMEDY_WORDS):
             problems.append("message says nothing to do")
-    if out_path is not None and _snapshot(out_path) != before:
+    if code != 0 and out_path is not None and _snapshot(out_path) != before:
         problems.append(f"{case.out} changed")
     return Outcome(case, code, stderr, seconds, tuple(problems))
 
