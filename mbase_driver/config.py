@@ -4,10 +4,14 @@ Everything PROTOCOL.md calls uncertain is a setting here: wheel diameter (190 mm
 code, 200 mm in its documents and the thesis: 200 is the default), wheelbase, drift factor, PID
 gains, acceleration, wheel order and the sign of the yaw rate computed from the wheel speeds,
 and the speed limits.
+
+Every number has a finite range (the tables at the end), checked when a section is made, so at
+start-up and naming the key: ``physics_rate_hz = 1e308`` or ``report_rate_hz = inf`` is an
+error there, not a board thread at 100 % CPU later.
 """
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 from mbase_driver.errors import BaseConfigError
 
@@ -62,43 +66,9 @@ class BaseConfig:
     def __post_init__(self) -> None:
         s = "base"
         _require(bool(self.port), s, "port", self.port, "give a port URL such as /dev/ttyUSB0")
-        _require(self.baud > 0, s, "baud", self.baud, "use a positive baud rate such as 115200")
-        for name, lo, hi in (
-            ("wheel_diameter_m", 0.05, 0.5),
-            ("wheelbase_m", 0.1, 1.5),
-            ("trans_accel_m_s2", 0.001, 1.5),
-            ("rot_accel_rad_s2", 0.001, 20.0),
-            ("max_speed_m_s", 0.01, 1.5),
-            ("max_turn_rad_s", 0.01, math.radians(180)),
-            ("command_timeout_s", 0.05, 60.0),
-            ("report_timeout_s", 0.05, 60.0),
-            ("open_timeout_s", 0.1, 120.0),
-            ("pacing_s", 0.0, 1.0),
-            ("refresh_s", 0.02, 10.0),
-            ("reconnect_min_s", 0.01, 60.0),
-            ("reconnect_max_s", 0.01, 600.0),
-        ):
-            v = getattr(self, name)
-            _require(lo <= v <= hi, s, name, v, f"use a value from {lo:g} to {hi:g}")
-        for name in ("pid_p", "pid_i", "pid_d"):
-            v = getattr(self, name)
-            _require(0 <= v <= 65535, s, name, v, "use 0 to 65535")
-        _require(
-            -65535 <= self.drift_factor <= 65535,
-            s,
-            "drift_factor",
-            self.drift_factor,
-            "use -65535 to 65535",
-        )
+        _check_ranges(self, s, _BASE_RANGES)
         _require(
             self.yaw_rate_sign in (1, -1), s, "yaw_rate_sign", self.yaw_rate_sign, "use 1 or -1"
-        )
-        _require(
-            0 <= self.ir_obstacle_raw <= 4095,
-            s,
-            "ir_obstacle_raw",
-            self.ir_obstacle_raw,
-            "use 0 to 4095",
         )
         _require(
             self.reconnect_min_s <= self.reconnect_max_s,
@@ -130,23 +100,60 @@ class SimBoardConfig:
     seed: int = _doc(0, "seed of the slip noise")
 
     def __post_init__(self) -> None:
-        s = "sim_board"
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name in (
-                "wheel_scale_error",
-                "slip_sigma",
-                "battery_drain_v_per_h",
-                "battery_drive_v_per_h",
-                "seed",
-            ):
-                _require(v >= 0 or f.name == "wheel_scale_error", s, f.name, v, "use a value >= 0")
-                continue
-            _require(v > 0, s, f.name, v, "use a positive value")
-        _require(
-            abs(self.wheel_scale_error) < 0.2,
-            s,
-            "wheel_scale_error",
-            self.wheel_scale_error,
-            "use a fraction between -0.2 and 0.2",
-        )
+        _check_ranges(self, "sim_board", _SIM_RANGES)
+
+
+# Every number of a section has a finite range, checked when the section is made (so at
+# start-up, naming the key): a value that passes is one the code can run with in bounded time
+# and memory, and a base or a simulated robot could have. (low, high), both included.
+_BASE_RANGES = {
+    "baud": (50, 4_000_000),
+    "wheel_diameter_m": (0.05, 0.5),
+    "wheelbase_m": (0.1, 1.5),
+    "drift_factor": (-65535, 65535),
+    "pid_p": (0, 65535),
+    "pid_i": (0, 65535),
+    "pid_d": (0, 65535),
+    "trans_accel_m_s2": (0.001, 1.5),
+    "rot_accel_rad_s2": (0.001, 20.0),
+    "max_speed_m_s": (0.01, 1.5),
+    "max_turn_rad_s": (0.01, math.radians(180)),
+    "command_timeout_s": (0.05, 60.0),
+    "report_timeout_s": (0.05, 60.0),
+    "open_timeout_s": (0.1, 120.0),
+    "pacing_s": (0.0, 1.0),
+    "refresh_s": (0.02, 10.0),
+    "reconnect_min_s": (0.01, 60.0),
+    "reconnect_max_s": (0.01, 600.0),
+    "ir_obstacle_raw": (0, 4095),
+}
+
+_SIM_RANGES = {
+    # a motor and an IR report are 37 bytes: 115200 baud carries about 310 pairs a second
+    "report_rate_hz": (0.1, 300.0),
+    # each step is work in the board's thread: 10 kHz is a 0.1 ms step
+    "physics_rate_hz": (10.0, 10_000.0),
+    "true_wheel_diameter_m": (0.05, 0.5),
+    "true_wheelbase_m": (0.1, 1.5),
+    "wheel_scale_error": (-0.2, 0.2),
+    "slip_sigma": (0.0, 0.5),
+    "encoder_cpr": (1, 1_000_000),
+    "gear_ratio": (1.0, 1000.0),
+    "battery_full_v": (1.0, 30.0),
+    "battery_drain_v_per_h": (0.0, 100.0),
+    "battery_drive_v_per_h": (0.0, 100.0),
+    "max_wheel_accel_m_s2": (0.01, 20.0),
+    "seed": (0, 2**63 - 1),
+}
+
+
+def _check_ranges(config: object, section: str, ranges: dict) -> None:
+    """Every key of ``ranges`` holds a number in its range (NaN and infinities never are); a
+    whole number where the range's ends are whole."""
+    for name, (lo, hi) in ranges.items():
+        v = getattr(config, name)
+        whole = isinstance(lo, int) and isinstance(hi, int)
+        kind = int if whole else int | float
+        ok = not isinstance(v, bool) and isinstance(v, kind) and lo <= v <= hi
+        words = "a whole number" if whole else "a value"
+        _require(ok, section, name, v, f"use {words} from {lo:g} to {hi:g}")

@@ -1,5 +1,6 @@
 """Tests of the simulated board: its kinematics (pure) and its behaviour on the wire."""
 
+import dataclasses
 import itertools
 import math
 import os
@@ -140,6 +141,17 @@ def test_sim_config_rejects_bad_values():
         SimBoardConfig(slip_sigma=-0.1)
     with pytest.raises(BaseConfigError, match=r"wheel_scale_error = 0\.5"):
         SimBoardConfig(wheel_scale_error=0.5)
+    with pytest.raises(BaseConfigError, match=r"physics_rate_hz = 1e\+308: use a value from 10"):
+        SimBoardConfig(physics_rate_hz=1e308)  # it hung the board's thread at 100 % CPU
+    with pytest.raises(BaseConfigError, match=r"seed = -1: use a whole number from 0"):
+        SimBoardConfig(seed=-1)
+
+
+@pytest.mark.parametrize("name", [f.name for f in dataclasses.fields(SimBoardConfig)])
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, 1e308])
+def test_every_number_of_the_sim_config_has_a_finite_range(name, value):
+    with pytest.raises(BaseConfigError, match=rf"\[sim_board\] {name} = "):
+        SimBoardConfig(**{name: value})
 
 
 # --- on the wire -------------------------------------------------------------------------
