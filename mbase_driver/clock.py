@@ -98,6 +98,37 @@ class Clock:
         """Let everything due at this moment happen first (nothing to do in real time)."""
 
 
+class _WakePipe:
+    """A pipe that wakes a thread waiting in ``select``: written by the clock's thread, read by
+    the waiter, closed by the waiter when it leaves the clock. Writes and the close are under
+    one lock, so that a late wake-up never writes to a descriptor number closed and then
+    reused for another file."""
+
+    def __init__(self) -> None:
+        self.read_fd, self._write_fd = os.pipe()
+        os.set_blocking(self.read_fd, False)
+        os.set_blocking(self._write_fd, False)
+        self._lock = threading.Lock()
+        self._closed = False
+
+    def wake(self) -> None:
+        with self._lock:
+            if not self._closed:
+                with contextlib.suppress(OSError):  # full: a wake-up is pending anyway
+                    os.write(self._write_fd, b"!")
+
+    def drain(self) -> None:
+        with contextlib.suppress(OSError):
+            os.read(self.read_fd, 4096)
+
+    def close(self) -> None:
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                os.close(self.read_fd)
+                os.close(self._write_fd)
+
+
 @dataclass
 class _Waiter:
     deadline: float
@@ -138,7 +169,7 @@ class VirtualClock(Clock):
         self._in_flight: dict[Hashable, int] = {}
         self._closed = False
         self._thread: threading.Thread | None = None
-        self._local = threading.local()
+        self._pipes: dict[int, _WakePipe] = {}  # thread id -> its wake-up pipe for select
         self.stalls = 0
         self.steps = 0
 
@@ -172,7 +203,9 @@ class VirtualClock(Clock):
 
     @contextlib.contextmanager
     def participant(self) -> Iterator[None]:
-        """The calling thread takes part: while it works (between waits), time stands still."""
+        """The calling thread takes part: while it works (between waits), time stands still.
+        When it leaves (the outermost ``participant``), its wake-up pipe, if
+        :meth:`wait_readable` made one, is closed: threads come and go with every trial."""
         me = threading.get_ident()
         with self._lock:
             self._parts.members[me] = self._parts.members.get(me, 0) + 1
@@ -182,9 +215,14 @@ class VirtualClock(Clock):
         finally:
             with self._lock:
                 depth = self._parts.members.pop(me) - 1
+                pipe = None
                 if depth:
                     self._parts.members[me] = depth
+                else:
+                    pipe = self._pipes.pop(me, None)
                 self._changed.notify_all()
+            if pipe is not None:
+                pipe.close()
 
     def settle(self) -> None:
         """Wait (in real time) until every other participant waits for a later moment and no
@@ -310,28 +348,32 @@ class VirtualClock(Clock):
         return event.is_set()
 
     def wait_readable(self, fds: list[int], timeout_s: float) -> list[int]:
+        """As :meth:`Clock.wait_readable`, in virtual time. A participant keeps one wake-up
+        pipe until it leaves the clock; any other thread gets one for this call only."""
         deadline = self._deadline(timeout_s)
         ready, _, _ = select.select(fds, [], [], 0)
         if ready:
             return ready
-        pipe = getattr(self._local, "pipe", None)
-        if pipe is None:
-            pipe = self._local.pipe = os.pipe()
-            os.set_blocking(pipe[0], False)
-
-        def wake() -> None:
-            with contextlib.suppress(OSError):
-                os.write(pipe[1], b"!")
-
-        with self._waiting(_Waiter(deadline, wake)):
-            while True:
-                ready, _, _ = select.select([*fds, pipe[0]], [], [], _POLL_S)
-                if pipe[0] in ready:
-                    with contextlib.suppress(BlockingIOError):
-                        os.read(pipe[0], 4096)
-                    ready.remove(pipe[0])
-                if ready or self._due(deadline):
-                    return ready
+        me = threading.get_ident()
+        with self._lock:
+            member = me in self._parts.members
+            pipe = self._pipes.get(me) if member else None
+            if pipe is None:
+                pipe = _WakePipe()
+                if member:
+                    self._pipes[me] = pipe
+        try:
+            with self._waiting(_Waiter(deadline, pipe.wake)):
+                while True:
+                    ready, _, _ = select.select([*fds, pipe.read_fd], [], [], _POLL_S)
+                    if pipe.read_fd in ready:
+                        pipe.drain()
+                        ready.remove(pipe.read_fd)
+                    if ready or self._due(deadline):
+                        return ready
+        finally:
+            if not member:
+                pipe.close()
 
     # --- the clock's thread ----------------------------------------------------------------
 

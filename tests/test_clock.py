@@ -5,6 +5,7 @@ import os
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
@@ -250,6 +251,44 @@ def test_the_watchdog_stops_a_silent_caller_after_its_timeout_in_virtual_time():
     # the STOP waits at most one pacing slot
     stopped_after = stops[0].stamp_s - t0
     assert cfg.command_timeout_s < stopped_after <= cfg.command_timeout_s + 0.01 + 0.03
+
+
+def _open_fds() -> int:
+    return sum(1 for _ in Path("/proc/self/fd").iterdir())
+
+
+def test_a_simulated_session_leaves_no_descriptor_open():
+    """Threads come and go with every simulated trial: a participant's wake-up pipe is closed
+    when it leaves the clock (it leaked 2 descriptors per trial)."""
+
+    def trial() -> None:
+        clock = VirtualClock()
+        with clock, clock.participant():
+            board = SimulatedBoard(SimBoardConfig(), clock=clock).start()
+            try:
+                with MBase.open(board.port, BaseConfig(), clock=clock) as base:
+                    base.set_velocity(0.2, 0.0)
+                    clock.sleep(0.3)
+            finally:
+                board.stop()
+
+    trial()  # the first may open what stays open for good (imports, caches)
+    before = _open_fds()
+    for _ in range(5):
+        trial()
+    assert _open_fds() == before
+
+
+def test_a_wait_readable_outside_the_clock_closes_its_pipe():
+    r, w = os.pipe()
+    try:
+        with VirtualClock() as clock:
+            before = _open_fds()
+            assert clock.wait_readable([r], 0.0) == []  # not a participant: a pipe for the call
+            assert _open_fds() == before
+    finally:
+        os.close(r)
+        os.close(w)
 
 
 def test_settle_writes_off_bytes_that_never_arrive():
