@@ -25,8 +25,10 @@ from mbase_driver.errors import (
     CaptureError,
     CodecError,
     CommandError,
+    LinkLostError,
     MBaseError,
     PortError,
+    StopNotConfirmed,
 )
 from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, WheelSpeeds
 
@@ -55,6 +57,7 @@ __all__ = [
     "Faults",
     "IrReading",
     "IrState",
+    "LinkLostError",
     "LinkStats",
     "MBase",
     "MBaseError",
@@ -64,6 +67,7 @@ __all__ = [
     "ReportCallback",
     "SimBoardConfig",
     "SimulatedBoard",
+    "StopNotConfirmed",
     "VirtualClock",
     "WheelSpeeds",
 ]

@@ -60,6 +60,9 @@ class BaseConfig:
     refresh_s: float = _doc(0.2, "resend the current motion command this often")
     reconnect_min_s: float = _doc(0.2, "first wait before reconnecting; doubles on each failure")
     reconnect_max_s: float = _doc(3.0, "longest wait between reconnection attempts")
+    stop_confirm_s: float = _doc(
+        5.0, "after a STOP, wait this long for reports of both wheels at rest (reconnects too)"
+    )
     ir_obstacle_raw: int = _doc(1500, "analog IR reading above which an obstacle is reported")
     capture: str = _doc("", "file to record every byte each way to (empty: none)")
 
@@ -126,6 +129,7 @@ _BASE_RANGES = {
     "reconnect_min_s": (0.01, 60.0),
     "reconnect_max_s": (0.01, 600.0),
     "ir_obstacle_raw": (0, 4095),
+    "stop_confirm_s": (0.1, 600.0),
 }
 
 _SIM_RANGES = {

@@ -1,6 +1,8 @@
 # Longer than STYLE.md's ~500 lines on purpose: one class, whose three threads share one lock and
-# one session's state (link, motion, deadlines), which a split would hand across modules. What is
-# pure lives apart: outbox.py (what is sent), state.py (what a report means), link.py (ports).
+# one session's state (link, motion, deadlines, the STOP awaiting its confirmation), which a
+# split would hand across modules. What is pure lives apart: outbox.py (what is sent, and when a
+# STOP is confirmed), state.py (what a report means), link.py (ports and whole writes),
+# priority.py (the threads' scheduling).
 """The mBase-MR5 driver: session, paced and coalesced commands, host-side watchdogs, reconnects.
 
 Three named threads share one port:
@@ -10,11 +12,21 @@ Three named threads share one port:
 * ``mbase-writer`` owns writing: at most one frame per ``pacing_s`` slot, taken from the
   :class:`~mbase_driver.outbox.Outbox`: session and setting commands in order, and one motion
   slot holding the newest request (a stop is never dropped; the current motion is resent every
-  ``refresh_s``, so a frame lost on the line is repaired, and a lost STOP too).
-* ``mbase-watchdog`` stops the base when the caller sends no velocity for
-  ``command_timeout_s``, and when no report arrives for ``report_timeout_s``; then it marks the
-  link down and reconnects with doubling back-off, running the session start again. After a
-  reconnect the base stays stopped until the caller commands it again.
+  ``refresh_s``, so a frame lost on the line is repaired, and a lost STOP too). A STOP is
+  repeated until the board's reports show both wheels at rest (see the outbox). The writer is
+  also the command watchdog: when the caller sends no velocity for ``command_timeout_s`` it
+  stops the base, and writes that STOP in the same wake-up (no hand-over to another thread
+  that could be scheduled late).
+* ``mbase-watchdog`` stops the base when no report arrives for ``report_timeout_s``; then it
+  marks the link down and reconnects with doubling back-off, running the session start again.
+  After a reconnect the base stays stopped until the caller commands it again.
+
+In real time the writer and the watchdog ask the OS to run them ahead of ordinary work
+(:func:`~mbase_driver.priority.raise_thread_priority`): on a loaded machine a STOP then does
+not wait for a busy core.
+:meth:`MBase.ensure_stopped` waits until the reports confirm a STOP and raises
+:class:`~mbase_driver.errors.LinkLostError` when the link is lost and does not come back, since
+the board, as far as is known, keeps its last velocity while it hears nothing.
 
 Speeds are SI at this interface (m/s, rad/s, counter-clockwise positive); the codec's mm/s and
 deg/s are rounded to whole units on the wire.
@@ -44,9 +56,18 @@ from mbase_driver.codec import (
     TransVel,
 )
 from mbase_driver.config import BaseConfig, SimBoardConfig
-from mbase_driver.errors import BaseTimeout, CodecError, CommandError, MBaseError, PortError
-from mbase_driver.link import PortServer, open_port, resolve_url
+from mbase_driver.errors import (
+    BaseTimeout,
+    CodecError,
+    CommandError,
+    LinkLostError,
+    MBaseError,
+    PortError,
+    StopNotConfirmed,
+)
+from mbase_driver.link import PortServer, open_port, resolve_url, write_all
 from mbase_driver.outbox import Outbox, session_commands
+from mbase_driver.priority import raise_thread_priority
 from mbase_driver.state import (
     BatteryState,
     IrState,
@@ -64,6 +85,7 @@ log = logging.getLogger(__name__)
 ReportCallback = Callable[[float, Report], None]
 
 _PORT_ERRORS = (serial.SerialException, OSError, TypeError, AttributeError)
+_PAST_S = 2e-6  # a watchdog wakes just past its deadline: its tests are "more than"
 
 
 class MBase:
@@ -89,7 +111,7 @@ class MBase:
         self._port: serial.SerialBase | None = None
         self._decoder = FrameDecoder()
         self._capture = CaptureWriter(Path(config.capture)) if config.capture else None
-        self._outbox = Outbox(config.refresh_s)
+        self._outbox = Outbox(config.refresh_s, config.pacing_s)
         self._started = False
         self._moving = False
         self._last_sent_s = 0.0
@@ -101,6 +123,7 @@ class MBase:
         self._closing = False
         self._next_attempt_s = 0.0
         self._backoff_s = config.reconnect_min_s
+        self._lost_reason = ""
         self._subscribers: list[ReportCallback] = []
         self._odometry: Odometry | None = None
         self._wheels: WheelSpeeds | None = None
@@ -171,20 +194,26 @@ class MBase:
         self.close()
 
     def close(self, timeout_s: float = 2.0) -> None:
-        """Send STOP and CLOSE_CONTROLLER, stop the threads, close the port (idempotent)."""
+        """Send STOP, wait (at most half of ``timeout_s``) for the reports to confirm it, send
+        CLOSE_CONTROLLER, stop the threads, close the port (idempotent). An unconfirmed STOP
+        is logged as a warning: :meth:`ensure_stopped` is the call that raises."""
         deadline = time.monotonic() + timeout_s  # real: the threads' joins
         with self._lock:
             already = self._closing
-            if not already and self._link_up:
-                self._outbox.stop()
-                self._moving = False
+            up = self._link_up
+            if not already and up:
+                self._stop_locked()
+        if not already and up:
+            if not self._wait_at_rest(self._clock.now() + timeout_s / 2):
+                log.warning("closing %s: %s", self.url, self._not_at_rest_words())
+            with self._lock:
                 self._outbox.put(CloseController())
                 self._clock.notify(self._wake)
-        if not already and self._link_up:
             self._wait_sent(self._clock.now() + min(0.5, timeout_s))
         with self._lock:
             self._closing = True
             self._link_up = False
+            self._lost_reason = self._lost_reason or "the driver was closed"
             self._clock.notify(self._wake)
         self._motor_event.set()
         for t in self._threads:
@@ -226,6 +255,9 @@ class MBase:
     ) -> Callable[[], None]:
         def run() -> None:
             try:
+                if timed and not self._clock.virtual:
+                    got = raise_thread_priority()
+                    log.debug("%s scheduling: %s", threading.current_thread().name, got)
                 with self._clock.participant() if timed else contextlib.nullcontext():
                     ready.set()
                     target()
@@ -289,6 +321,36 @@ class MBase:
                 self._clock.wait(self._wake, min(left, 0.01))
         return True
 
+    def _wait_at_rest(self, deadline: float) -> bool:
+        """Wait until the reports confirm the STOP; False at the deadline (clock seconds) or
+        when the driver closes."""
+        with self._lock:
+            while not self._outbox.at_rest:
+                left = deadline - self._clock.now()
+                if left <= 0 or self._closing:
+                    return False
+                self._clock.wait(self._wake, min(left, 0.05))
+        return True
+
+    def _not_at_rest_words(self) -> str:
+        """Why a STOP is not confirmed, and what the last report showed, for a message
+        (called with the lock held)."""
+        w = self._wheels
+        if w is None:
+            last = "no motor report was ever received"
+        else:
+            last = (
+                f"the last report, {self._clock.now() - w.stamp_s:.1f} s ago, showed the "
+                f"wheels at {w.left_m_s:+.2f} and {w.right_m_s:+.2f} m/s"
+            )
+        if not self._link_up:
+            return (
+                f"the link to the base is lost ({self._lost_reason or 'not up'}): the STOP "
+                f"was not confirmed, and the base may still be moving at its last velocity "
+                f"({last})"
+            )
+        return f"no report showed both wheels at rest after the STOP ({last})"
+
     # --- commands ------------------------------------------------------------------------
 
     def set_velocity(self, v_m_s: float, w_rad_s: float) -> tuple[float, float]:
@@ -322,9 +384,50 @@ class MBase:
         return mm_s / 1000, math.radians(deg_s)
 
     def stop(self) -> None:
-        """Stop both wheels now (STOP goes out in the next slot, ahead of anything else)."""
+        """Stop both wheels now: STOP goes out in the next slot, ahead of anything else, and
+        is repeated until the board's reports show both wheels at rest. Does not wait: see
+        :meth:`ensure_stopped`."""
         with self._lock:
             self._stop_locked()
+
+    def ensure_stopped(self, timeout_s: float | None = None) -> None:
+        """Stop, and wait until the board's reports show both wheels at rest.
+
+        The STOP is repeated until then; if the link is lost meanwhile, the reconnect's
+        session start sends STOP again, and its confirmation counts.
+
+        Args:
+            timeout_s: how long to wait, seconds on the driver's clock; ``stop_confirm_s``
+                of the configuration if None.
+
+        Raises:
+            LinkLostError: the link is down at the end: the STOP was not confirmed, and the
+                base may still be moving at its last velocity (the board, as far as is known,
+                keeps it while it hears nothing).
+            StopNotConfirmed: the link is up, but no report showed both wheels at rest.
+        """
+        wait_s = self.config.stop_confirm_s if timeout_s is None else timeout_s
+        with self._lock:
+            self._stop_locked()
+        if self._wait_at_rest(self._clock.now() + wait_s):
+            return
+        with self._lock:
+            up, words = self._link_up, self._not_at_rest_words()
+        if not up:
+            raise LinkLostError(
+                f"{self.url}: {words}, and it was not back within {wait_s:g} s. Stop the base "
+                "with its emergency stop switch, then check the cable, the port and the "
+                "board's power"
+            )
+        raise StopNotConfirmed(
+            f"{self.url}: in {wait_s:g} s {words}: the base may still be moving; stop it "
+            "with its emergency stop switch"
+        )
+
+    @property
+    def at_rest(self) -> bool:
+        """The board's reports confirmed the last STOP, and no motion was commanded since."""
+        return self._outbox.at_rest
 
     def _stop_locked(self) -> None:
         self._last_command_s = self._clock.now()
@@ -410,6 +513,7 @@ class MBase:
                 return
             was_up = self._link_up
             self._link_up = False
+            self._lost_reason = reason
             self._close_port()
             self._outbox.drop()
             self._next_attempt_s = self._clock.now() + self._backoff_s
@@ -450,6 +554,9 @@ class MBase:
         if isinstance(report, MotorReport):
             self._odometry, self._wheels, self._battery = motor_state(report, now, self.config)
             self._last_report_s = now
+            with self._lock:
+                if self._outbox.reported(report.left_raw == 0 and report.right_raw == 0):
+                    self._clock.notify(self._wake)  # ensure_stopped and close wait for it
             self._motor_event.set()
         elif isinstance(report, AnalogReport):
             self._ir = ir_state(report, now, self.config)
@@ -461,28 +568,39 @@ class MBase:
                 log.exception("report subscriber %r failed", callback)
 
     def _write_loop(self) -> None:
-        pacing = self.config.pacing_s
+        c = self.config
         while True:
+            silent_s = None  # set when the command watchdog stops the base
             with self._lock:
                 while True:
                     if self._closing and not self._outbox.pending:
                         return
                     now = self._clock.now()
-                    slot = self._last_sent_s + pacing
+                    watching = self._link_up and self._moving
+                    due = self._last_command_s + c.command_timeout_s
+                    if watching and now > due:
+                        silent_s = now - self._last_command_s
+                        self._counts["command_timeouts"] += 1
+                        self._stop_locked()
+                        watching = False
+                    slot = self._last_sent_s + c.pacing_s
                     port = self._port
                     if port is not None and now >= slot - EPS_S:
                         command = self._outbox.next_frame(now, refresh=self._link_up)
                         if command is not None:
                             break
-                        wait = self._outbox.refresh_due_s - now
+                        wait = self._outbox.due_s - now
                     else:
                         wait = slot - now if port is not None else 0.05
-                    self._clock.wait(self._wake, max(0.0005, min(wait, 0.05)))
+                    wait = max(0.0005, min(wait, 0.05))
+                    if watching:  # wake at the command watchdog's deadline
+                        wait = min(wait, max(1e-6, due - now + _PAST_S))
+                    self._clock.wait(self._wake, wait)
                     if self._closing and port is None:
                         return
             data = codec.frame(codec.encode_command(command))
             try:
-                port.write(data)
+                write_all(port, data)
             except _PORT_ERRORS as err:
                 self._link_lost(port, f"write failed ({err})")
                 continue
@@ -496,22 +614,21 @@ class MBase:
                 self._counts["frames_sent"] += 1
                 self._counts["bytes_sent"] += len(data)
                 self._clock.notify(self._wake)
+            if silent_s is not None:  # logged once the STOP is on the line, not before
+                log.warning("no velocity for %.2f s: stopped the base", silent_s)
 
     def _watch_wait_s(self) -> float:
-        """How long the watchdog may sleep (called with the lock held): 10 ms in real time; in
-        virtual time, until the first of its deadlines can pass (a wake-up every 10 ms of
-        virtual time would cost most of a simulation's steps, and change nothing)."""
-        if not self._clock.virtual:
-            return 0.01
+        """How long the watchdog may sleep (called with the lock held): until the first of its
+        deadlines can pass, at most 1 s (it is woken early by every frame sent). Polling
+        instead, every 10 ms, cost most of a simulation's steps in virtual time, and in real
+        time 100 wake-ups a second, each wanting the GIL that a STOP may be waiting for."""
         c, now = self.config, self._clock.now()
         due = [now + 1.0]
         if self._link_up:
             due.append(self._last_report_s + c.report_timeout_s)
-            if self._moving:
-                due.append(self._last_command_s + c.command_timeout_s)
         elif self._started and self._port is None:
             due.append(self._next_attempt_s)
-        return max(1e-6, min(due) - now + 2e-6)  # just past it: the tests are "more than"
+        return max(1e-6, min(due) - now + _PAST_S)
 
     def _watch_loop(self) -> None:
         c = self.config
@@ -520,12 +637,6 @@ class MBase:
                 self._clock.wait(self._wake, self._watch_wait_s())
                 now = self._clock.now()
                 up = self._link_up
-                if up and self._moving and now - self._last_command_s > c.command_timeout_s:
-                    log.warning(
-                        "no velocity for %.2f s: stopping the base", now - self._last_command_s
-                    )
-                    self._counts["command_timeouts"] += 1
-                    self._stop_locked()
                 silent = up and now - self._last_report_s > c.report_timeout_s
                 if silent:
                     self._counts["report_timeouts"] += 1

@@ -6,12 +6,19 @@ process instead, through :data:`URL_HANDLERS` (scheme -> module and opener, impo
 use, like pyserial's ``protocol_handler_packages``): ``sim://`` starts a simulated board, whose
 pty is then opened here like any device. :func:`resolve_url` applies the table;
 :func:`open_port` opens what it gives. The line is 8N1, raw, without flow control.
+
+A device (a path) is opened with non-blocking writes, written with :func:`write_all`.
+pyserial's blocking write waits after every ``os.write``, until ``select`` says the port is
+writable again, even when every byte was taken; on a loaded machine that wait held the writer
+thread, and the STOP queued behind it, for up to 340 ms on a pty. Non-blocking, a write
+returns as soon as the kernel has the bytes.
 """
 
 import errno
 import importlib
 import os
 import pkgutil
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +38,7 @@ __all__ = [
     "open_port",
     "port_holders",
     "resolve_url",
+    "write_all",
 ]
 
 
@@ -98,7 +106,8 @@ def known_schemes() -> list[str]:
 
 
 def open_port(url: str, baud: int = 115200, read_timeout_s: float = 0.02) -> serial.SerialBase:
-    """Open a port by URL or path, 8N1 raw.
+    """Open a port by URL or path, 8N1 raw; a path with non-blocking writes (write with
+    :func:`write_all`), a URL with writes that block for at most 1 s.
 
     Raises:
         PortError: the port does not exist, is not permitted or cannot be opened, or its URL
@@ -119,7 +128,8 @@ def open_port(url: str, baud: int = 115200, read_timeout_s: float = 0.02) -> ser
             parity=serial.PARITY_NONE,
             stopbits=serial.STOPBITS_ONE,
             timeout=read_timeout_s,
-            write_timeout=1.0,
+            # 0: non-blocking; pyserial's loop:// refuses every write with it, so URLs block
+            write_timeout=1.0 if sep else 0,
             xonxoff=False,
             rtscts=False,
             dsrdtr=False,
@@ -129,6 +139,26 @@ def open_port(url: str, baud: int = 115200, read_timeout_s: float = 0.02) -> ser
         )
     except (serial.SerialException, OSError, ValueError) as err:
         _raise_port_error(url, err)
+
+
+def write_all(port: serial.SerialBase, data: bytes, timeout_s: float = 1.0) -> None:
+    """Write ``data`` whole: the rest of a partial (non-blocking) write follows at once, and
+    again every millisecond while the line takes nothing, for at most ``timeout_s``.
+
+    Raises:
+        serial.SerialTimeoutException: the line took not all of it within ``timeout_s``.
+        serial.SerialException, OSError: as ``port.write``.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        data = data[port.write(data) or 0 :]
+        if not data:
+            return
+        if time.monotonic() > deadline:
+            raise serial.SerialTimeoutException(
+                f"write timeout: {len(data)} bytes not taken by the line in {timeout_s:g} s"
+            )
+        time.sleep(0.001)
 
 
 def port_holders(path: str) -> list[str]:

@@ -247,10 +247,10 @@ def test_the_watchdog_stops_a_silent_caller_after_its_timeout_in_virtual_time():
                 assert base.stats().command_timeouts == 1
         finally:
             board.stop()
-    # timed where it matters, by the board's arrival stamp: the watchdog looks every 10 ms;
-    # the STOP waits at most one pacing slot
+    # timed where it matters, by the board's arrival stamp: the writer, which is the command
+    # watchdog, wakes just past the deadline; the STOP waits at most one pacing slot
     stopped_after = stops[0].stamp_s - t0
-    assert cfg.command_timeout_s < stopped_after <= cfg.command_timeout_s + 0.01 + 0.03
+    assert cfg.command_timeout_s < stopped_after <= cfg.command_timeout_s + cfg.pacing_s + 1e-5
 
 
 def _open_fds() -> int:

@@ -5,6 +5,8 @@ Set MAILBOT_TEST_PORT=/dev/ttyUSB0 to run the session and status tests against a
 Ports opened by URL, and ports that cannot be opened: tests/test_link.py.
 """
 
+import contextlib
+import dataclasses
 import itertools
 import math
 import os
@@ -23,9 +25,13 @@ from mbase_driver import (
     CommandError,
     Faults,
     IrReading,
+    LinkLostError,
     MBase,
+    MBaseError,
+    PortError,
     SimBoardConfig,
     SimulatedBoard,
+    StopNotConfirmed,
     codec,
 )
 from mbase_driver.capture import TO_BOARD, read_capture
@@ -47,6 +53,7 @@ from mbase_driver.codec import (
     Stop,
     TransVel,
 )
+from mbase_driver.priority import raise_thread_priority
 
 REAL_PORT = os.environ.get("MAILBOT_TEST_PORT")
 FAST = BaseConfig(open_timeout_s=2.0)
@@ -131,7 +138,10 @@ def test_frames_reach_the_board_paced_in_virtual_time():
             received = board.received()
         finally:
             board.stop()
-    assert [r.command for r in received] == [*SESSION, Stop(), CloseController()]
+    commands = [r.command for r in received]
+    # the session, then STOPs (close's, and repeats until a report shows the wheels at rest)
+    assert commands[: len(SESSION)] == SESSION and commands[-1] == CloseController()
+    assert set(commands[len(SESSION) : -1]) == {Stop()}
     gaps = [b.stamp_s - a.stamp_s for a, b in itertools.pairwise(received)]
     assert min(gaps) >= FAST.pacing_s - 1e-9
 
@@ -435,6 +445,158 @@ def test_resolving_devices_and_pyserial_urls_does_not_import_the_simulator():
 def test_config_out_of_range(kwargs, message):
     with pytest.raises(BaseConfigError, match=message):
         BaseConfig(**kwargs)
+
+
+_NUMBERS = [f.name for f in dataclasses.fields(BaseConfig) if f.type in (int, float)]
+
+
+@pytest.mark.parametrize("name", _NUMBERS)
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, 1e308])
+def test_every_number_of_the_config_has_a_finite_range(name, value):
+    with pytest.raises(BaseConfigError, match=rf"\[base\] {name} = "):
+        BaseConfig(**{name: value})
+
+
+def test_a_whole_number_setting_refuses_a_fraction():
+    with pytest.raises(BaseConfigError, match=r"pid_p = 1.5: use a whole number from 0 to 65535"):
+        BaseConfig(pid_p=1.5)
+
+
+# --- a STOP holds: repeated until the reports confirm it ------------------------------------
+
+
+@contextlib.contextmanager
+def virtual_base(cfg: BaseConfig = FAST):
+    """(clock, board, base) in virtual time: exact stamps at the board, a repeatable run."""
+    clock = VirtualClock()
+    with clock, clock.participant():
+        board = SimulatedBoard(SimBoardConfig(seed=3), clock=clock).start()
+        try:
+            with MBase.open(board.port, cfg, clock=clock) as base:
+                yield clock, board, base
+        finally:
+            board.stop()
+
+
+def drive_virtual(clock: VirtualClock, base: MBase, v: float, seconds: float) -> None:
+    """Command (v, 0) every 50 ms of virtual time for ``seconds``."""
+    for _ in range(round(seconds / 0.05)):
+        base.set_velocity(v, 0.0)
+        clock.sleep(0.05)
+
+
+def wait_virtual(clock: VirtualClock, predicate, bound_s: float) -> float:
+    """Sleep 10 ms of virtual time at a time until ``predicate()``; the virtual time then."""
+    end = clock.now() + bound_s
+    while not predicate():
+        assert clock.now() < end, f"not within {bound_s} s of virtual time"
+        clock.sleep(0.01)
+    return clock.now()
+
+
+def stop_stamps(board: SimulatedBoard, since_s: float) -> list[float]:
+    return [r.stamp_s for r in board.received() if r.command == Stop() and r.stamp_s > since_s]
+
+
+def test_a_lost_stop_is_repaired_within_the_burst_not_a_refresh_later():
+    with virtual_base() as (clock, board, base):
+        drive_virtual(clock, base, 0.3, 1.0)
+        board.set_faults(Faults(drop_prob=1.0, to_host=False))  # the board hears nothing
+        t_stop = clock.now()
+        base.stop()
+        clock.sleep(0.02)  # the first STOP (and perhaps the second) goes out, and is lost
+        board.set_faults(Faults())
+        wait_virtual(clock, lambda: base.at_rest, 3.0)
+        assert not board.moving
+        first = stop_stamps(board, t_stop)[0]
+    # the repeats come a slot or two apart: the next one is at most 2 slots after the window
+    # (a refresh would have come 0.2 s after the lost one)
+    assert first - t_stop <= 0.02 + 2 * FAST.pacing_s + 1e-6
+
+
+def test_the_repeats_end_once_a_report_shows_the_wheels_at_rest():
+    with virtual_base() as (clock, board, base):
+        drive_virtual(clock, base, 0.3, 1.0)
+        t_stop = clock.now()
+        base.stop()
+        t_rest = wait_virtual(clock, lambda: base.at_rest, 3.0)
+        assert not board.moving  # the board's own state agrees with its reports
+        clock.sleep(1.0)
+        clock.settle()
+        stops = stop_stamps(board, t_stop)
+    before = [t for t in stops if t <= t_rest]
+    assert len(before) >= 3  # repeated while the base decelerated (0.2 s from 0.3 m/s)
+    assert before[1] - before[0] == pytest.approx(FAST.pacing_s, abs=1e-6)
+    # after the confirmation, only the refresh of the current motion (a STOP)
+    tail = [before[-1], *(t for t in stops if t > t_rest)]
+    assert len(tail) >= 4
+    assert all(b - a >= FAST.refresh_s - 1e-6 for a, b in itertools.pairwise(tail))
+
+
+def test_close_waits_for_the_reports_to_confirm_the_stop():
+    with virtual_base() as (clock, board, base):
+        drive_virtual(clock, base, 0.3, 1.0)
+        assert board.moving
+        base.close()  # STOP, then (at rest) CLOSE_CONTROLLER
+        assert not board.moving
+        assert commands(board)[-1] == CloseController()
+
+
+def test_ensure_stopped_raises_when_the_reports_never_show_rest():
+    with virtual_base() as (clock, board, base):
+        drive_virtual(clock, base, 0.3, 1.0)
+        board.set_faults(Faults(deaf=True))  # reports flow, commands are ignored: it drives on
+        with pytest.raises(StopNotConfirmed, match="no report showed both wheels at rest"):
+            base.ensure_stopped(0.5)
+        assert base.link_up
+        board.set_faults(Faults())
+        base.ensure_stopped(2.0)  # the repeats go on: heard again, it stops
+        assert not board.moving
+
+
+def test_ensure_stopped_returns_at_once_when_at_rest():
+    with virtual_base() as (clock, _, base):
+        drive_virtual(clock, base, 0.3, 0.5)
+        base.ensure_stopped(3.0)
+        t0 = clock.now()
+        base.ensure_stopped(3.0)  # nothing commanded since: confirmed already
+        assert clock.now() == t0
+
+
+def test_ensure_stopped_with_the_link_gone_raises_link_lost(board):
+    with MBase.open(board.port, FAST) as base:
+        drive_until(base, 0.2, 0.0, lambda: board.moving, 5.0)
+        board.disconnect(1e9)  # the pty never comes back
+        wait_until(lambda: not base.link_up, 5.0, what="the link marked down")
+        with pytest.raises(LinkLostError, match="may still be moving at its last velocity") as e:
+            base.ensure_stopped(0.3)
+    assert isinstance(e.value, PortError) and isinstance(e.value, MBaseError)
+    assert "not back within 0.3 s" in str(e.value) and "emergency stop" in str(e.value)
+
+
+def _policy_a_thread_can_get() -> int:
+    got = []
+
+    def probe() -> None:
+        raise_thread_priority()
+        got.append(os.sched_getscheduler(threading.get_native_id()))
+
+    t = threading.Thread(target=probe, name="test-priority-probe")
+    t.start()
+    t.join(5)
+    return got[0]
+
+
+def test_the_writer_and_the_watchdog_ask_for_priority_in_real_time_only(board):
+    expected = _policy_a_thread_can_get()  # SCHED_RR where allowed, else what it was
+    with MBase.open(board.port, FAST):
+        threads = {t.name: t for t in threading.enumerate()}
+        for name in ("mbase-writer", "mbase-watchdog"):
+            assert os.sched_getscheduler(threads[name].native_id) == expected, name
+        assert os.sched_getscheduler(threads["mbase-reader"].native_id) == os.SCHED_OTHER
+    with virtual_base():
+        writer = next(t for t in threading.enumerate() if t.name == "mbase-writer")
+        assert os.sched_getscheduler(writer.native_id) == os.SCHED_OTHER
 
 
 # --- the same tests on any base: the simulated one, or a real one at MAILBOT_TEST_PORT ------

@@ -13,6 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import serial
 from waiting import wait_until
 
 from mbase_driver import (
@@ -25,7 +26,14 @@ from mbase_driver import (
 )
 from mbase_driver.clock import Clock
 from mbase_driver.codec import OpenController, Stop
-from mbase_driver.link import URL_HANDLERS, known_schemes, open_port, port_holders, resolve_url
+from mbase_driver.link import (
+    URL_HANDLERS,
+    known_schemes,
+    open_port,
+    port_holders,
+    resolve_url,
+    write_all,
+)
 
 FAST = BaseConfig(open_timeout_s=2.0)
 
@@ -239,3 +247,45 @@ def test_device_that_sends_nothing():
         stop.set()
         for fd in fds:
             os.close(fd)
+
+
+# --- writing: non-blocking on a device, whole frames --------------------------------------
+
+
+def test_a_device_is_written_without_blocking_and_a_url_with_a_bound(board):
+    port = open_port(board.port)
+    try:
+        assert port.write_timeout == 0  # a write returns once the kernel has the bytes
+    finally:
+        port.close()
+    loop = open_port("loop://")
+    try:
+        assert loop.write_timeout == 1.0  # pyserial's loop:// refuses every write at 0
+        write_all(loop, b"\xfa\xfb\x01\x1d\x1e")
+        assert loop.read(5) == b"\xfa\xfb\x01\x1d\x1e"
+    finally:
+        loop.close()
+
+
+class _Line:
+    """A port that takes at most ``per_write`` bytes a write (0: none, a line that is stuck)."""
+
+    def __init__(self, per_write: int) -> None:
+        self.per_write = per_write
+        self.taken = b""
+
+    def write(self, data: bytes) -> int:
+        n = min(self.per_write, len(data))
+        self.taken += bytes(data[:n])
+        return n
+
+
+def test_write_all_sends_the_rest_of_a_partial_write():
+    line = _Line(2)
+    write_all(line, b"\xfa\xfb\x04\x0b\x3b\xc8\x00\x12")
+    assert line.taken == b"\xfa\xfb\x04\x0b\x3b\xc8\x00\x12"
+
+
+def test_write_all_gives_up_on_a_line_that_takes_nothing():
+    with pytest.raises(serial.SerialTimeoutException, match="5 bytes not taken by the line"):
+        write_all(_Line(0), b"\xfa\xfb\x01\x1d\x1e", timeout_s=0.01)
