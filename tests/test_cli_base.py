@@ -1,5 +1,6 @@
 """End-to-end tests of `mailbot base ...` against the simulated board."""
 
+import argparse
 import json
 import os
 import pty
@@ -10,8 +11,12 @@ import threading
 import time
 from pathlib import Path
 
-from mbase_driver import WheelSpeeds
-from navigation.cli.base import wait_at_rest
+import pytest
+from waiting import wait_until
+
+from mbase_driver import SimBoardConfig, SimulatedBoard
+from mbase_driver.codec import OpenController, Stop
+from navigation.cli import _common
 from navigation.cli.main import main
 
 
@@ -154,9 +159,55 @@ def test_error_config_out_of_range(capsys, tmp_path):
     )
 
 
-def test_error_bad_duration(capsys):
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["base", "drive", "--for", "-1"], "argument --for: -1: use a positive number"),
+        (["base", "drive", "--for", "0"], "argument --for: 0: use a positive number"),
+        (["base", "drive", "--for", "nan"], "argument --for: nan: use a positive number"),
+        (["base", "drive", "--for", "1", "--speed", "nan"], "--speed: nan: use a finite"),
+        (["base", "drive", "--for", "1", "--speed", "inf"], "--speed: inf: use a finite"),
+        (["base", "drive", "--for", "1", "--turn=-inf"], "--turn: -inf: use a finite"),
+        (["base", "drive", "--for", "1", "--turn", "x"], "--turn: 'x' is not a number"),
+        (["base", "status", "--for", "nan"], "--for: nan: use a finite number"),
+        (["base", "status", "--for", "-1"], "--for: -1: use zero or a positive number"),
+        (["base", "status", "--interval", "-1"], "--interval: -1: use a positive number"),
+        (["base", "status", "--interval", "nan"], "--interval: nan: use a positive number"),
+        (["base", "status", "--interval", "0"], "--interval: 0: use a positive number"),
+        (["base", "sim", "--for", "-1"], "argument --for: -1: use a positive number"),
+        (["base", "sim", "--for", "0"], "argument --for: 0: use a positive number"),
+        (["base", "sim", "--for", "nan"], "argument --for: nan: use a positive number"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else "",
+)
+def test_bad_numbers_are_usage_errors_naming_the_flag(capsys, argv, words):
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err, err
+
+
+def test_the_number_types():
+    assert _common.finite("-2.5") == -2.5
+    assert _common.non_negative("0") == 0.0
+    with pytest.raises(argparse.ArgumentTypeError, match="use a finite number"):
+        _common.non_negative("inf")
+
+
+@pytest.mark.parametrize(
+    ("toml", "words"),
+    [
+        ("[sim_board]\nphysics_rate_hz = 1e308\n", "[sim_board] physics_rate_hz = 1e+308"),
+        ("[sim_board]\nreport_rate_hz = inf\n", "[sim_board] report_rate_hz = inf"),
+        ("[base]\nstop_confirm_s = nan\n", "[base] stop_confirm_s = nan"),
+    ],
+)
+def test_error_nonsense_numbers_in_the_config(capsys, tmp_path, toml, words):
+    cfg = tmp_path / "m.toml"
+    cfg.write_text(toml)
     assert_error(
-        capsys, ["base", "drive", "--port", "sim://", "--speed", "0.1", "--for", "-1"], "--for -1"
+        capsys, ["--config", str(cfg), "base", "status"], "m.toml", words, "use a value from"
     )
 
 
@@ -166,22 +217,65 @@ def test_error_replay_not_a_capture(capsys, tmp_path):
     assert_error(capsys, ["base", "replay", str(bad)], "x.bin", "not an mBase capture")
 
 
-class _Rolling:
-    """A base whose reports never say the wheels stand still (a base that coasts)."""
-
-    def __init__(self) -> None:
-        self.waits = 0
-
-    def wheel_speeds(self):
-        return WheelSpeeds(0.0, 0.05, 0.05, 0.0)
-
-    def wait_for_report(self, timeout_s: float) -> bool:
-        self.waits += 1
-        return True
+def test_drive_says_what_it_clamped(capsys):
+    code, out, err = run(
+        capsys, "base", "drive", "--port", "sim://", "--speed", "5", "--turn=-9", "--for", "0.2"
+    )
+    assert code == 0, err
+    assert "drove 0.5 m/s, -1.5708 rad/s for 0.2 s" in out  # 90 deg/s on the wire
+    assert "--speed 5 clamped to the limit 0.5 m/s ([base] max_speed_m_s)" in out
+    assert "--turn -9 clamped to the limit 1.571 rad/s ([base] max_turn_rad_s)" in out
 
 
-def test_drive_stops_waiting_for_rest_at_its_bound():
-    base = _Rolling()
-    t0 = time.monotonic()
-    assert wait_at_rest(base, 0.05) is False
-    assert time.monotonic() - t0 < 1.0 and base.waits >= 1
+def _disconnect_while_driving(board: SimulatedBoard, down_s: float) -> threading.Thread:
+    """Close the board's pty once it drives, for ``down_s`` (the stimulus of a lost link)."""
+
+    def cut() -> None:
+        wait_until(lambda: board.moving, 30.0, what="the board driving")
+        board.disconnect(down_s)
+
+    t = threading.Thread(target=cut, name="test-disconnect", daemon=True)
+    t.start()
+    return t
+
+
+def test_drive_with_the_port_gone_for_good_fails_saying_the_base_may_move(capsys, tmp_path):
+    cfg = tmp_path / "m.toml"
+    cfg.write_text("[base]\nstop_confirm_s = 1.0\n")
+    with SimulatedBoard(SimBoardConfig(seed=3)) as board:
+        cut = _disconnect_while_driving(board, 1e9)  # the pty never comes back
+        code, out, err = run(
+            capsys,
+            *("--config", str(cfg), "base", "drive", "--port", board.port),
+            *("--speed", "0.2", "--for", "1.0"),
+        )
+        cut.join(5)
+    assert code == 1 and err.startswith("error: ") and "Traceback" not in err, err
+    assert err.count("\nerror: ") == 0  # one error line
+    for words in (
+        "the link to the base is lost",
+        "the STOP was not confirmed",
+        "may still be moving at its last velocity",
+        "not back within 1 s",
+        "emergency stop",
+    ):
+        assert words in err, (words, err)
+    assert "stopped" not in out
+
+
+def test_drive_through_a_two_second_outage_ends_with_stop_after_the_reconnect(capsys):
+    with SimulatedBoard(SimBoardConfig(seed=3)) as board:
+        cut = _disconnect_while_driving(board, 2.0)
+        code, out, err = run(
+            capsys, "base", "drive", "--port", board.port, "--speed", "0.2", "--for", "1.0"
+        )
+        cut.join(5)
+        received = [r.command for r in board.received()]
+        moving = board.moving
+    assert code == 0, err
+    assert "the link was lost and came back 1 time(s)" in out
+    assert "stopped: the board reports both wheels at rest" in out
+    # the board came back on a new pty: a new session, whose STOP the board obeyed
+    last_session = len(received) - received[::-1].index(OpenController())
+    assert Stop() in received[last_session:]
+    assert not moving

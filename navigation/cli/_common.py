@@ -38,7 +38,9 @@ __all__ = [
     "CommandParser",
     "board_pattern",
     "emit",
+    "finite",
     "load_camera",
+    "non_negative",
     "positive",
     "print_json",
     "progress_bar",
@@ -116,6 +118,33 @@ def _number(text: str, most: float, unit: str) -> float:
         ) from None
     if not (math.isfinite(value) and 0 < value <= most):
         raise argparse.ArgumentTypeError(f"{text}: use a positive number{within}")
+    return value
+
+
+def finite(text: str) -> float:
+    """An argparse type: a finite number, of either sign.
+
+    Raises:
+        argparse.ArgumentTypeError: not a number, or infinite or NaN.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; use a finite number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text}: use a finite number")
+    return value
+
+
+def non_negative(text: str) -> float:
+    """An argparse type: a finite number, zero or more.
+
+    Raises:
+        argparse.ArgumentTypeError: not a number, or negative, infinite or NaN.
+    """
+    value = finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text}: use zero or a positive number")
     return value
 
 

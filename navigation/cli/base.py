@@ -10,13 +10,12 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import emit, print_json
-from navigation.errors import UsageError
+from navigation.cli._common import emit, finite, non_negative, positive, print_json
 
 if TYPE_CHECKING:
     from mbase_driver import MBase
 
-__all__ = ["add_parsers", "wait_at_rest"]
+__all__ = ["add_parsers"]
 
 
 def _config(args: argparse.Namespace):
@@ -89,42 +88,40 @@ def _status(args: argparse.Namespace) -> int:
     return 0
 
 
-# how long `base drive` waits after its STOP for a report of wheels at rest before it reports
-# the state anyway (a real base decelerates; the simulated one stops within a report or two)
-_AT_REST_WAIT_S = 2.0
-
-
-def wait_at_rest(base, timeout_s: float) -> bool:
-    """Wait until a report says both wheels stand still; False if none did within the time."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        wheels = base.wheel_speeds()
-        if wheels is not None and wheels.left_m_s == 0.0 and wheels.right_m_s == 0.0:
-            return True
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return False
-        base.wait_for_report(min(0.2, left))
+def _clamped(args: argparse.Namespace, cfg) -> list[str]:
+    """What the driver clamps of --speed and --turn to the base's limits, in words."""
+    notes = []
+    for flag, asked, key, limit, unit in (
+        ("--speed", args.speed, "max_speed_m_s", cfg.max_speed_m_s, "m/s"),
+        ("--turn", args.turn, "max_turn_rad_s", cfg.max_turn_rad_s, "rad/s"),
+    ):
+        if abs(asked) > limit:
+            notes.append(f"{flag} {asked:g} clamped to the limit {limit:g} {unit} ([base] {key})")
+    return notes
 
 
 def _drive(args: argparse.Namespace) -> int:
-    if not (args.seconds > 0 and math.isfinite(args.seconds)):
-        raise UsageError(f"--for {args.seconds}: give a positive duration in seconds")
     from mbase_driver import MBase
 
-    with MBase.open(config=_config(args), sim_config=args.config_data.sim_board) as base:
+    cfg = _config(args)
+    with MBase.open(config=cfg, sim_config=args.config_data.sim_board) as base:
         start = base.odometry()
         end = time.monotonic() + args.seconds
         try:
-            while time.monotonic() < end:
+            while True:
                 commanded = base.set_velocity(args.speed, args.turn)
-                time.sleep(0.05)
+                if time.monotonic() >= end:
+                    break
+                time.sleep(min(0.05, max(0.0, end - time.monotonic())))
         finally:
             base.stop()
-        wait_at_rest(base, _AT_REST_WAIT_S)
+        # the STOP is repeated until the board's reports show both wheels at rest; a link that
+        # is lost and not back in time raises LinkLostError: the base may still be moving
+        base.ensure_stopped(cfg.stop_confirm_s)
         state = _state(base)
         result = {
             "port": base.url,
+            "asked": {"speed_m_s": args.speed, "turn_rad_s": args.turn},
             "commanded": {"speed_m_s": commanded[0], "turn_rad_s": commanded[1]},
             "seconds": args.seconds,
             "start": None
@@ -132,10 +129,19 @@ def _drive(args: argparse.Namespace) -> int:
             else {"x_m": start.x_m, "y_m": start.y_m, "yaw_rad": start.yaw_rad},
             **state,
         }
+    notes = _clamped(args, cfg)
+    lost = state["link"]["reconnects"]
+    if lost:
+        notes.append(
+            f"the link was lost and came back {lost} time(s); while it was down the base "
+            "kept its last velocity"
+        )
     emit(
         result,
         json=args.json,
-        line=f"drove {args.speed:g} m/s, {args.turn:g} rad/s for {args.seconds:g} s; stopped\n"
+        line=f"drove {commanded[0]:g} m/s, {commanded[1]:g} rad/s for {args.seconds:g} s"
+        + "".join(f"; {n}" for n in notes)
+        + "; stopped: the board reports both wheels at rest\n"
         + _line(state),
     )
     return 0
@@ -193,7 +199,9 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         description="Start a simulated mBase board; print the path of its pty (a stable "
         "symlink) on stdout and serve until Ctrl-C.",
     )
-    sim.add_argument("--for", dest="seconds", type=float, help="stop after this many seconds")
+    sim.add_argument(
+        "--for", dest="seconds", type=positive, help="stop after this many seconds (> 0)"
+    )
     sim.set_defaults(handler=_sim)
 
     st = sub.add_parser(
@@ -205,11 +213,11 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     st.add_argument(
         "--for",
         dest="seconds",
-        type=float,
+        type=non_negative,
         default=0.0,
-        help="keep printing for this many seconds (default: once)",
+        help="keep printing for this many seconds (default 0: once)",
     )
-    st.add_argument("--interval", type=float, default=0.5, help="seconds between lines")
+    st.add_argument("--interval", type=positive, default=0.5, help="seconds between lines (> 0)")
     st.add_argument("--capture", type=Path, help="record every byte each way to this file")
     st.add_argument("--json", action="store_true", help="print one JSON object at the end")
     st.set_defaults(handler=_status)
@@ -218,13 +226,27 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         "drive",
         help="drive at a speed and turn rate for a time, then stop",
         description="Drive at --speed (m/s) and --turn (rad/s, counter-clockwise positive) "
-        "for --for seconds, then stop and print the odometry. The base is stopped on any "
-        "error or Ctrl-C.",
+        "for --for seconds, then stop and print the odometry. Speeds beyond the base's "
+        "limits ([base] max_speed_m_s, max_turn_rad_s) are clamped, and the output says so. "
+        "The base is stopped on any error or Ctrl-C; the command succeeds only once the "
+        "board's reports show both wheels at rest (waiting [base] stop_confirm_s, a "
+        "reconnect included). If the link is lost and not back, it fails: the base may "
+        "still be moving at its last velocity. Negative values: --speed=-0.2, --turn=-0.5.",
     )
     dr.add_argument("--port", help=port_help)
-    dr.add_argument("--speed", type=float, default=0.0, help="forward speed, m/s")
-    dr.add_argument("--turn", type=float, default=0.0, help="turn rate, rad/s")
-    dr.add_argument("--for", dest="seconds", type=float, required=True, help="duration, s")
+    dr.add_argument(
+        "--speed",
+        type=finite,
+        default=0.0,
+        help="forward speed, m/s (backwards: --speed=-0.2)",
+    )
+    dr.add_argument(
+        "--turn",
+        type=finite,
+        default=0.0,
+        help="turn rate, rad/s, counter-clockwise positive (clockwise: --turn=-0.5)",
+    )
+    dr.add_argument("--for", dest="seconds", type=positive, required=True, help="duration, s (> 0)")
     dr.add_argument("--capture", type=Path, help="record every byte each way to this file")
     dr.add_argument("--json", action="store_true", help="print JSON on stdout")
     dr.set_defaults(handler=_drive)
