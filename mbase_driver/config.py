@@ -147,7 +147,7 @@ _SIM_RANGES = {
     "battery_drain_v_per_h": (0.0, 100.0),
     "battery_drive_v_per_h": (0.0, 100.0),
     "max_wheel_accel_m_s2": (0.01, 20.0),
-    "seed": (0, 2**63 - 1),
+    "seed": (0, 2**32 - 1),  # numpy's legacy seeds are 32-bit: a larger one adds nothing
 }
 
 
