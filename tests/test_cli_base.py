@@ -162,21 +162,28 @@ def test_error_config_out_of_range(capsys, tmp_path):
 @pytest.mark.parametrize(
     ("argv", "words"),
     [
-        (["base", "drive", "--for", "-1"], "argument --for: -1: use a positive number"),
-        (["base", "drive", "--for", "0"], "argument --for: 0: use a positive number"),
-        (["base", "drive", "--for", "nan"], "argument --for: nan: use a positive number"),
-        (["base", "drive", "--for", "1", "--speed", "nan"], "--speed: nan: use a finite"),
-        (["base", "drive", "--for", "1", "--speed", "inf"], "--speed: inf: use a finite"),
-        (["base", "drive", "--for", "1", "--turn=-inf"], "--turn: -inf: use a finite"),
-        (["base", "drive", "--for", "1", "--turn", "x"], "--turn: 'x' is not a number"),
-        (["base", "status", "--for", "nan"], "--for: nan: use a finite number"),
-        (["base", "status", "--for", "-1"], "--for: -1: use zero or a positive number"),
-        (["base", "status", "--interval", "-1"], "--interval: -1: use a positive number"),
+        (["base", "drive", "--for", "-1"], "--for: -1: use a positive number up to 3600 s"),
+        (["base", "drive", "--for", "0"], "--for: 0: use a positive number up to 3600 s"),
+        (["base", "drive", "--for", "nan"], "--for: nan: use a positive number up to 3600 s"),
+        (["base", "drive", "--for", "1e308"], "--for: 1e308: use a positive number up to"),
+        (["base", "drive", "--for", "1", "--speed", "nan"], "--speed: nan: use a number from"),
+        (["base", "drive", "--for", "1", "--speed", "inf"], "--speed: inf: use a number from"),
+        (["base", "drive", "--for", "1", "--speed", "2"], "--speed: 2: use a number from -1.5"),
+        (["base", "drive", "--for", "1", "--turn", "-inf"], "--turn: -inf: use a number from"),
+        (["base", "drive", "--for", "1", "--turn=1e308"], "--turn: 1e308: use a number from"),
+        (["base", "drive", "--for", "1", "--turn", "x"], "--turn: 'x' is not a number; use"),
+        (["base", "status", "--for", "nan"], "--for: nan: use a positive number up to 86400 s"),
+        (["base", "status", "--for", "-1"], "--for: -1: use a positive number up to 86400 s"),
+        (["base", "status", "--for", "0"], "--for: 0: use a positive number up to 86400 s"),
+        (["base", "status", "--for", "1e308"], "--for: 1e308: use a positive number up to"),
+        (["base", "status", "--interval", "-1"], "--interval: -1: use a positive number up to"),
         (["base", "status", "--interval", "nan"], "--interval: nan: use a positive number"),
-        (["base", "status", "--interval", "0"], "--interval: 0: use a positive number"),
-        (["base", "sim", "--for", "-1"], "argument --for: -1: use a positive number"),
-        (["base", "sim", "--for", "0"], "argument --for: 0: use a positive number"),
-        (["base", "sim", "--for", "nan"], "argument --for: nan: use a positive number"),
+        (["base", "status", "--interval", "0"], "--interval: 0: use a positive number up to"),
+        (["base", "status", "--interval", "1e308"], "--interval: 1e308: use a positive"),
+        (["base", "sim", "--for", "-1"], "--for: -1: use a positive number up to 86400 s"),
+        (["base", "sim", "--for", "0"], "--for: 0: use a positive number up to 86400 s"),
+        (["base", "sim", "--for", "nan"], "--for: nan: use a positive number up to 86400 s"),
+        (["base", "sim", "--for", "1e308"], "--for: 1e308: use a positive number up to"),
     ],
     ids=lambda v: " ".join(v) if isinstance(v, list) else "",
 )
@@ -188,11 +195,11 @@ def test_bad_numbers_are_usage_errors_naming_the_flag(capsys, argv, words):
     assert words in err and "Traceback" not in err, err
 
 
-def test_the_number_types():
-    assert _common.finite("-2.5") == -2.5
-    assert _common.non_negative("0") == 0.0
-    with pytest.raises(argparse.ArgumentTypeError, match="use a finite number"):
-        _common.non_negative("inf")
+def test_the_signed_range_type():
+    speed = _common.within(1.5, "m/s")
+    assert speed("-1.5") == -1.5 and speed("0") == 0.0
+    with pytest.raises(argparse.ArgumentTypeError, match=r"1.6: use a number from -1.5 to 1.5"):
+        speed("1.6")
 
 
 @pytest.mark.parametrize(
@@ -219,12 +226,22 @@ def test_error_replay_not_a_capture(capsys, tmp_path):
 
 def test_drive_says_what_it_clamped(capsys):
     code, out, err = run(
-        capsys, "base", "drive", "--port", "sim://", "--speed", "5", "--turn=-9", "--for", "0.2"
+        capsys,
+        "base",
+        "drive",
+        "--port",
+        "sim://",
+        "--speed",
+        "1.2",
+        "--turn",
+        "-3",
+        "--for",
+        "0.2",
     )
     assert code == 0, err
     assert "drove 0.5 m/s, -1.5708 rad/s for 0.2 s" in out  # 90 deg/s on the wire
-    assert "--speed 5 clamped to the limit 0.5 m/s ([base] max_speed_m_s)" in out
-    assert "--turn -9 clamped to the limit 1.571 rad/s ([base] max_turn_rad_s)" in out
+    assert "--speed 1.2 clamped to the limit 0.5 m/s ([base] max_speed_m_s)" in out
+    assert "--turn -3 clamped to the limit 1.571 rad/s ([base] max_turn_rad_s)" in out
 
 
 def _disconnect_while_driving(board: SimulatedBoard, down_s: float) -> threading.Thread:

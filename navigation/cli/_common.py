@@ -38,14 +38,13 @@ __all__ = [
     "CommandParser",
     "board_pattern",
     "emit",
-    "finite",
     "load_camera",
-    "non_negative",
     "positive",
     "print_json",
     "progress_bar",
     "up_to",
     "whole",
+    "within",
 ]
 
 
@@ -121,31 +120,21 @@ def _number(text: str, most: float, unit: str) -> float:
     return value
 
 
-def finite(text: str) -> float:
-    """An argparse type: a finite number, of either sign.
+def within(limit: float, unit: str) -> Callable[[str], float]:
+    """An argparse type: a number from ``-limit`` to ``limit`` (a signed physical quantity, such
+    as a speed either way); the message gives the range in ``unit``."""
 
-    Raises:
-        argparse.ArgumentTypeError: not a number, or infinite or NaN.
-    """
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number; use a finite number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text}: use a finite number")
-    return value
+    def parse(text: str) -> float:
+        words = f"use a number from {-limit:g} to {limit:g} {unit}"
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number; {words}") from None
+        if not (math.isfinite(value) and -limit <= value <= limit):
+            raise argparse.ArgumentTypeError(f"{text}: {words}")
+        return value
 
-
-def non_negative(text: str) -> float:
-    """An argparse type: a finite number, zero or more.
-
-    Raises:
-        argparse.ArgumentTypeError: not a number, or negative, infinite or NaN.
-    """
-    value = finite(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text}: use zero or a positive number")
-    return value
+    return parse
 
 
 def board_pattern(text: str) -> tuple[int, int]:

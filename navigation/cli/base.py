@@ -10,7 +10,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import emit, finite, non_negative, positive, print_json
+from navigation.cli._common import emit, print_json, up_to, within
 
 if TYPE_CHECKING:
     from mbase_driver import MBase
@@ -75,7 +75,7 @@ def _status(args: argparse.Namespace) -> int:
     from mbase_driver import MBase
 
     with MBase.open(config=_config(args), sim_config=args.config_data.sim_board) as base:
-        end = time.monotonic() + args.seconds
+        end = time.monotonic() + (args.seconds or 0.0)
         while True:
             state = _state(base)
             if not args.json:
@@ -184,6 +184,13 @@ def _replay(args: argparse.Namespace) -> int:
     return 0
 
 
+_DAY_S = 86400.0
+# the flags' physical ranges: the MR5's top speed (PROTOCOL.md), the largest turn-rate limit
+# [base] accepts; within them the driver clamps to the configured limits and the output says so
+_TOP_SPEED_M_S = 1.5
+_TOP_TURN_RAD_S = math.pi
+
+
 def add_parsers(groups: argparse._SubParsersAction) -> None:
     base = groups.add_parser(
         "base",
@@ -200,7 +207,10 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         "symlink) on stdout and serve until Ctrl-C.",
     )
     sim.add_argument(
-        "--for", dest="seconds", type=positive, help="stop after this many seconds (> 0)"
+        "--for",
+        dest="seconds",
+        type=up_to(_DAY_S, "s"),
+        help="stop after this many seconds, at most a day (default: serve until Ctrl-C)",
     )
     sim.set_defaults(handler=_sim)
 
@@ -213,11 +223,15 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     st.add_argument(
         "--for",
         dest="seconds",
-        type=non_negative,
-        default=0.0,
-        help="keep printing for this many seconds (default 0: once)",
+        type=up_to(_DAY_S, "s"),
+        help="keep printing for this many seconds, at most a day (default: once)",
     )
-    st.add_argument("--interval", type=positive, default=0.5, help="seconds between lines (> 0)")
+    st.add_argument(
+        "--interval",
+        type=up_to(3600.0, "s"),
+        default=0.5,
+        help="seconds between lines, at most an hour (default 0.5)",
+    )
     st.add_argument("--capture", type=Path, help="record every byte each way to this file")
     st.add_argument("--json", action="store_true", help="print one JSON object at the end")
     st.set_defaults(handler=_status)
@@ -236,17 +250,25 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     dr.add_argument("--port", help=port_help)
     dr.add_argument(
         "--speed",
-        type=finite,
+        type=within(_TOP_SPEED_M_S, "m/s"),
         default=0.0,
-        help="forward speed, m/s (backwards: --speed=-0.2)",
+        help=f"forward speed, m/s, -{_TOP_SPEED_M_S:g} to {_TOP_SPEED_M_S:g} (backwards: "
+        "--speed=-0.2); clamped to [base] max_speed_m_s",
     )
     dr.add_argument(
         "--turn",
-        type=finite,
+        type=within(_TOP_TURN_RAD_S, "rad/s"),
         default=0.0,
-        help="turn rate, rad/s, counter-clockwise positive (clockwise: --turn=-0.5)",
+        help=f"turn rate, rad/s, counter-clockwise positive, -{_TOP_TURN_RAD_S:.4g} to "
+        f"{_TOP_TURN_RAD_S:.4g} (clockwise: --turn=-0.5); clamped to [base] max_turn_rad_s",
     )
-    dr.add_argument("--for", dest="seconds", type=positive, required=True, help="duration, s (> 0)")
+    dr.add_argument(
+        "--for",
+        dest="seconds",
+        type=up_to(3600.0, "s"),
+        required=True,
+        help="duration, s, at most an hour",
+    )
     dr.add_argument("--capture", type=Path, help="record every byte each way to this file")
     dr.add_argument("--json", action="store_true", help="print JSON on stdout")
     dr.set_defaults(handler=_drive)
