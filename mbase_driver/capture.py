@@ -41,6 +41,10 @@ TO_BOARD = b">"
 TO_HOST = b"<"
 _START = struct.Struct("<q")
 _RECORD = struct.Struct("<qcI")
+_CUT = (
+    "the file was cut short: check that the recording ended cleanly (the records before are whole)"
+)
+_DAMAGED = "the file is damaged or of another format: record again with --capture"
 
 
 @dataclass(frozen=True)
@@ -60,7 +64,10 @@ class CaptureWriter:
         try:
             self._fh: BinaryIO = self.path.open("wb")
         except OSError as err:
-            raise CaptureError(f"{path}: cannot write the capture ({err.strerror})") from err
+            raise CaptureError(
+                f"{path}: cannot write the capture ({err.strerror}); check that its folder "
+                "exists and is writable, or give another file"
+            ) from err
         self._t0 = time.monotonic_ns()
         self._fh.write(MAGIC + _START.pack(time.time_ns()))
         self._lock = threading.Lock()
@@ -89,19 +96,25 @@ def read_capture(path: Path) -> Iterator[CaptureRecord]:
     try:
         raw = path.read_bytes()
     except OSError as err:
-        raise CaptureError(f"{path}: cannot read the capture ({err.strerror})") from err
+        raise CaptureError(
+            f"{path}: cannot read the capture ({err.strerror}); check the path"
+        ) from err
     if not raw.startswith(MAGIC) or len(raw) < len(MAGIC) + _START.size:
-        raise CaptureError(f"{path}: not an mBase capture (no MBCAP1 header)")
+        raise CaptureError(
+            f"{path}: not an mBase capture (no MBCAP1 header); give a file written with --capture"
+        )
     pos = len(MAGIC) + _START.size
     while pos < len(raw):
         if pos + _RECORD.size > len(raw):
-            raise CaptureError(f"{path}: truncated record header at byte {pos}")
+            raise CaptureError(f"{path}: truncated record header at byte {pos}; {_CUT}")
         stamp, direction, length = _RECORD.unpack_from(raw, pos)
         pos += _RECORD.size
         if direction not in (TO_BOARD, TO_HOST):
-            raise CaptureError(f"{path}: bad direction byte {direction!r} at byte {pos - 5}")
+            raise CaptureError(
+                f"{path}: bad direction byte {direction!r} at byte {pos - 5}; {_DAMAGED}"
+            )
         if pos + length > len(raw):
-            raise CaptureError(f"{path}: truncated record at byte {pos}")
+            raise CaptureError(f"{path}: truncated record at byte {pos}; {_CUT}")
         yield CaptureRecord(stamp / 1e9, direction, raw[pos : pos + length])
         pos += length
 

@@ -209,4 +209,27 @@ def _raise_port_error(url: str, err: Exception) -> NoReturn:
             f"{url}: cannot open the port ({err}); use a device path such as /dev/ttyUSB0 "
             f"or a URL of a known scheme: {known}"
         ) from err
-    raise PortError(f"{url}: cannot open the port ({err})") from err
+    for codes, words, remedy in _OTHER_OPEN_ERRORS:
+        if code in codes or words in str(err):
+            raise PortError(f"{url}: {remedy}") from err
+    raise PortError(
+        f"{url}: cannot open the port ({err}); check the name, and that it is a serial device"
+    ) from err
+
+
+_DEVICE_REMEDY = "use a serial device such as /dev/ttyUSB0, a pty path, or sim://"
+# (errno values, words of pyserial's message, what to say); pyserial drops the errno of some
+_OTHER_OPEN_ERRORS = (
+    (
+        (errno.ENOTTY,),
+        "Inappropriate ioctl",
+        f"not a serial port (a plain file?); {_DEVICE_REMEDY}",
+    ),
+    ((errno.EISDIR,), "Is a directory", f"a directory, not a serial port; {_DEVICE_REMEDY}"),
+    (
+        (errno.ECONNREFUSED,),
+        "Connection refused",
+        "connection refused: nothing listens there; check the host and the port, and that "
+        "the serial bridge runs",
+    ),
+)

@@ -5,6 +5,7 @@ port that does not exist, is not permitted, or does not speak the protocol."""
 import os
 import pty
 import shutil
+import socket
 import subprocess
 import sys
 import threading
@@ -289,3 +290,25 @@ def test_write_all_sends_the_rest_of_a_partial_write():
 def test_write_all_gives_up_on_a_line_that_takes_nothing():
     with pytest.raises(serial.SerialTimeoutException, match="5 bytes not taken by the line"):
         write_all(_Line(0), b"\xfa\xfb\x01\x1d\x1e", timeout_s=0.01)
+
+
+def test_a_plain_file_is_not_a_port(tmp_path):
+    plain = tmp_path / "afile"
+    plain.write_text("x", encoding="utf-8")
+    with pytest.raises(
+        PortError, match=r"not a serial port \(a plain file\?\); use a serial device"
+    ):
+        open_port(str(plain))
+
+
+def test_a_directory_is_not_a_port(tmp_path):
+    with pytest.raises(PortError, match="a directory, not a serial port; use a serial device"):
+        open_port(str(tmp_path))
+
+
+def test_a_socket_nobody_listens_on_is_refused():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))  # a port that is free, and on which nobody listens
+        port = s.getsockname()[1]
+    with pytest.raises(PortError, match="connection refused: nothing listens there; check"):
+        open_port(f"socket://127.0.0.1:{port}")
