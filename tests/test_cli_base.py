@@ -225,19 +225,8 @@ def test_error_replay_not_a_capture(capsys, tmp_path):
 
 
 def test_drive_says_what_it_clamped(capsys):
-    code, out, err = run(
-        capsys,
-        "base",
-        "drive",
-        "--port",
-        "sim://",
-        "--speed",
-        "1.2",
-        "--turn",
-        "-3",
-        "--for",
-        "0.2",
-    )
+    argv = ["base", "drive", "--port", "sim://", "--speed", "1.2", "--turn", "-3", "--for", "0.2"]
+    code, out, err = run(capsys, *argv)
     assert code == 0, err
     assert "drove 0.5 m/s, -1.5708 rad/s for 0.2 s" in out  # 90 deg/s on the wire
     assert "--speed 1.2 clamped to the limit 0.5 m/s ([base] max_speed_m_s)" in out
