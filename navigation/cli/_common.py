@@ -44,6 +44,7 @@ __all__ = [
     "progress_bar",
     "up_to",
     "whole",
+    "within",
 ]
 
 
@@ -117,6 +118,23 @@ def _number(text: str, most: float, unit: str) -> float:
     if not (math.isfinite(value) and 0 < value <= most):
         raise argparse.ArgumentTypeError(f"{text}: use a positive number{within}")
     return value
+
+
+def within(limit: float, unit: str) -> Callable[[str], float]:
+    """An argparse type: a number from ``-limit`` to ``limit`` (a signed physical quantity, such
+    as a speed either way); the message gives the range in ``unit``."""
+
+    def parse(text: str) -> float:
+        words = f"use a number from {-limit:g} to {limit:g} {unit}"
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number; {words}") from None
+        if not (math.isfinite(value) and -limit <= value <= limit):
+            raise argparse.ArgumentTypeError(f"{text}: {words}")
+        return value
+
+    return parse
 
 
 def board_pattern(text: str) -> tuple[int, int]:
