@@ -263,7 +263,9 @@ class MBase:
                     target()
             except BaseException as err:
                 log.exception("%s failed", threading.current_thread().name)
-                self._thread_errors.append(err)
+                # without its traceback (logged above): its frames hold this driver, a cycle
+                # that only the collector would free
+                self._thread_errors.append(err.with_traceback(None))
                 with self._lock:
                     self._link_up = False
 

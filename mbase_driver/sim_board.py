@@ -279,7 +279,9 @@ class SimulatedBoard:
                 self._loop()
         except BaseException as err:  # reported by stop()
             log.exception("simulated board thread failed")
-            self._error = err
+            # without its traceback (logged above): its frames hold this board, a cycle that
+            # only the collector would free
+            self._error = err.with_traceback(None)
 
     def _catch_up(self, now: float) -> None:
         """Step the kinematics up to ``now`` in fixed steps (called with the lock held), so

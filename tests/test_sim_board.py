@@ -376,3 +376,32 @@ def test_wrap_angle_is_in_range_and_the_same_direction(a):
     assert -math.pi <= w <= math.pi
     assert math.cos(w) == pytest.approx(math.cos(a), abs=1e-9)
     assert math.sin(w) == pytest.approx(math.sin(a), abs=1e-9)
+
+
+def test_a_board_whose_thread_failed_is_freed_without_the_cycle_collector(monkeypatch):
+    # the error it keeps for stop() held the thread's frames, and so the board: a cycle
+    import logging
+    import weakref
+
+    from collector import collector_off
+
+    from mbase_driver.errors import PortError
+
+    def fail(self):
+        raise RuntimeError("physics broke")
+
+    monkeypatch.setattr(SimulatedBoard, "_loop", fail)
+    # the test's log capture keeps the record, traceback and all (a log handler does not)
+    monkeypatch.setattr(logging.getLogger("mbase_driver.sim_board"), "disabled", True)
+    with collector_off():
+        board = SimulatedBoard(SimBoardConfig())
+        board.start()
+        wait_until(lambda: board._error is not None, 10, what="the board's thread to fail")
+        try:
+            board.stop()
+        except PortError as err:
+            message = str(err)
+        gone = weakref.ref(board)
+        del board
+        assert gone() is None
+    assert message == "simulated board failed: physics broke"
