@@ -396,7 +396,8 @@ def test_a_board_whose_thread_failed_is_freed_without_the_cycle_collector(monkey
     with collector_off():
         board = SimulatedBoard(SimBoardConfig())
         board.start()
-        wait_until(lambda: board._error is not None, 10, what="the board's thread to fail")
+        failed = board.__dict__  # the flag the thread sets, without a closure over the board
+        wait_until(lambda: failed["_error"] is not None, 10, what="the board's thread to fail")
         try:
             board.stop()
         except PortError as err:
