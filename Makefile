@@ -68,6 +68,11 @@ bench: $(STAMP)
 	$(BIN)/python bench/ocr.py
 	$(BIN)/python bench/render.py
 	$(BIN)/python bench/mission.py
+	$(BIN)/python bench/signals.py
+	$(BIN)/python bench/stop.py
+	$(BIN)/python bench/memory.py
+	$(BIN)/python bench/image_files.py
+	$(BIN)/python bench/bad_input.py
 
 clean:
 	rm -rf $(VENV) out build *.egg-info .pytest_cache .ruff_cache .hypothesis
