@@ -10,8 +10,10 @@ The tree::
      ├── DatasetWriteError(NavigationError, OSError) a data set, run folder or report that
      │                                               cannot be written
      ├── WorldError(NavigationError, ValueError)     a map file that cannot be used
-     └── InvalidTransition(NavigationError, ValueError)  an event the mission's table does not
-                                                         allow in its state (a bug, not input)
+     ├── InvalidTransition(NavigationError, ValueError)  an event the mission's table does not
+     │                                                   allow in its state (a bug, not input)
+     └── QueueError(NavigationError, ValueError)     a delivery request or database the queue
+                                                     refuses
 """
 
 
@@ -49,3 +51,8 @@ class WorldError(NavigationError, ValueError):
 
 class InvalidTransition(NavigationError, ValueError):
     """An event that the mission's table does not allow in the current state."""
+
+
+class QueueError(NavigationError, ValueError):
+    """The delivery queue refused a request: an unknown recipient, an unknown job, a state
+    change its table does not allow, or a database it cannot use (named, with what to do)."""
