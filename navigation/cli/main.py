@@ -9,6 +9,7 @@ Which module holds which command (each adds its parsers and handlers with ``add_
 * :mod:`navigation.cli.evaluate`: ``eval positioning``, ``eval doorplates``.
 * :mod:`navigation.cli.read`: ``read``.
 * :mod:`navigation.cli.simulate`: ``mission diagram``, ``simulate``.
+* :mod:`navigation.cli.queue`: ``queue add``, ``queue list``, ``queue show``, ``queue cancel``.
 * this module: ``config``; and what every command shares: it parses, loads the configuration,
   dispatches, and turns the packages' errors into one ``error: ...`` line on stderr and a
   non-zero exit code (a traceback only with ``--debug``).
@@ -36,7 +37,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from navigation.cli import base, camera, datasets, evaluate, read, simulate
+from navigation.cli import base, camera, datasets, evaluate, queue, read, simulate
 from navigation.cli import texture as texture_cmd
 from navigation.cli._common import CommandParser
 from navigation.cli.signals import handled, report
@@ -109,6 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_parsers(groups)
     read.add_parsers(groups)
     simulate.add_parsers(groups)
+    queue.add_parsers(groups)
     show = groups.add_parser(
         "config",
         help="print the default configuration, every key documented",
