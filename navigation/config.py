@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mbase_driver.config import BaseConfig, SimBoardConfig
-from navigation._validate import at_most, whole
+from navigation._validate import at_most, positive, whole
 from navigation.errors import ConfigError
 from navigation.mission.control import ControlParams
 from navigation.mission.params import FusionParams, MissionParams
@@ -22,7 +22,15 @@ from navigation.mission.params import FusionParams, MissionParams
 if TYPE_CHECKING:
     from texture.imagefile import ImageLimit
 
-__all__ = ["Config", "IoConfig", "TextureConfig", "default_toml", "load_config", "override"]
+__all__ = [
+    "Config",
+    "DaemonConfig",
+    "IoConfig",
+    "TextureConfig",
+    "default_toml",
+    "load_config",
+    "override",
+]
 
 
 # texture.features.FEATURE_SETS's names: a set name is taken without importing the texture
@@ -116,6 +124,39 @@ class IoConfig:
         return ImageLimit(self.max_image_pixels, "[io] max_image_pixels")
 
 
+@dataclass(frozen=True)
+class DaemonConfig:
+    """[daemon]: the onboard daemon (`mailbot serve`) and its trips."""
+
+    tray_slots: int = _doc(4, "deliveries the robot carries on one trip (its tray's slots)")
+    min_battery_v: float = _doc(
+        11.5, "a trip starts only above this battery voltage (V; the MR5's pack is 12 V)"
+    )
+    confirm_input: int = _doc(
+        0, "the base's digital input (0 or 1) wired to the recipient's confirmation button"
+    )
+    confirm_timeout_s: float = _doc(
+        60.0, "no confirmation within this many seconds: not delivered, the mail comes back"
+    )
+    voice: str = _doc("es", "espeak-ng voice that announces the recipient at the door")
+
+    def __post_init__(self) -> None:
+        _counts(self, {"tray_slots": 16})
+        for name, most in (("min_battery_v", 30.0), ("confirm_timeout_s", 3600.0)):
+            value = positive(getattr(self, name), f"[daemon] {name}", error=ConfigError)
+            at_most(value, f"[daemon] {name}", most, error=ConfigError)
+        if not (isinstance(self.confirm_input, int) and self.confirm_input in (0, 1)):
+            raise ConfigError(
+                f"[daemon] confirm_input = {self.confirm_input!r}: use 0 or 1 (the base has two "
+                "digital inputs)"
+            )
+        if not self.voice.strip() or not all(c.isalnum() or c in "-+_" for c in self.voice):
+            raise ConfigError(
+                f"[daemon] voice = {self.voice!r}: use an espeak-ng voice name such as es or "
+                "es-419 (`espeak-ng --voices` lists them)"
+            )
+
+
 def _counts(section: Any, limits: dict[str, int]) -> None:
     """Each key of ``limits`` a whole number from 1 to its limit (ConfigError naming it)."""
     for name, most in limits.items():
@@ -136,6 +177,7 @@ class Config:
     control: ControlParams = field(default_factory=ControlParams)
     fusion: FusionParams = field(default_factory=FusionParams)
     io: IoConfig = field(default_factory=IoConfig)
+    daemon: DaemonConfig = field(default_factory=DaemonConfig)
 
     def mission_params(self) -> MissionParams:
         """The mission's parameters with this file's [control] and [fusion]."""

@@ -9,7 +9,14 @@ from pathlib import Path
 
 import pytest
 
-from navigation.config import Config, TextureConfig, default_toml, load_config, override
+from navigation.config import (
+    Config,
+    DaemonConfig,
+    TextureConfig,
+    default_toml,
+    load_config,
+    override,
+)
 from navigation.errors import ConfigError
 from navigation.mission.control import ControlParams
 from navigation.mission.params import FusionParams, MissionParams
@@ -236,3 +243,29 @@ def test_a_number_beyond_its_range_in_a_file_names_the_file_and_key(tmp_path):
     path.write_text("[control]\nmin_speed_m_s = 1e308\n")  # overflowed round() before
     with pytest.raises(ConfigError, match=r"m.toml: \[control\] min_speed_m_s = 1e\+308: use at"):
         load_config(path)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"tray_slots": 0}, r"\[daemon\] tray_slots = 0: use a whole number of at least 1"),
+        ({"tray_slots": 17}, r"\[daemon\] tray_slots = 17: use at most 16"),
+        ({"min_battery_v": math.nan}, r"\[daemon\] min_battery_v = nan: use a positive"),
+        ({"min_battery_v": 1e308}, r"\[daemon\] min_battery_v = 1e\+308: use at most 30"),
+        ({"confirm_timeout_s": 0.0}, r"\[daemon\] confirm_timeout_s = 0.0: use a positive"),
+        ({"confirm_timeout_s": 1e4}, r"confirm_timeout_s = 10000.0: use at most 3600"),
+        ({"confirm_input": 2}, r"\[daemon\] confirm_input = 2: use 0 or 1"),
+        ({"voice": ""}, r"\[daemon\] voice = '': use an espeak-ng voice name"),
+        ({"voice": "es; rm -rf /"}, r"voice = 'es; rm -rf /': use an espeak-ng voice name"),
+    ],
+)
+def test_a_bad_daemon_value_names_its_key(kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        DaemonConfig(**kwargs)
+
+
+def test_the_daemon_section_comes_from_the_file(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text('[daemon]\ntray_slots = 2\nvoice = "es-419"\n', encoding="utf-8")
+    daemon = load_config(path).daemon
+    assert (daemon.tray_slots, daemon.voice, daemon.confirm_input) == (2, "es-419", 0)
