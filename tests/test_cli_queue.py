@@ -104,3 +104,17 @@ def test_the_default_database_follows_systemd_then_xdg(monkeypatch, tmp_path):
 
 def test_the_commands_states_are_the_queues():
     assert queue_cmd._STATES == STATES
+
+
+def test_robot_homed_clears_what_a_crash_left(capsys, tmp_path):
+    from navigation.daemon.queue import Queue
+
+    db = tmp_path / "q.db"
+    with Queue.open(db) as q:
+        q.add("someone")
+        q.take(1)
+        q.recover()  # the daemon found a trip cut short
+    code, out, _ = run(capsys, "robot", "homed", "--db", str(db))
+    assert code == 0 and out.startswith("the robot is at home (the daemon stopped during a trip)")
+    code, out, _ = run(capsys, "robot", "homed", "--db", str(db), "--json")
+    assert json.loads(out) == {"needed_homing": ""}

@@ -9,7 +9,7 @@ import textwrap
 
 import pytest
 
-from navigation.daemon.queue import MAX_ATTEMPTS, SCHEMA_VERSION, Queue
+from navigation.daemon.queue import MAX_ATTEMPTS, MIGRATIONS, SCHEMA_VERSION, Queue
 from navigation.errors import QueueError
 from navigation.world import default_world
 
@@ -160,7 +160,7 @@ def test_events_are_append_only(queue):
 
 def test_the_database_is_versioned_and_in_wal_mode(queue):
     raw = sqlite3.connect(queue.path)
-    assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 1
+    assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
     assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     raw.close()
     assert queue._db.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
@@ -253,3 +253,32 @@ def test_a_queue_reopened_keeps_its_jobs_and_schema(tmp_path):
         job = q.add("someone", key="k")
     with Queue.open(path) as q:  # already at the schema's version: no migration runs again
         assert q.get(job.id) == job and q.add("else", key="k") == job
+
+
+def test_after_a_crash_during_a_trip_the_robot_needs_homing_until_confirmed(queue):
+    assert queue.needs_homing() == ""
+    queue.add("María Núñez")
+    assert queue.recover() == [] and queue.needs_homing() == ""  # nothing was on a trip
+    queue.take(1)
+    queue.recover()
+    assert queue.needs_homing() == "the daemon stopped during a trip"
+    queue.homed()
+    assert queue.needs_homing() == ""
+
+
+def test_a_database_of_the_first_schema_is_migrated_with_its_jobs(tmp_path):
+    path = tmp_path / "q.db"
+    raw = sqlite3.connect(path)
+    raw.executescript(MIGRATIONS[0])
+    raw.execute(
+        "INSERT INTO deliveries (recipient, state, created_at) VALUES ('someone', 'queued', 5.0)"
+    )
+    raw.execute("PRAGMA user_version = 1")
+    raw.commit()
+    raw.close()
+    with Queue.open(path) as q:
+        assert [(j.id, j.recipient, j.state) for j in q.deliveries()] == [(1, "someone", "queued")]
+        assert q.needs_homing() == ""  # the table version 2 adds is there
+    raw = sqlite3.connect(path)
+    assert raw.execute("PRAGMA user_version").fetchone()[0] == 2
+    raw.close()

@@ -1,6 +1,7 @@
 """``mailbot queue ...``: delivery requests in the daemon's database, whether or not it runs.
 
-``queue add NAME``, ``queue list``, ``queue show ID``, ``queue cancel ID``; every one takes
+``queue add NAME``, ``queue list``, ``queue show ID``, ``queue cancel ID``, and ``robot homed``
+(the operator confirms the robot stands at home again, after a trip cut short); every one takes
 ``--db FILE`` (default: ``$STATE_DIRECTORY/mailbot.db`` under systemd's ``StateDirectory=``, else
 ``$XDG_STATE_HOME/mailbot/mailbot.db``, else ``~/.local/state/mailbot/mailbot.db``) and
 ``--json``.
@@ -89,6 +90,20 @@ def _cancel(args: argparse.Namespace) -> int:
     return 0
 
 
+def _homed(args: argparse.Namespace) -> int:
+    with _open(args) as queue:
+        was = queue.needs_homing()
+        queue.homed()
+    emit(
+        {"needed_homing": was},
+        json=args.json,
+        line=f"the robot is at home ({was}); the next trip may start"
+        if was
+        else "the robot is at home (it did not need homing)",
+    )
+    return 0
+
+
 def add_parsers(groups: argparse._SubParsersAction) -> None:
     queue = groups.add_parser(
         "queue",
@@ -139,3 +154,19 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     cancel.add_argument("id", type=job_id, help="the delivery's number")
     common(cancel)
     cancel.set_defaults(handler=_cancel)
+
+    robot = groups.add_parser(
+        "robot",
+        help="the robot's state in the daemon's database: homed",
+        description="What the daemon knows of the robot itself.",
+    )
+    rsub = robot.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    homed = rsub.add_parser(
+        "homed",
+        help="confirm the robot stands at home again",
+        description="After a trip cut short (a crash, a power loss) the robot is not where "
+        "the map says: put it at home, facing along the corridor, then confirm it here; "
+        "the next trip waits for this.",
+    )
+    common(homed)
+    homed.set_defaults(handler=_homed)

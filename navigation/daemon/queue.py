@@ -76,6 +76,15 @@ MIGRATIONS = (
     CREATE TRIGGER events_are_not_deleted BEFORE DELETE ON events
         BEGIN SELECT RAISE(ABORT, 'events are append-only'); END;
     """,
+    # 2: what the daemon knows of the robot itself (whether it must be homed by hand)
+    """
+    CREATE TABLE robot (
+        key TEXT PRIMARY KEY,
+        value TEXT NOT NULL,
+        at REAL NOT NULL,
+        cause TEXT NOT NULL
+    );
+    """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 
@@ -369,7 +378,8 @@ class Queue:
 
     def recover(self) -> list[Delivery]:
         """After a crash: deliveries left ``running`` become ``interrupted``, then are queued
-        again, or failed once they have been on :data:`MAX_ATTEMPTS` trips.
+        again, or failed once they have been on :data:`MAX_ATTEMPTS` trips; and the robot,
+        stopped somewhere on a trip, needs homing (:meth:`needs_homing`) before the next.
 
         Returns:
             The deliveries that were running, as they are now.
@@ -399,7 +409,31 @@ class Queue:
                         (cause, self._clock(), job),
                     )
                     self._event(db, job, "failed", cause)
+            if jobs:
+                self._set_robot(db, "needs_homing", "yes", "the daemon stopped during a trip")
         return [self.get(job) for job, _ in jobs]
+
+    # --- the robot ----------------------------------------------------------------------------
+
+    def _set_robot(self, db: sqlite3.Connection, key: str, value: str, cause: str) -> None:
+        db.execute(
+            "INSERT INTO robot (key, value, at, cause) VALUES (?, ?, ?, ?) ON CONFLICT (key) "
+            "DO UPDATE SET value = excluded.value, at = excluded.at, cause = excluded.cause",
+            (key, value, self._clock(), cause),
+        )
+
+    def needs_homing(self) -> str:
+        """Why the robot must be put at home and confirmed (``mailbot robot homed``) before
+        its next trip; "" when it need not."""
+        row = self._db.execute(
+            "SELECT value, cause FROM robot WHERE key = 'needs_homing'"
+        ).fetchone()
+        return row[1] if row and row[0] == "yes" else ""
+
+    def homed(self, cause: str = "the operator confirmed the robot at home") -> None:
+        """The robot stands at home again: the next trip may start."""
+        with self._write() as db:
+            self._set_robot(db, "needs_homing", "no", cause)
 
 
 def _check_version(db: sqlite3.Connection, path: Path) -> None:
