@@ -192,21 +192,53 @@ def main() -> int:
             model = folder / "model.npz"
             train = folder / "train"
             subprocess.run(
-                [sys.executable, "-m", "navigation.cli.entry", "sim", "dataset", "--kind",
-                 "texture", "--frames", "2", "--out", str(train)],
-                check=True, capture_output=True, env={"PYTHONPATH": str(ROOT)},
-            )  # fmt: skip
+                [
+                    sys.executable,
+                    "-m",
+                    "navigation.cli.entry",
+                    "sim",
+                    "dataset",
+                    "--kind",
+                    "texture",
+                    "--frames",
+                    "2",
+                    "--out",
+                    str(train),
+                ],
+                check=True,
+                capture_output=True,
+                env={"PYTHONPATH": str(ROOT)},
+            )
             subprocess.run(
-                [sys.executable, "-m", "navigation.cli.entry", "texture", "train", "--class",
-                 f"floor={train / 'floor'}", "--class", f"ceiling={train / 'ceiling'}",
-                 "--model", str(model)],
-                check=True, capture_output=True, env={"PYTHONPATH": str(ROOT)},
-            )  # fmt: skip
+                [
+                    sys.executable,
+                    "-m",
+                    "navigation.cli.entry",
+                    "texture",
+                    "train",
+                    "--class",
+                    f"floor={train / 'floor'}",
+                    "--class",
+                    f"ceiling={train / 'ceiling'}",
+                    "--model",
+                    str(model),
+                ],
+                check=True,
+                capture_output=True,
+                env={"PYTHONPATH": str(ROOT)},
+            )
             commands = {
                 "read": ["read", str(at_limit), "--engine", "template"],
-                "texture classify": ["texture", "classify", str(at_limit), "--model", str(model),
-                                     "--out", str(folder / "map.png")],
-            }  # fmt: skip
+                "texture classify": [
+                    "texture",
+                    "classify",
+                    str(at_limit),
+                    "--model",
+                    str(model),
+                    "--out",
+                    str(folder / "map.png"),
+                ],
+            }
             for name, argv in commands.items():
                 gb, seconds, code = peak_gb(*argv)
                 ok = code == 0 and gb < AT_LIMIT_BAR_GB

@@ -122,20 +122,60 @@ def image_commands(image: Path, folder: Path, texture_train: Path, model: Path, 
     return {
         "read": ["read", image, "--engine", "template"],
         "texture classify": ["texture", "classify", image, "--model", model],
-        "texture report": ["texture", "report", "--class", f"floor={folder}", "--class", ceiling,
-                           "--out", folder.parent / "report"],
+        "texture report": [
+            "texture",
+            "report",
+            "--class",
+            f"floor={folder}",
+            "--class",
+            ceiling,
+            "--out",
+            folder.parent / "report",
+        ],
         "calibrate": ["calibrate", image, image, image, "--out", folder.parent / "cal"],
-        "measure": ["measure", image, "--camera", camera, "--distance-m", "1", "--points", "1,1",
-                    "2,2"],
-        "eval doorplates": ["eval", "doorplates", folder, "--out", folder.parent / "ev",
-                            "--engine", "template", "--workers", "1"],
-        "eval positioning": ["eval", "positioning", folder, "--out", folder.parent / "ev",
-                             "--workers", "1"],
-    }  # fmt: skip
+        "measure": [
+            "measure",
+            image,
+            "--camera",
+            camera,
+            "--distance-m",
+            "1",
+            "--points",
+            "1,1",
+            "2,2",
+        ],
+        "eval doorplates": [
+            "eval",
+            "doorplates",
+            folder,
+            "--out",
+            folder.parent / "ev",
+            "--engine",
+            "template",
+            "--workers",
+            "1",
+        ],
+        "eval positioning": [
+            "eval",
+            "positioning",
+            folder,
+            "--out",
+            folder.parent / "ev",
+            "--workers",
+            "1",
+        ],
+    }
 
 
-COMMANDS = ("read", "texture classify", "texture report", "calibrate", "measure",
-            "eval doorplates", "eval positioning")  # fmt: skip
+COMMANDS = (
+    "read",
+    "texture classify",
+    "texture report",
+    "calibrate",
+    "measure",
+    "eval doorplates",
+    "eval positioning",
+)
 
 
 # --- a name that is not UTF-8 -----------------------------------------------------------------
@@ -285,8 +325,12 @@ def test_links_and_subfolders_inside_the_folder_are_taken(tmp_path):
 
 def out_commands(out: Path, plates: Path, texture_train: Path, photo: Path) -> dict:
     """Every command that writes a run folder, to ``out``."""
-    classes = ["--class", f"floor={texture_train / 'floor'}",
-               "--class", f"ceiling={texture_train / 'ceiling'}"]  # fmt: skip
+    classes = [
+        "--class",
+        f"floor={texture_train / 'floor'}",
+        "--class",
+        f"ceiling={texture_train / 'ceiling'}",
+    ]
     return {
         "sim dataset": ["sim", "dataset", "--kind", "texture", "--frames", "1", "--out", out],
         "eval positioning": ["eval", "positioning", plates, "--out", out, "--workers", "1"],
@@ -297,8 +341,14 @@ def out_commands(out: Path, plates: Path, texture_train: Path, photo: Path) -> d
     }
 
 
-OUT_COMMANDS = ("sim dataset", "eval positioning", "eval doorplates", "texture report",
-                "calibrate", "simulate")  # fmt: skip
+OUT_COMMANDS = (
+    "sim dataset",
+    "eval positioning",
+    "eval doorplates",
+    "texture report",
+    "calibrate",
+    "simulate",
+)
 
 
 @pytest.mark.parametrize("command", OUT_COMMANDS)
@@ -451,8 +501,12 @@ def test_classify_out_without_png_is_refused_before_the_work(
 def test_train_model_naming_a_folder_is_refused_before_training(tmp_path, texture_train, capsys):
     folder = tmp_path / "models"
     folder.mkdir()
-    classes = ["--class", f"floor={texture_train / 'floor'}", "--class",
-               f"ceiling={texture_train / 'ceiling'}"]  # fmt: skip
+    classes = [
+        "--class",
+        f"floor={texture_train / 'floor'}",
+        "--class",
+        f"ceiling={texture_train / 'ceiling'}",
+    ]
     code = main(["texture", "train", *classes, "--model", str(folder)])
     assert f"--model {folder}: is a folder" in one_error_line(code, capsys.readouterr().err)
 
