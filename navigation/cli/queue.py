@@ -137,23 +137,19 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     ls.set_defaults(handler=_list)
 
     job_id = whole(1, "give a delivery's number (see `mailbot queue list`)")
-    show = sub.add_parser(
-        "show",
-        help="one delivery and its events",
-        description="One delivery and every change of its state.",
-    )
-    show.add_argument("id", type=job_id, help="the delivery's number")
-    common(show)
-    show.set_defaults(handler=_show)
-
-    cancel = sub.add_parser(
-        "cancel",
-        help="cancel a queued delivery",
-        description="Cancel a delivery that is still queued.",
-    )
-    cancel.add_argument("id", type=job_id, help="the delivery's number")
-    common(cancel)
-    cancel.set_defaults(handler=_cancel)
+    for name, words, description, handler in (
+        (
+            "show",
+            "one delivery and its events",
+            "One delivery and every change of its state.",
+            _show,
+        ),
+        ("cancel", "cancel a queued delivery", "Cancel a delivery that is still queued.", _cancel),
+    ):
+        one = sub.add_parser(name, help=words, description=description)
+        one.add_argument("id", type=job_id, help="the delivery's number")
+        common(one)
+        one.set_defaults(handler=handler)
 
     robot = groups.add_parser(
         "robot",

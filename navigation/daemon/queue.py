@@ -323,31 +323,44 @@ class Queue:
         if state not in STATES:
             raise QueueError(f"state {state!r}: use one of {', '.join(STATES)}")
         with self._write() as db:
-            row = db.execute("SELECT state FROM deliveries WHERE id = ?", (job,)).fetchone()
-            if row is None:
-                raise QueueError(f"no delivery {job} in {self.path}")
-            if state not in _ALLOWED.get(row[0], ()):
-                raise QueueError(
-                    f"delivery {job} is {row[0]}: it cannot become {state}"
-                    + (" (it has ended)" if row[0] in _ENDS else "")
-                )
-            sets = ["state = ?"]
-            args: list[Any] = [state]
-            if state == "running":
-                sets.append("attempts = attempts + 1")
-            if state in (*_ENDS, "interrupted"):
-                sets.append("reason = ?")
-                args.append(cause)
-            if state in _ENDS:
-                sets.append("finished_at = ?")
-                args.append(self._clock())
-            for column, value in (("door", door), ("run", run)):
-                if value is not None:
-                    sets.append(f"{column} = ?")
-                    args.append(value)
-            db.execute(f"UPDATE deliveries SET {', '.join(sets)} WHERE id = ?", (*args, job))
-            self._event(db, job, state, cause)
+            self._change(db, job, state, cause, door=door, run=run)
         return self.get(job)
+
+    def _change(
+        self,
+        db: sqlite3.Connection,
+        job: int,
+        state: str,
+        cause: str,
+        door: str | None = None,
+        run: str | None = None,
+    ) -> None:
+        """One change of state inside a write transaction: checked against the table, the
+        columns it implies set (attempts, reason, finished_at), and its event."""
+        row = db.execute("SELECT state FROM deliveries WHERE id = ?", (job,)).fetchone()
+        if row is None:
+            raise QueueError(f"no delivery {job} in {self.path}")
+        if state not in _ALLOWED.get(row[0], ()):
+            raise QueueError(
+                f"delivery {job} is {row[0]}: it cannot become {state}"
+                + (" (it has ended)" if row[0] in _ENDS else "")
+            )
+        sets = ["state = ?"]
+        args: list[Any] = [state]
+        if state == "running":
+            sets.append("attempts = attempts + 1")
+        if state in (*_ENDS, "interrupted"):
+            sets.append("reason = ?")
+            args.append(cause)
+        if state in _ENDS:
+            sets.append("finished_at = ?")
+            args.append(self._clock())
+        for column, value in (("door", door), ("run", run)):
+            if value is not None:
+                sets.append(f"{column} = ?")
+                args.append(value)
+        db.execute(f"UPDATE deliveries SET {', '.join(sets)} WHERE id = ?", (*args, job))
+        self._event(db, job, state, cause)
 
     def cancel(self, job: int) -> Delivery:
         """Cancel a queued delivery (one on a trip cannot be: the robot carries it).
@@ -369,11 +382,7 @@ class Queue:
                 )
             ]
             for job in jobs:
-                db.execute(
-                    "UPDATE deliveries SET state = 'running', attempts = attempts + 1 WHERE id = ?",
-                    (job,),
-                )
-                self._event(db, job, "running", "taken on a trip")
+                self._change(db, job, "running", "taken on a trip")
         return [self.get(job) for job in jobs]
 
     def recover(self) -> list[Delivery]:
@@ -392,23 +401,11 @@ class Queue:
                 )
             ]
             for job, attempts in jobs:
-                cause = "the daemon stopped during its trip"
-                db.execute(
-                    "UPDATE deliveries SET state = 'interrupted', reason = ? WHERE id = ?",
-                    (cause, job),
-                )
-                self._event(db, job, "interrupted", cause)
+                self._change(db, job, "interrupted", "the daemon stopped during its trip")
                 if attempts < MAX_ATTEMPTS:
-                    db.execute("UPDATE deliveries SET state = 'queued' WHERE id = ?", (job,))
-                    self._event(db, job, "queued", "queued again after an interruption")
+                    self._change(db, job, "queued", "queued again after an interruption")
                 else:
-                    cause = f"interrupted on {attempts} trips"
-                    db.execute(
-                        "UPDATE deliveries SET state = 'failed', reason = ?, finished_at = ? "
-                        "WHERE id = ?",
-                        (cause, self._clock(), job),
-                    )
-                    self._event(db, job, "failed", cause)
+                    self._change(db, job, "failed", f"interrupted on {attempts} trips")
             if jobs:
                 self._set_robot(db, "needs_homing", "yes", "the daemon stopped during a trip")
         return [self.get(job) for job, _ in jobs]
