@@ -12,8 +12,11 @@ The tree::
      ├── WorldError(NavigationError, ValueError)     a map file that cannot be used
      ├── InvalidTransition(NavigationError, ValueError)  an event the mission's table does not
      │                                                   allow in its state (a bug, not input)
-     └── QueueError(NavigationError, ValueError)     a delivery request or database the queue
-                                                     refuses
+     ├── QueueError(NavigationError, ValueError)     a delivery request or database the queue
+     │                                               refuses
+     ├── CameraError(NavigationError, OSError)       a camera source that cannot be opened, or
+     │                                               that stopped delivering frames
+     └── DaemonError(NavigationError, RuntimeError)  the daemon cannot start or go on
 """
 
 
@@ -56,3 +59,14 @@ class InvalidTransition(NavigationError, ValueError):
 class QueueError(NavigationError, ValueError):
     """The delivery queue refused a request: an unknown recipient, an unknown job, a state
     change its table does not allow, or a database it cannot use (named, with what to do)."""
+
+
+class CameraError(NavigationError, OSError):
+    """A camera source (a V4L2 device, a video file, a folder of images, a URL) that cannot be
+    opened, delivers frames of another size than its camera model, or stopped delivering them
+    (named, with what to do)."""
+
+
+class DaemonError(NavigationError, RuntimeError):
+    """The onboard daemon cannot start or go on: its base, camera, database or service manager
+    (named, with what to do)."""
