@@ -241,6 +241,13 @@ class SimulatedBoard:
             self._catch_up(self._clock.now())
             return self._kin.true_pose()
 
+    def place(self, pose: Pose2D) -> None:
+        """Put the robot at ``pose``, as someone carrying it there would (its odometry does
+        not see the move)."""
+        with self._lock:
+            self._catch_up(self._clock.now())
+            self._kin.set_true_pose(pose)
+
     def odometry(self) -> Pose2D:
         """The board's own odometry, in SI, before the wire rounds it."""
         with self._lock:

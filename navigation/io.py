@@ -150,6 +150,22 @@ class RunFolder:
             raise DatasetWriteError(f"{path}: cannot write ({err}); {_REMEDY}") from err
         return path
 
+    def data(self, name: str, data: bytes) -> Path:
+        """Write ``data`` as it is to the file ``name`` (a recording, a WAV file).
+
+        Returns:
+            The file's path.
+
+        Raises:
+            DatasetWriteError: naming the file, when it cannot be written.
+        """
+        path = self._target(name)
+        try:
+            path.write_bytes(data)
+        except OSError as err:
+            raise DatasetWriteError(f"{path}: cannot write ({err}); {_REMEDY}") from err
+        return path
+
     def json(self, name: str, data: Any, *, indent: int = 2, allow_nan: bool = False) -> Path:
         """Write ``data`` as one JSON document and a newline, UTF-8, non-ASCII characters as
         they are (names with accents stay readable).

@@ -393,22 +393,34 @@ class Queue:
         Returns:
             The deliveries that were running, as they are now.
         """
+        running = [d.id for d in self.deliveries("running")]
+        return self.interrupt(running, "the daemon stopped during its trip")
+
+    def interrupt(self, jobs: Sequence[int], cause: str) -> list[Delivery]:
+        """Deliveries of a trip that ended away from home (stopped, failed on the way, or the
+        daemon gone): each that is still ``running`` becomes ``interrupted``, then queued again
+        or failed as in :meth:`recover`; and the robot needs homing, in one transaction.
+
+        Returns:
+            Those deliveries, as they are now.
+        """
+        done = []
         with self._write() as db:
-            jobs = [
-                (row[0], row[1])
-                for row in db.execute(
-                    "SELECT id, attempts FROM deliveries WHERE state = 'running' ORDER BY id"
-                )
-            ]
-            for job, attempts in jobs:
-                self._change(db, job, "interrupted", "the daemon stopped during its trip")
-                if attempts < MAX_ATTEMPTS:
+            for job in jobs:
+                row = db.execute(
+                    "SELECT attempts FROM deliveries WHERE id = ? AND state = 'running'", (job,)
+                ).fetchone()
+                if row is None:
+                    continue
+                self._change(db, job, "interrupted", cause)
+                if row[0] < MAX_ATTEMPTS:
                     self._change(db, job, "queued", "queued again after an interruption")
                 else:
-                    self._change(db, job, "failed", f"interrupted on {attempts} trips")
-            if jobs:
-                self._set_robot(db, "needs_homing", "yes", "the daemon stopped during a trip")
-        return [self.get(job) for job, _ in jobs]
+                    self._change(db, job, "failed", f"interrupted on {row[0]} trips")
+                done.append(job)
+            if done:
+                self._set_robot(db, "needs_homing", "yes", cause)
+        return [self.get(job) for job in done]
 
     # --- the robot ----------------------------------------------------------------------------
 
@@ -431,6 +443,17 @@ class Queue:
         """The robot stands at home again: the next trip may start."""
         with self._write() as db:
             self._set_robot(db, "needs_homing", "no", cause)
+
+    def set_status(self, text: str) -> None:
+        """What the daemon is doing or waiting for ("idle", "on a trip: ...", "waiting: ..."),
+        for ``mailbot queue list`` and the web page."""
+        with self._write() as db:
+            self._set_robot(db, "status", text, "the daemon")
+
+    def status(self) -> tuple[str, float] | None:
+        """The daemon's last status and its Unix time, or None when no daemon ever ran."""
+        row = self._db.execute("SELECT value, at FROM robot WHERE key = 'status'").fetchone()
+        return None if row is None else (row[0], row[1])
 
 
 def _check_version(db: sqlite3.Connection, path: Path) -> None:

@@ -5,10 +5,13 @@ One function, :func:`step`, applies an event to a state and returns the next sta
 the docs (``mailbot mission diagram``) is generated from the same table, so it cannot drift.
 
 The thesis's Fig. 3.11 loop ("repeated until the robot finds the correct address") is the
-cruise -> turn -> read -> cruise cycle. Cancel and emergency stop work from every state but the
-ends; every active state has a timeout (:data:`TIMEOUTS_S`), after which the event ``TIMEOUT``
-comes. Waiting for an obstacle to clear or for the link to come back remembers where the
-mission was, and ``RESUME`` goes back there.
+cruise -> turn -> read -> cruise cycle. A single delivery ends at the recipient's door (DONE
+after TAKEN); a trip (:class:`navigation.mission.trip.Trip`) hands over at each of its
+recipients' doors (HANDED_OVER) and goes on, then home (ALL_SERVED, BACK_HOME). Cancel and
+emergency stop work from every state but the ends; every active state has a timeout
+(:data:`TIMEOUTS_S`), after which the event ``TIMEOUT`` comes. Waiting for an obstacle to
+clear or for the link to come back remembers where the mission was, and ``RESUME`` goes back
+there.
 """
 
 from dataclasses import dataclass
@@ -59,6 +62,9 @@ class Event(Enum):
     IN_POSITION = "in position again"
     BACK_ON_LINE = "back on the centre line"
     TAKEN = "mail taken"
+    HANDED_OVER = "handed over (taken, or nobody confirmed)"
+    ALL_SERVED = "every recipient of the trip served"
+    BACK_HOME = "home after delivering"
     AT_HOME = "at home"
     OBSTACLE = "obstacle"
     CLEARED = "obstacle cleared"
@@ -119,6 +125,9 @@ _ROWS: list[Transition] = [
     Transition(S.TURNING_BACK, E.TIMEOUT, S.FAILED, "could not get back on the centre line"),
     Transition(S.DELIVERING, E.TAKEN, S.DONE, "the recipient took the mail"),
     Transition(S.DELIVERING, E.TIMEOUT, S.DONE, "delivered at the right door; nobody confirmed"),
+    Transition(S.DELIVERING, E.HANDED_OVER, S.TURNING_BACK, "on with the rest of the trip"),
+    Transition(S.CRUISING, E.ALL_SERVED, S.RETURNING, "the trip's mail handed over"),
+    Transition(S.RETURNING, E.BACK_HOME, S.DONE, "the trip is over"),
     Transition(S.RETURNING, E.AT_HOME, S.FAILED, "back home without delivering"),
     Transition(S.RETURNING, E.TIMEOUT, S.FAILED, "could not get home"),
     Transition(S.WAITING_OBSTACLE, E.CLEARED, RESUME, "the way is clear"),

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbase_driver import MBase, Odometry
+from mbase_driver import IrState, MBase, Odometry
 from mbase_driver.clock import Clock
 from navigation.errors import InvalidTransition
 from navigation.geometry import Pose
@@ -68,6 +68,9 @@ class MissionObserver:
     def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None: ...
 
     def on_centred(self, t_s: float, estimate: Pose) -> None: ...
+
+    def on_arrival(self, t_s: float, person: str, door: Door) -> None:
+        """At ``person``'s door, the plate read: the mail is offered (announce it here)."""
 
 
 @dataclass(frozen=True)
@@ -128,6 +131,8 @@ class Mission:
         start_pose: where the robot starts in the map; its y and yaw are only roughly known
             (vision corrects them); the world's home pose by default.
         camera_model: the camera's intrinsics and distortion.
+        button_input: the base's digital input wired to the recipient's confirmation button
+            (not an obstacle sensor, so a press does not stop the robot), or None.
 
     Raises:
         InvalidTransition: the handler table does not match the fsm's active states (a bug).
@@ -146,6 +151,7 @@ class Mission:
         observer: MissionObserver | None = None,
         start_pose: Pose | None = None,
         camera_model: CameraModel = THESIS_CAMERA,
+        button_input: int | None = None,
     ) -> None:
         self.world = world
         self.recipient = recipient
@@ -157,10 +163,14 @@ class Mission:
         self.mail_taken = mail_taken
         self.observer = observer or MissionObserver()
         self.camera_model = camera_model
+        self.button_input = button_input
         self.state = State.IDLE
         self._start = world.home if start_pose is None else Pose(*start_pose)
-        # the start's y and yaw are unknown to the robot: it assumes the centre line
-        self.fuser = PoseFuser(Pose(self._start.x_m, 0.0, 0.0), params.fusion)
+        # the start's y and yaw are unknown to the robot: it assumes the centre line; the
+        # odometry goes on from where it is (a second trip's is not at zero)
+        odom = base.odometry()
+        start_odom = (0.0, 0.0, 0.0) if odom is None else (odom.x_m, odom.y_m, odom.yaw_rad)
+        self.fuser = PoseFuser(Pose(self._start.x_m, 0.0, 0.0), params.fusion, start_odom)
         self._handlers = self._state_handlers()
         check_handlers(self._handlers)
         self._cancel = threading.Event()
@@ -173,6 +183,7 @@ class Mission:
         self._door: Door | None = None  # the door being turned to, read or left
         self._attempts: dict[str, int] = {}  # re-approaches per door
         self._delivered_at: str | None = None
+        self._serving: str | None = None  # whose mail is being offered at the door
         # every state's, reset on entry: when it was entered, the legs of its move, when its
         # next camera frame is due, since when no obstacle is seen
         self._entered = 0.0
@@ -218,7 +229,7 @@ class Mission:
     def run(self) -> MissionOutcome:
         """Carry the mission out; returns when it is done, failed or cancelled."""
         self._t0 = self.clock.now()
-        self._go(Event.START, f"recipient {self.recipient}")
+        self._go(Event.START, self._for_whom())
         next_tick = self.clock.now()
         try:
             while self.state not in ENDS:
@@ -238,6 +249,29 @@ class Mission:
             tuple(self._readings),
             self.clock.now() - self._t0,
         )
+
+    def _for_whom(self) -> str:
+        """Whom the mail is for, for the log."""
+        return f"recipient {self.recipient}"
+
+    def _wanted(self, person: str) -> bool:
+        """Whether the mail is for ``person`` (a plate that names them is delivered at)."""
+        return person == self.recipient
+
+    def _nothing_left(self) -> tuple[Event, str] | None:
+        """What ends the cruise: no door left to read (the event and its detail), or None."""
+        return None if self._pending else (Event.NO_MORE_DOORS, "every door read")
+
+    def _home_event(self) -> tuple[Event, str]:
+        """The event of arriving home, and its detail."""
+        return Event.AT_HOME, f"{self._for_whom()} on no door"
+
+    def _obstacle(self, ir: IrState | None) -> bool:
+        """An IR sensor sees something (the confirmation button's input is not a sensor)."""
+        if ir is None:
+            return False
+        digital = (d for i, d in enumerate(ir.digital_obstacle) if i != self.button_input)
+        return any(ir.analog_obstacle) or any(digital)
 
     def _now(self) -> float:
         return self.clock.now() - self._t0
@@ -286,7 +320,7 @@ class Mission:
         if self.state != State.WAITING_LINK and not self.base.link_up:
             return self._go(Event.LINK_LOST, "the driver stopped the base")
         ir = self.base.ir()
-        obstacle = ir is not None and ir.obstacle
+        obstacle = self._obstacle(ir)
         if obstacle and (self.state, Event.OBSTACLE) in TABLE:
             seen = ir.analog_obstacle + ir.digital_obstacle
             return self._go(
@@ -358,8 +392,9 @@ class Mission:
         return STOP
 
     def _do_cruising(self, pose, odom, obstacle) -> VelocityCommand | None:
-        if not self._pending:
-            self._go(Event.NO_MORE_DOORS, "every door read")
+        ending = self._nothing_left()
+        if ending is not None:
+            self._go(*ending)
             return None
         self._look(odom, self.params.cruising_frame_s)
         pose = self.fuser.pose
@@ -421,8 +456,9 @@ class Mission:
         if person is None:
             kinds = ", ".join(f"{k} x{v}" for k, v in verdict.kinds)
             self._go(Event.UNREADABLE, f"door {door.id}: {kinds}{where}")
-        elif person == self.recipient:
+        elif self._wanted(person):
             self._delivered_at = door.id
+            self._serving = person
             self._go(Event.RIGHT_NAME, f"door {door.id}: {person} ({votes}/{n}){where}")
         else:
             self._go(Event.OTHER_NAME, f"door {door.id}: {person} ({votes}/{n}){where}")
@@ -467,7 +503,8 @@ class Mission:
         return command
 
     def _enter_delivering(self) -> None:
-        log.info("mail for %s: please take it (door %s)", self.recipient, self._door.id)
+        log.info("mail for %s: please take it (door %s)", self._serving, self._door.id)
+        self.observer.on_arrival(self._now(), self._serving, self._door)
 
     def _do_delivering(self, pose, odom, obstacle) -> VelocityCommand | None:
         if self.mail_taken():
@@ -486,7 +523,7 @@ class Mission:
             pose = self.fuser.pose
         command = self._follow(pose)
         if command is None:
-            self._go(Event.AT_HOME, f"recipient {self.recipient} on no door")
+            self._go(*self._home_event())
         return command
 
     def _do_waiting_obstacle(self, pose, odom, obstacle) -> VelocityCommand | None:

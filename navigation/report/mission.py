@@ -195,7 +195,7 @@ def _draw_corridor(ax: plt.Axes, record: MissionRecord, world: World) -> list:
     handles: list = []
     for door in world.doors:
         (x0, y0), (x1, y1) = _door_segment(world, door)
-        stop = door.id == record.door_id
+        stop = door.id == record.door_id or door.id in {h.door_id for h in record.handovers}
         if stop:
             colour = "tab:green" if record.right_door else "tab:red"
             ax.plot([x0, x1], [y0, y1], color=colour, lw=9, solid_capstyle="butt", zorder=3)
@@ -236,13 +236,17 @@ def _draw_tracks(ax: plt.Axes, record: MissionRecord) -> tuple[list, list, list]
     ys: list = []
     t = np.array([p.t_s for p in record.track])
     for attr, label, colour, style in _TRACKS:
+        if getattr(record.track[0], attr) is None:  # no truth on a real robot
+            continue
         poses = np.array([getattr(p, attr) for p in record.track])
         ax.plot(poses[:, 0], poses[:, 1], color=colour, ls=style, lw=1.3, zorder=6)
         ax.plot(poses[-1, 0], poses[-1, 1], "o", color=colour, ms=4, zorder=6)
         handles.append(Line2D([], [], color=colour, ls=style, label=label))
         xs += [poses[:, 0].min(), poses[:, 0].max()]
         ys += [poses[:, 1].min(), poses[:, 1].max()]
-    true = np.array([p.true for p in record.track])
+    # the state changes along the true track, or the estimate's without one
+    along = "est" if record.track[0].true is None else "true"
+    true = np.array([getattr(p, along) for p in record.track])
     _arrow(ax, true[-1], "black", 0.2)
     changes = _changes(record)
     for number, (when, state) in enumerate(changes, 1):
@@ -413,27 +417,39 @@ def annotate_keyframe(frame: KeyFrame) -> np.ndarray:
 # --- public ---------------------------------------------------------------------------------
 
 
-def write_run(record: MissionRecord, world: World, out: Path) -> dict[str, Path]:
-    """Write one delivery to the folder ``out``, whole or not at all
-    (:class:`~navigation.io.NewRunFolder`: an earlier ``simulate`` run there is replaced).
+def write_run(
+    record: MissionRecord,
+    world: World,
+    out: Path,
+    *,
+    command: str = COMMAND,
+    extra: dict | None = None,
+    files: dict[str, bytes] | None = None,
+) -> dict[str, Path]:
+    """Write one delivery (or trip) to the folder ``out``, whole or not at all
+    (:class:`~navigation.io.NewRunFolder`: an earlier run of ``command`` there is replaced).
 
     Args:
         record: the delivery.
         world: the map it ran in (walls, doors, plates, home).
         out: the run folder.
+        command: the command writing it (a folder of another command's is refused).
+        extra: more keys for summary.json (the daemon's trip: its jobs, its timing).
+        files: more files, by relative name (an announcement's WAV), written as they are.
 
     Returns:
         The paths written, where they are once the folder is in place: "summary",
-        "trajectory", "timeline", and one per key frame under its relative file name
-        ("keyframes/00_centring.png").
+        "trajectory", "timeline", one per key frame under its relative file name
+        ("keyframes/00_centring.png"), and one per extra file under its name.
 
     Raises:
         DatasetWriteError: ``out`` cannot take the run (a file, a folder mailbot did not write,
             a run of another command), or a folder or file cannot be written.
     """
-    new = NewRunFolder(out, COMMAND)
+    new = NewRunFolder(out, command)
     with new as folder:
-        paths = {"summary": folder.json("summary.json", record.to_json())}
+        summary = {**record.to_json(), **(extra or {})}
+        paths = {"summary": folder.json("summary.json", summary)}
         paths["trajectory"] = folder.figure(
             "trajectory.png", _plot_trajectory(record, world), bbox_inches="tight"
         )
@@ -443,4 +459,6 @@ def write_run(record: MissionRecord, world: World, out: Path) -> dict[str, Path]
         for i, frame in enumerate(record.keyframes):
             name = frame.file_name(i)
             paths[name] = folder.image(name, annotate_keyframe(frame))
+        for name, data in (files or {}).items():
+            paths[name] = folder.data(name, data)
     return {key: new.final(path) for key, path in paths.items()}

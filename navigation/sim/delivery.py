@@ -9,9 +9,10 @@ import inspect
 import itertools
 import logging
 import math
+import threading
 import time
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -32,6 +33,7 @@ from navigation.mission.fsm import State
 from navigation.mission.params import MissionParams
 from navigation.mission.records import TransitionRecord
 from navigation.mission.runner import Mission, MissionObserver, MissionOutcome
+from navigation.mission.trip import ConfirmButton, Handover, Trip, TripObserver
 from navigation.perception.plates import PlateReader, Reading, directory_from_world
 from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint
 from navigation.sim.render import Renderer
@@ -39,12 +41,12 @@ from navigation.sim.scenario import Scenario
 from navigation.world import Door
 from vision.positioning.corridor import CorridorView
 
-__all__ = ["FaultScript", "Recorder", "run_delivery"]
+__all__ = ["FaultScript", "Observers", "Recorder", "SimCamera", "SimPeople", "run_delivery"]
 
 log = logging.getLogger(__name__)
 
 
-class _Camera:
+class SimCamera:
     """Renders what the camera sees from the board's true pose, with the scenario's light and
     the highlight where it is seen."""
 
@@ -169,16 +171,17 @@ def _weakly(func: Callable[[], None]) -> Callable[[], Callable[[], None] | None]
 
 class Recorder(MissionObserver):
     """Keeps the track (true, odometry, estimate), the key frames, the true centring error and
-    the progress lines of a simulated delivery.
+    the progress lines of a delivery or a trip, and makes its record.
 
     Args:
-        board: the simulated board, for the true pose.
+        board: the simulated board, for the true pose; None on a real robot (no truth: the
+            track's true poses and the centring error stay None).
         start: the start pose in the map (the odometry's origin).
         progress: called with a line of text at every transition and read, or None.
     """
 
     def __init__(
-        self, board: SimulatedBoard, start: Pose, progress: Callable[[str], None] | None
+        self, board: SimulatedBoard | None, start: Pose, progress: Callable[[str], None] | None
     ) -> None:
         self.board = board
         self.start = start
@@ -193,23 +196,32 @@ class Recorder(MissionObserver):
         if self.progress is not None:
             self.progress(text)
 
-    def on_transition(self, record: TransitionRecord) -> None:
+    def _true(self) -> Pose | None:
+        if self.board is None:
+            return None
         p = self.board.true_pose()
+        return Pose(p.x_m, p.y_m, p.yaw_rad)
+
+    def on_transition(self, record: TransitionRecord) -> None:
+        p = self._true()
         detail = f" ({record.detail})" if record.detail else ""
-        where = f"true x {p.x_m:.2f} y {p.y_m:+.2f} yaw {math.degrees(p.yaw_rad):+.1f}"
+        where = (
+            ""
+            if p is None
+            else f"  [true x {p.x_m:.2f} y {p.y_m:+.2f} yaw {math.degrees(p.yaw_rad):+.1f}]"
+        )
         self._say(
             f"{record.t_s:7.1f} s  {record.source.name} -> {record.target.name}: {record.why}"
-            f"{detail}  [{where}]"
+            f"{detail}{where}"
         )
 
     def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None:
-        p = self.board.true_pose()
         o = compose(self.start, odom)
         self.track.append(
             TrackPoint(
                 t_s,
                 state,
-                (p.x_m, p.y_m, p.yaw_rad),
+                self._true(),
                 (o.x_m, o.y_m, o.yaw_rad),
                 (estimate.x_m, estimate.y_m, estimate.yaw_rad),
             )
@@ -222,8 +234,9 @@ class Recorder(MissionObserver):
             self._keep(t_s, "centring", "first view: " + _describe(view), image, view)
 
     def on_centred(self, t_s: float, estimate: Pose) -> None:
-        p = self.board.true_pose()
-        self.centring_error = (abs(p.yaw_rad), abs(p.y_m))
+        p = self._true()
+        if p is not None:
+            self.centring_error = (abs(p.yaw_rad), abs(p.y_m))
         if self._last_view is not None:
             t, image, view = self._last_view
             self._keep(t, "centring", "centred: " + _describe(view), image, view)
@@ -243,13 +256,70 @@ class Recorder(MissionObserver):
         )
         self._say(f"{t_s:7.1f} s  read door {door.id}: {reading.kind} {reading.text!r} -> {person}")
 
+    def on_arrival(self, t_s: float, person: str, door: Door) -> None:
+        self._say(f"{t_s:7.1f} s  mail for {person} at door {door.id}")
+
+    def record(
+        self,
+        outcome: MissionOutcome,
+        *,
+        recipient: str,
+        expected_door: str | None,
+        time_s: float,
+        wall_time_s: float,
+        estimate: Pose,
+        seed: int | None = None,
+        start_pose: Pose | None = None,
+        handovers: tuple[Handover, ...] = (),
+    ) -> MissionRecord:
+        """The record of what was kept: the outcome, distance (true, else by odometry), the
+        final estimate's error against the truth (None without one) and the track."""
+        track = tuple(self.track)
+        which = "true" if track and track[0].true is not None else "odom"
+        distance = float(
+            sum(
+                math.hypot(
+                    getattr(b, which)[0] - getattr(a, which)[0],
+                    getattr(b, which)[1] - getattr(a, which)[1],
+                )
+                for a, b in itertools.pairwise(track)
+            )
+        )
+        end = self._true()
+        error = None
+        if end is not None:
+            error = (
+                estimate.x_m - end.x_m,
+                estimate.y_m - end.y_m,
+                math.remainder(estimate.yaw_rad - end.yaw_rad, math.tau),
+            )
+        return MissionRecord(
+            recipient=recipient,
+            expected_door=expected_door,
+            success=outcome.success,
+            reason=outcome.reason,
+            door_id=outcome.door_id,
+            time_s=time_s,
+            wall_time_s=wall_time_s,
+            distance_m=distance,
+            final_pose_error=error,
+            centring_error=self.centring_error,
+            transitions=outcome.transitions,
+            track=track,
+            readings=outcome.readings,
+            keyframes=tuple(self.keyframes),
+            seed=seed,
+            start_pose=start_pose,
+            handovers=handovers,
+        )
+
     def _keep(self, t_s, kind, caption, image, view: CorridorView) -> None:
         segs = tuple((e.segment.x0, e.segment.y0, e.segment.x1, e.segment.y1) for e in view.edges)
         segs += tuple((c.x0, c.y0, c.x1, c.y1) for c in view.corridor_lines)
         self.keyframes.append(KeyFrame(t_s, kind, caption, image, segments=segs))
 
 
-class _Observers(MissionObserver):
+class Observers(TripObserver):
     """Several observers as one, each hook called on each in order (the fault script first:
     an outage, cancel or stop due at a tick happens before the tick is recorded)."""
 
@@ -276,6 +346,15 @@ class _Observers(MissionObserver):
         for o in self.observers:
             o.on_centred(t_s, estimate)
 
+    def on_arrival(self, t_s: float, person: str, door: Door) -> None:
+        for o in self.observers:
+            o.on_arrival(t_s, person, door)
+
+    def on_handover(self, handover: Handover) -> threading.Event | None:
+        """Each observer's; the first event returned (to wait for) is returned."""
+        events = [o.on_handover(handover) for o in self.observers if isinstance(o, TripObserver)]
+        return next((e for e in events if e is not None), None)
+
 
 def _describe(view: CorridorView) -> str:
     h = view.heading_deg
@@ -296,6 +375,8 @@ def run_delivery(
     engine: str = "tesseract",
     progress: Callable[[str], None] | None = None,
     reader: PlateReader | None = None,
+    trip: Sequence[str] = (),
+    confirm_timeout_s: float = 60.0,
 ) -> MissionRecord:
     """One delivery in simulation: board on a pty, driver, camera, mission.
 
@@ -308,6 +389,10 @@ def run_delivery(
         engine: the OCR engine, "tesseract" or "template".
         progress: called with a line of text at every transition and read.
         reader: a plate reader to reuse (its directory must be the scenario world's).
+        trip: instead of the scenario's recipient, a trip with these (:class:`.Trip`): the
+            people confirm with the button on digital input 0 (:class:`.SimPeople`; none of
+            them when the scenario's recipient is not present), the robot comes home.
+        confirm_timeout_s: a trip's wait for each confirmation.
 
     Returns:
         The mission's record, with the true pose and time of every tick.
@@ -317,105 +402,148 @@ def run_delivery(
     wall0 = time.perf_counter()
     own_reader = reader is None
     reader = reader or PlateReader(directory_from_world(scenario.world), engine)
+    setup = _Setup(reader, params, base_config, sim_cfg, progress, tuple(trip), confirm_timeout_s)
     try:
-        run = _run(scenario, clock, reader, params, base_config, sim_cfg, progress)
+        return _run(scenario, clock, setup, wall0)
     finally:
         if own_reader:
             reader.close()
-    return _record(scenario, run, wall0)
 
 
 @dataclass(frozen=True)
-class _Run:
-    """What a delivery left: the mission's outcome, the recorder, the true and estimated
-    poses at the end, and the scenario's duration."""
+class _Setup:
+    """What a simulated run is made of besides its scenario and clock."""
 
-    outcome: MissionOutcome
-    recorder: Recorder
-    end: Pose2D
-    estimate: Pose
-    time_s: float
+    reader: PlateReader
+    params: MissionParams
+    base_config: BaseConfig
+    board_config: SimBoardConfig
+    progress: Callable[[str], None] | None
+    trip: tuple[str, ...]
+    confirm_timeout_s: float
 
 
-def _run(
-    scenario: Scenario,
-    clock: Clock,
-    reader: PlateReader,
-    params: MissionParams,
-    base_config: BaseConfig,
-    board_config: SimBoardConfig,
-    progress: Callable[[str], None] | None,
-) -> _Run:
+def _run(scenario: Scenario, clock: Clock, setup: _Setup, wall0: float) -> MissionRecord:
     """Start the board, the driver and the camera, run the mission to its end, stop them."""
     with contextlib.ExitStack() as stack:
         if isinstance(clock, VirtualClock):
             stack.enter_context(clock)
         stack.enter_context(clock.participant())
         since_start = _ScenarioClock(clock)
+        people = SimPeople(clock, absent=() if scenario.present else None)
         board = SimulatedBoard(
-            board_config,
-            _ir_source(scenario, since_start),
+            setup.board_config,
+            people.pressing(_ir_source(scenario, since_start)),
             Pose2D(*scenario.start_pose),
             clock=clock,
         )
         stack.enter_context(board)
-        base = stack.enter_context(MBase.open(board.port, base_config, clock=clock))
+        base = stack.enter_context(MBase.open(board.port, setup.base_config, clock=clock))
         since_start.start()
-        recorder = Recorder(board, scenario.start_pose, progress)
+        recorder = Recorder(board, scenario.start_pose, setup.progress)
         faults = FaultScript(board, scenario.link_outage, scenario.cancel_at_s, scenario.estop_at_s)
-        taken = _Taker(scenario, clock)
-        camera = _Camera(scenario, board)
-        mission = Mission(
-            scenario.world,
-            scenario.recipient,
-            base,
-            camera,
-            reader,
-            clock,
-            params,
-            taken,
-            _Observers(faults, recorder),
-            start_pose=scenario.start_pose,
-        )
+        camera = SimCamera(scenario, board)
+        common = (scenario.world,)
+        if setup.trip:
+            mission: Mission = Trip(
+                *common,
+                setup.trip,
+                base,
+                camera,
+                setup.reader,
+                clock,
+                setup.params,
+                ConfirmButton(base, people.input_index),
+                Observers(faults, recorder, people),
+                scenario.start_pose,
+                button_input=people.input_index,
+                confirm_timeout_s=setup.confirm_timeout_s,
+            )
+        else:
+            mission = Mission(
+                *common,
+                scenario.recipient,
+                base,
+                camera,
+                setup.reader,
+                clock,
+                setup.params,
+                _Taker(scenario, clock),
+                Observers(faults, recorder),
+                start_pose=scenario.start_pose,
+            )
         faults.connect(mission.cancel, mission.emergency_stop)
         outcome = mission.run()
-        end = board.true_pose()
-        return _Run(outcome, recorder, end, mission.fuser.pose, since_start.now_s())
-
-
-def _record(scenario: Scenario, run: _Run, wall0: float) -> MissionRecord:
-    """The record of a delivery: its outcome, distance, final pose error and track."""
-    track = tuple(run.recorder.track)
-    distance = float(
-        sum(
-            math.hypot(b.true[0] - a.true[0], b.true[1] - a.true[1])
-            for a, b in itertools.pairwise(track)
+        return recorder.record(
+            outcome,
+            recipient=", ".join(setup.trip) or scenario.recipient,
+            expected_door=None if setup.trip else scenario.expected_door,
+            time_s=since_start.now_s(),
+            wall_time_s=time.perf_counter() - wall0,
+            estimate=mission.fuser.pose,
+            seed=scenario.seed,
+            start_pose=scenario.start_pose,
+            handovers=mission.handovers if isinstance(mission, Trip) else (),
         )
-    )
-    end, est, outcome = run.end, run.estimate, run.outcome
-    error = (
-        est.x_m - end.x_m,
-        est.y_m - end.y_m,
-        math.remainder(est.yaw_rad - end.yaw_rad, math.tau),
-    )
-    return MissionRecord(
-        recipient=scenario.recipient,
-        expected_door=scenario.expected_door,
-        success=outcome.success,
-        reason=outcome.reason,
-        door_id=outcome.door_id,
-        time_s=run.time_s,
-        wall_time_s=time.perf_counter() - wall0,
-        distance_m=distance,
-        final_pose_error=error,
-        centring_error=run.recorder.centring_error,
-        transitions=outcome.transitions,
-        track=track,
-        readings=outcome.readings,
-        keyframes=tuple(run.recorder.keyframes),
-        seed=scenario.seed,
-        start_pose=scenario.start_pose,
-    )
+
+
+class SimPeople(TripObserver):
+    """The people of the simulated floor, with the confirmation button: whoever the robot
+    offers mail to (:meth:`on_arrival`, or :meth:`hear` of an announcement) presses it
+    ``press_after_s`` later and holds it ``hold_s``; the absent never do.
+
+    Args:
+        clock: the simulation's clock.
+        absent: the people who do not answer (None: nobody answers).
+        input_index: the base's digital input the button is wired to.
+        press_after_s, hold_s: when they press, and for how long.
+    """
+
+    def __init__(
+        self,
+        clock: Clock,
+        absent: Sequence[str] | None = (),
+        input_index: int = 0,
+        press_after_s: float = 1.0,
+        hold_s: float = 0.5,
+    ) -> None:
+        self.clock = clock
+        self.absent = None if absent is None else frozenset(absent)
+        self.input_index = input_index
+        self.press_after_s = press_after_s
+        self.hold_s = hold_s
+        self._lock = threading.Lock()
+        self._presses: list[float] = []  # when each press starts, clock time
+
+    def hear(self, person: str) -> None:
+        """``person`` is told their mail is here: they press the button, unless absent."""
+        if self.absent is None or person in self.absent:
+            return
+        with self._lock:
+            self._presses.append(self.clock.now() + self.press_after_s)
+
+    def on_arrival(self, t_s: float, person: str, door: Door) -> None:
+        self.hear(person)
+
+    def pressed(self) -> bool:
+        """Whether someone holds the button down now."""
+        now = self.clock.now()
+        with self._lock:
+            self._presses = [t for t in self._presses if now < t + self.hold_s]
+            return any(t <= now for t in self._presses)
+
+    def pressing(self, ir: Callable[[Pose2D], IrReading]) -> Callable[[Pose2D], IrReading]:
+        """The board's IR source ``ir`` with the button on its digital input."""
+
+        def read(pose: Pose2D) -> IrReading:
+            reading = ir(pose)
+            if not self.pressed():
+                return reading
+            digital = list(reading.digital)
+            digital[self.input_index] = 1
+            return IrReading(reading.analog_raw, (digital[0], digital[1]))
+
+        return read
 
 
 class _Taker:

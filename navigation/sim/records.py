@@ -21,6 +21,7 @@ from navigation.mission.records import (
     pose_json,
     rounded,
 )
+from navigation.mission.trip import Handover
 from texture.stats import wilson_interval
 
 __all__ = ["KeyFrame", "MissionRecord", "TrackPoint", "TrialsSummary", "summarise"]
@@ -33,7 +34,7 @@ class TrackPoint:
     Attributes:
         t_s: simulated time, s.
         state: the mission state.
-        true: the simulator's pose (x_m, y_m, yaw_rad), map frame.
+        true: the simulator's pose (x_m, y_m, yaw_rad), map frame; None on a real robot.
         odom: the base's odometry, already put into the map frame by the runner.
         est: the mission's estimate (odometry corrected by what the camera sees).
     """
@@ -45,7 +46,8 @@ class TrackPoint:
     est: Pose
 
     def __post_init__(self) -> None:
-        for name in ("true", "odom", "est"):
+        object.__setattr__(self, "true", checked_pose(self.true, "true", optional=True))
+        for name in ("odom", "est"):
             object.__setattr__(self, name, checked_pose(getattr(self, name), name))
 
     def to_json(self) -> dict:
@@ -144,6 +146,8 @@ class MissionRecord:
         transitions, track, readings, keyframes: in time order.
         seed: the simulation's seed.
         start_pose: the true pose at the start (x_m, y_m, yaw_rad), if not the home pose.
+        handovers: a trip's handovers (:class:`~navigation.mission.trip.Handover`), in order;
+            empty for a single delivery.
     """
 
     recipient: str
@@ -162,13 +166,14 @@ class MissionRecord:
     keyframes: tuple[KeyFrame, ...]
     seed: int | None = None
     start_pose: Pose | None = None
+    handovers: tuple[Handover, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("time_s", "wall_time_s", "distance_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise UsageError(f"{name} = {value}: must be a finite number >= 0")
-        for name in ("transitions", "track", "readings", "keyframes"):
+        for name in ("transitions", "track", "readings", "keyframes", "handovers"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         object.__setattr__(
             self, "final_pose_error", checked_pose(self.final_pose_error, "final_pose_error", True)
@@ -227,6 +232,8 @@ class MissionRecord:
             "transitions": [t.to_json() for t in self.transitions],
             "readings": [r.to_json() for r in self.readings],
         }
+        if self.handovers:
+            out["handovers"] = [h.to_json() for h in self.handovers]
         if not compact:
             out["track"] = [p.to_json() for p in self.track]
             out["keyframes"] = [k.to_json(i) for i, k in enumerate(self.keyframes)]
