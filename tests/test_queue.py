@@ -261,7 +261,7 @@ def test_after_a_crash_during_a_trip_the_robot_needs_homing_until_confirmed(queu
     assert queue.recover() == [] and queue.needs_homing() == ""  # nothing was on a trip
     queue.take(1)
     queue.recover()
-    assert queue.needs_homing() == "the daemon stopped during a trip"
+    assert queue.needs_homing() == "the daemon stopped during its trip"
     queue.homed()
     assert queue.needs_homing() == ""
 
