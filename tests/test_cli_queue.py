@@ -115,6 +115,6 @@ def test_robot_homed_clears_what_a_crash_left(capsys, tmp_path):
         q.take(1)
         q.recover()  # the daemon found a trip cut short
     code, out, _ = run(capsys, "robot", "homed", "--db", str(db))
-    assert code == 0 and out.startswith("the robot is at home (the daemon stopped during a trip)")
+    assert code == 0 and out.startswith("the robot is at home (the daemon stopped during its trip)")
     code, out, _ = run(capsys, "robot", "homed", "--db", str(db), "--json")
     assert json.loads(out) == {"needed_homing": ""}

@@ -58,11 +58,12 @@ def _add(args: argparse.Namespace) -> int:
 
 def _list(args: argparse.Namespace) -> int:
     with _open(args) as queue:
-        jobs = queue.deliveries(args.state)
+        jobs, status = queue.deliveries(args.state), queue.status()
+    robot = [] if status is None else [f"robot: {status[0]} (since {_when(status[1])})"]
     emit(
         [j.as_dict() for j in jobs],
         json=args.json,
-        line=lambda: "\n".join(_line(j) for j in jobs) or "no deliveries",
+        line=lambda: "\n".join(robot + ([_line(j) for j in jobs] or ["no deliveries"])),
     )
     return 0
 

@@ -1,0 +1,133 @@
+"""``mailbot serve``: the onboard daemon, delivering what ``mailbot queue add`` queues.
+
+On the robot (systemd runs it, ``deploy/mailbot.service``)::
+
+    mailbot serve --port /dev/mbase --camera /dev/video0
+
+and the same daemon against the simulated board and the rendered camera, in real time::
+
+    mailbot serve --sim
+
+It runs until SIGTERM or Ctrl-C: the base gets STOP, the deliveries on the tray are put back in
+the queue, and the exit code is 0 for SIGTERM (systemd's stop), 130 for Ctrl-C. What it does is
+:mod:`navigation.daemon.service`'s.
+"""
+
+import argparse
+import logging
+from pathlib import Path
+
+from navigation.cli._common import load_camera, up_to
+from navigation.cli.queue import default_db
+from navigation.cli.signals import Terminated
+from navigation.errors import UsageError
+
+__all__ = ["add_parsers"]
+
+FPS = up_to(240.0, "frames per second")
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from navigation.daemon.notify import Notifier
+    from navigation.daemon.service import ServeOptions, serve
+    from navigation.world import default_world, load_world
+    from vision.camera import THESIS_CAMERA
+
+    if args.sim and args.port:
+        raise UsageError("--sim and --port: the simulated base has no port; give one or the other")
+    if not args.sim and args.camera == "sim":
+        raise UsageError("--camera sim renders from the simulated base: add --sim")
+    if args.absent and not args.sim:
+        raise UsageError("--absent is for the simulated people: add --sim")
+    if not args.debug:  # a daemon's log says what it does
+        logging.getLogger("navigation").setLevel(logging.INFO)
+    world = load_world(args.map) if args.map else default_world()
+    absent = tuple(_person(world, name) for name in args.absent)
+    options = ServeOptions(
+        db=args.db or default_db(),
+        runs=args.runs,
+        world=world,
+        port=args.port,
+        camera=args.camera or ("sim" if args.sim else "/dev/video0"),
+        camera_model=load_camera(args.camera_model) if args.camera_model else THESIS_CAMERA,
+        sim=args.sim,
+        absent=absent,
+        engine=args.engine,
+        fps=args.fps,
+        progress=_say,
+    )
+    notifier = Notifier.from_environment()
+    try:
+        serve(options, args.config_data, notifier)
+    except Terminated:  # systemctl stop: the base is stopped, the tray's jobs put back
+        return 0
+    finally:
+        notifier.stopping()
+        notifier.close()
+    return 0
+
+
+def _say(line: str) -> None:
+    print(line, flush=True)
+
+
+def _person(world, name: str) -> str:
+    from navigation.cli.simulate import find_person
+
+    return find_person(world, name)
+
+
+def add_parsers(groups: argparse._SubParsersAction) -> None:
+    serve = groups.add_parser(
+        "serve",
+        help="the onboard daemon: deliver the queued mail, trip after trip",
+        description="Run the onboard daemon: take the queued deliveries (mailbot queue add) in "
+        "trips of up to [daemon] tray_slots, read the doors in corridor order, announce each "
+        "recipient's mail and wait for the confirmation button, come home; write each trip's "
+        "run folder under --runs. --sim runs it against the simulated base and camera, in real "
+        "time. Stops on SIGTERM (exit 0) or Ctrl-C with STOP on the wire; the deliveries on "
+        "the tray are queued again.",
+    )
+    serve.add_argument("--port", help="the base's serial port (default: [base] port)")
+    serve.add_argument(
+        "--camera",
+        metavar="SRC",
+        help="camera: /dev/videoN or an index, a video file, a folder of images, an "
+        "rtsp:// or http(s):// URL, or sim (default /dev/video0; sim with --sim)",
+    )
+    serve.add_argument(
+        "--camera-model",
+        type=Path,
+        metavar="FILE",
+        help="camera file: camera.json of `mailbot calibrate`, or OpenCV YAML "
+        "(default: the thesis's calibrated camera, 640 x 480)",
+    )
+    serve.add_argument(
+        "--fps", type=FPS, default=15.0, help="camera frames per second (default 15)"
+    )
+    serve.add_argument("--sim", action="store_true", help="the simulated base and camera")
+    serve.add_argument(
+        "--absent",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="with --sim: this person does not answer the robot (repeatable)",
+    )
+    serve.add_argument("--map", type=Path, help="map TOML (default: the thesis corridor)")
+    serve.add_argument(
+        "--db", type=Path, metavar="FILE", help=f"the queue's database (default {default_db()})"
+    )
+    serve.add_argument(
+        "--runs",
+        type=Path,
+        default=Path("out/trips"),
+        metavar="DIR",
+        help="folder for the trips' run folders (default out/trips)",
+    )
+    serve.add_argument(
+        "--engine",
+        choices=("tesseract", "template"),
+        default="tesseract",
+        help="OCR engine (default tesseract)",
+    )
+    serve.set_defaults(handler=_serve)

@@ -1,0 +1,229 @@
+"""``mailbot serve --sim`` as users run it: a real process with the simulated board on a pty, the
+rendered camera, real SQLite, ``mailbot queue`` processes, systemd's notification socket, and
+signals. Real time: the trips take what they take; every wait is for an event, with a bound.
+"""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mbase_driver.capture import TO_BOARD, replay
+from navigation.daemon.queue import Queue
+from navigation.world import default_world
+from waiting import wait_until
+
+TRIP_S = 240.0  # bound on a trip of the thesis corridor in real time (about 70 s)
+
+
+def mailbot(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "navigation.cli.entry", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+    )
+
+
+class Daemon:
+    """A ``mailbot serve --sim`` process, its notification socket, log and capture."""
+
+    def __init__(self, tmp: Path, name: str, *extra: str) -> None:
+        self.tmp = tmp
+        self.db = tmp / "mailbot.db"
+        self.runs = tmp / "trips"
+        self.capture = tmp / f"{name}.mbcap"
+        self.log = tmp / f"{name}.log"
+        config = tmp / f"{name}.toml"
+        config.write_text(f'[base]\ncapture = "{self.capture}"\n', encoding="utf-8")
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.sock.bind(str(tmp / f"{name}.notify"))
+        env = {**os.environ, "NOTIFY_SOCKET": str(tmp / f"{name}.notify")}
+        args = ["--config", str(config), "serve", "--sim", "--db", str(self.db)]
+        args += ["--runs", str(self.runs), *extra]
+        with self.log.open("wb") as out:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "navigation.cli.entry", *args],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                env=env,
+            )
+
+    def messages(self, timeout_s: float) -> list[str]:
+        """The next datagram to the notification socket, split into its lines."""
+        self.sock.settimeout(timeout_s)
+        return self.sock.recv(4096).decode().splitlines()
+
+    def ready(self, timeout_s: float = 60.0) -> list[str]:
+        """Wait for READY=1 (the process must not end first)."""
+        while True:
+            try:
+                lines = self.messages(timeout_s)
+            except TimeoutError:
+                pytest.fail(f"no READY=1 within {timeout_s} s; log:\n{self.text()}")
+            if "READY=1" in lines:
+                return lines
+
+    def text(self) -> str:
+        return self.log.read_text(encoding="utf-8", errors="replace")
+
+    def stop(self, sig: int = signal.SIGTERM, timeout_s: float = 20.0) -> int:
+        self.proc.send_signal(sig)
+        try:
+            return self.proc.wait(timeout_s)
+        finally:
+            self.sock.close()
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+        self.sock.close()
+
+
+@pytest.fixture
+def daemons(tmp_path):
+    started: list[Daemon] = []
+
+    def start(name: str, *extra: str) -> Daemon:
+        daemon = Daemon(tmp_path, name, *extra)
+        started.append(daemon)
+        return daemon
+
+    yield start
+    for daemon in started:
+        daemon.kill()
+
+
+def add(db: Path, name: str) -> int:
+    done = mailbot("queue", "add", name, "--db", str(db), "--json")
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)["id"]
+
+
+def jobs(db: Path) -> dict[int, object]:
+    with Queue.open(db) as queue:
+        return {job.id: job for job in queue.deliveries()}
+
+
+def states(db: Path, job: int) -> list[str]:
+    with Queue.open(db) as queue:
+        return [event.state for event in queue.events(job)]
+
+
+def commands_to_board(capture: Path) -> list[str]:
+    lines, _ = replay(capture)
+    return [line.text for line in lines if line.direction == TO_BOARD.decode()]
+
+
+def test_three_deliveries_are_one_trip_in_corridor_order_each_confirmed(daemons, tmp_path):
+    daemon = daemons("serve")
+    daemon.ready()
+    # queued out of corridor order: L4, L2, R2
+    ids = [add(daemon.db, name) for name in ("Iñigo Ibáñez", "Álvaro Muñoz", "María Núñez")]
+    wait_until(
+        lambda: all(j.state not in ("queued", "running") for j in jobs(daemon.db).values()),
+        TRIP_S,
+        what="the three deliveries ended",
+    )
+    got = jobs(daemon.db)
+    assert [got[i].state for i in ids] == ["delivered"] * 3, daemon.text()
+    assert [got[i].door for i in ids] == ["L4", "L2", "R2"]
+    assert len({got[i].run for i in ids}) == 1  # one trip
+    assert all(got[i].attempts == 1 for i in ids)
+    for i in ids:
+        assert states(daemon.db, i) == ["queued", "running", "delivered"]
+    # corridor order: the handovers came L2, R2, then L4
+    with Queue.open(daemon.db) as queue:
+        delivered_at = {i: queue.events(i)[-1].at for i in ids}
+    assert delivered_at[ids[1]] < delivered_at[ids[2]] < delivered_at[ids[0]]
+    run = Path(got[ids[0]].run)
+    wait_until(lambda: (run / "summary.json").exists(), 60, what="the trip's run folder")
+    summary = json.loads((run / "summary.json").read_text(encoding="utf-8"))
+    assert [h["door"] for h in summary["handovers"]] == ["L2", "R2", "L4"]
+    assert all(h["taken"] for h in summary["handovers"])
+    assert summary["trip"]["announcements"] == [
+        "Correo para Álvaro Muñoz",
+        "Correo para María Núñez",
+        "Correo para Iñigo Ibáñez",
+    ]
+    assert summary["transitions"][-1]["target"] == "DONE"  # back home
+    assert (run / "trajectory.png").exists() and (run / "timeline.png").exists()
+    assert daemon.stop() == 0
+
+
+def test_kill_9_in_the_middle_of_a_trip_then_restart_retries_it_once(daemons):
+    first = daemons("first")
+    first.ready()
+    job = add(first.db, "María Núñez")
+    wait_until(lambda: "CENTRING -> CRUISING" in first.text(), 60, what="the robot on its way")
+    first.proc.send_signal(signal.SIGKILL)
+    first.proc.wait(10)
+    assert jobs(first.db)[job].state == "running"  # as the crash left it
+    second = daemons("second")
+    second.ready()
+    wait_until(
+        lambda: jobs(second.db)[job].state not in ("queued", "running"), TRIP_S, what="the retry"
+    )
+    assert len(jobs(second.db)) == 1  # nothing lost, nothing doubled
+    got = jobs(second.db)[job]
+    assert (got.state, got.door, got.attempts) == ("delivered", "R2", 2), second.text()
+    assert states(second.db, job) == [
+        "queued",
+        "running",
+        "interrupted",
+        "queued",
+        "running",
+        "delivered",
+    ]
+    # the restarted session's first words to the board include STOP, before any motion
+    sent = commands_to_board(second.capture)
+    first_motion = next(i for i, t in enumerate(sent) if t.startswith("TransVel") and "0)" not in t)
+    assert any(t.startswith("Stop") for t in sent[:first_motion])
+    assert second.stop() == 0
+
+
+def test_sigterm_while_driving_stops_the_base_and_puts_the_job_back(daemons):
+    daemon = daemons("term")
+    daemon.ready()
+    job = add(daemon.db, "Álvaro Muñoz")
+    wait_until(lambda: "IDLE -> CENTRING" in daemon.text(), 60, what="the trip started")
+    assert daemon.stop(signal.SIGTERM) == 0, daemon.text()
+    sent = commands_to_board(daemon.capture)
+    last_motion = max(i for i, t in enumerate(sent) if t.startswith(("TransVel", "RotVel")))
+    assert any(t.startswith("Stop") for t in sent[last_motion:])
+    assert states(daemon.db, job) == ["queued", "running", "interrupted", "queued"]
+    assert "Traceback" not in daemon.text()
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--camera", "/dev/video9"], "/dev/video9"),
+        (["--db", "/proc/no-such-dir/mailbot.db"], "/proc/no-such-dir/mailbot.db"),
+    ],
+)
+def test_a_bad_camera_or_database_is_one_error_line(tmp_path, args, words):
+    done = mailbot("serve", "--sim", "--db", str(tmp_path / "q.db"), "--runs", str(tmp_path), *args)
+    assert done.returncode == 1
+    assert done.stderr.count("\n") == 1 and done.stderr.startswith("error: ")
+    assert words in done.stderr and "Traceback" not in done.stderr
+
+
+def test_deliveries_for_people_not_in_the_map_refuse_the_start(tmp_path):
+    db = tmp_path / "q.db"
+    with Queue.open(db, default_world().people) as queue:
+        queue.add("María Núñez")
+    other = tmp_path / "other.toml"
+    text = (Path(__file__).parent.parent / "navigation/data/corridor.toml").read_text("utf-8")
+    other.write_text(text.replace("María Núñez", "Marta Núñez"), encoding="utf-8")
+    done = mailbot("serve", "--sim", "--db", str(db), "--map", str(other), "--runs", str(tmp_path))
+    assert done.returncode == 1
+    assert done.stderr.startswith("error: deliveries #1 (María Núñez) are for people not in")
+    assert done.stderr.count("\n") == 1
