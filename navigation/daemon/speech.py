@@ -132,7 +132,7 @@ class Announcer:
         for request in dropped:
             logger.debug("announcement dropped at stop: %s", request.text)
         if proc is not None and proc.poll() is None:
-            proc.kill()  # cannot fail for a child not yet waited for
+            proc.kill()  # does nothing for a child the thread has reaped meanwhile
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout_s)
             if thread.is_alive():
