@@ -12,11 +12,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from waiting import wait_until
 
 from mbase_driver.capture import TO_BOARD, replay
 from navigation.daemon.queue import Queue
 from navigation.world import default_world
-from waiting import wait_until
 
 TRIP_S = 240.0  # bound on a trip of the thesis corridor in real time (about 70 s)
 
@@ -123,10 +123,11 @@ def commands_to_board(capture: Path) -> list[str]:
 
 
 def test_three_deliveries_are_one_trip_in_corridor_order_each_confirmed(daemons, tmp_path):
+    # queued before the daemon starts (the queue needs no daemon), out of corridor order
+    db = tmp_path / "mailbot.db"
+    ids = [add(db, name) for name in ("Iñigo Ibáñez", "Álvaro Muñoz", "María Núñez")]
     daemon = daemons("serve")
     daemon.ready()
-    # queued out of corridor order: L4, L2, R2
-    ids = [add(daemon.db, name) for name in ("Iñigo Ibáñez", "Álvaro Muñoz", "María Núñez")]
     wait_until(
         lambda: all(j.state not in ("queued", "running") for j in jobs(daemon.db).values()),
         TRIP_S,

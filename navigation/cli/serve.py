@@ -40,7 +40,7 @@ def _serve(args: argparse.Namespace) -> int:
     if args.absent and not args.sim:
         raise UsageError("--absent is for the simulated people: add --sim")
     if not args.debug:  # a daemon's log says what it does
-        logging.getLogger("navigation").setLevel(logging.INFO)
+        logging.getLogger("navigation.daemon").setLevel(logging.INFO)
     world = load_world(args.map) if args.map else default_world()
     absent = tuple(_person(world, name) for name in args.absent)
     options = ServeOptions(

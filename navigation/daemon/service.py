@@ -26,6 +26,7 @@ import contextlib
 import logging
 import math
 import queue as queues
+import sys
 import tempfile
 import threading
 import time
@@ -54,6 +55,7 @@ from navigation.sim.delivery import Observers, Recorder, SimCamera, SimPeople
 from navigation.sim.scenario import make_scenario
 from navigation.world import Door, World
 from vision.camera import CameraModel
+from vision.positioning.corridor import corridor_view
 
 __all__ = ["COMMAND", "ServeOptions", "serve"]
 
@@ -65,7 +67,7 @@ COMMAND = "serve"
 _POLL_S = 0.5  # how often the idle daemon looks at the queue
 _FIRST_FRAME_S = 10.0  # longest wait for the camera's first frame at start-up
 _JOIN_S = 1.0  # longest wait for a stopped trip's thread
-_STOP_CONFIRM_S = 0.6  # at shutdown: the STOP's confirmation, within the 2 s systemd allows
+_SWITCH_S = 0.0005  # the interpreter's switch interval in the daemon
 
 
 @dataclass(frozen=True)
@@ -194,6 +196,9 @@ def serve(options: ServeOptions, config: Config, notifier: Notifier) -> None:
             "--map a map with a directory"
         )
     _check_queued(options)
+    # a thread that wakes (the control loop, every tick) waits for the interpreter's lock at
+    # most this long, not the default 5 ms, behind the camera's and the vision's threads
+    sys.setswitchinterval(_SWITCH_S)
     with contextlib.ExitStack() as stack:
         parts = _open(options, config, stack)
         daemon = _Daemon(options, config, notifier, parts)
@@ -258,10 +263,14 @@ def _open(options: ServeOptions, config: Config, stack: contextlib.ExitStack) ->
             lambda: open_source(spec, (width, height), options.fps), (width, height), name=spec.text
         )
     stack.enter_context(grabber.start())
-    grabber.first(_FIRST_FRAME_S)
+    first = grabber.first(_FIRST_FRAME_S)
     reader = stack.enter_context(
         contextlib.closing(PlateReader(directory_from_world(options.world), options.engine))
     )
+    # the first run of the line finder and of the OCR engine costs ten times the next (caches,
+    # the engine's models): paid here, before READY, not in the first ticks of a trip
+    corridor_view(first.image, options.camera_model)
+    reader.read(first.image)
     announcer = stack.enter_context(Announcer(config.daemon.voice, speaker=not options.sim).start())
     return _Parts(queue, base, grabber, reader, announcer, sim)
 
@@ -347,8 +356,9 @@ class _Daemon:
         folder written at the end."""
         people = _in_door_order(self.options.world, jobs)
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-        folder = self.options.runs / f"trip-{stamp}-{jobs[0].id:05d}"
-        self._say(f"on a trip: {', '.join(people)} ({len(jobs)} deliveries)")
+        folder = self.options.runs.resolve() / f"trip-{stamp}-{jobs[0].id:05d}"
+        count = f"{len(jobs)} deliver{'y' if len(jobs) == 1 else 'ies'}"
+        self._say(f"on a trip: {', '.join(people)} ({count})")
         with tempfile.TemporaryDirectory(prefix="mailbot-trip-") as speech:
             run = _TripRun(self, jobs, people, folder, Path(speech))
             try:
