@@ -11,11 +11,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 from waiting import wait_until
 
+from mbase_driver import Pose2D, SimulatedBoard
 from mbase_driver.capture import TO_BOARD, replay
+from mbase_driver.codec import Stop
 from navigation.daemon.queue import Queue
+from navigation.sim.render import Renderer
 from navigation.world import default_world
 
 TRIP_S = 240.0  # bound on a trip of the thesis corridor in real time (about 70 s)
@@ -34,18 +39,20 @@ def mailbot(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
 class Daemon:
     """A ``mailbot serve --sim`` process, its notification socket, log and capture."""
 
-    def __init__(self, tmp: Path, name: str, *extra: str) -> None:
+    def __init__(
+        self, tmp: Path, name: str, *extra: str, sim: bool = True, config: str = ""
+    ) -> None:
         self.tmp = tmp
         self.db = tmp / "mailbot.db"
         self.runs = tmp / "trips"
         self.capture = tmp / f"{name}.mbcap"
         self.log = tmp / f"{name}.log"
-        config = tmp / f"{name}.toml"
-        config.write_text(f'[base]\ncapture = "{self.capture}"\n', encoding="utf-8")
+        config_text, config = config, tmp / f"{name}.toml"
+        config.write_text(f'[base]\ncapture = "{self.capture}"\n{config_text}', encoding="utf-8")
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.sock.bind(str(tmp / f"{name}.notify"))
         env = {**os.environ, "NOTIFY_SOCKET": str(tmp / f"{name}.notify")}
-        args = ["--config", str(config), "serve", "--sim", "--db", str(self.db)]
+        args = ["--config", str(config), "serve", *(["--sim"] if sim else []), "--db", str(self.db)]
         args += ["--runs", str(self.runs), *extra]
         with self.log.open("wb") as out:
             self.proc = subprocess.Popen(
@@ -91,8 +98,8 @@ class Daemon:
 def daemons(tmp_path):
     started: list[Daemon] = []
 
-    def start(name: str, *extra: str) -> Daemon:
-        daemon = Daemon(tmp_path, name, *extra)
+    def start(name: str, *extra: str, **options) -> Daemon:
+        daemon = Daemon(tmp_path, name, *extra, **options)
         started.append(daemon)
         return daemon
 
@@ -228,3 +235,62 @@ def test_deliveries_for_people_not_in_the_map_refuse_the_start(tmp_path):
     assert done.returncode == 1
     assert done.stderr.startswith("error: deliveries #1 (María Núñez) are for people not in")
     assert done.stderr.count("\n") == 1
+
+
+def robot_status(db: Path) -> str:
+    with Queue.open(db) as queue:
+        status = queue.status()
+    return "" if status is None else status[0]
+
+
+def test_a_low_battery_keeps_the_trip_waiting_and_says_why(daemons, tmp_path):
+    db = tmp_path / "mailbot.db"
+    job = add(db, "María Núñez")
+    daemon = daemons("low", config="[sim_board]\nbattery_full_v = 11.2\n")
+    daemon.ready()
+    wait_until(lambda: "battery" in robot_status(db), 30, what="the waiting status")
+    assert robot_status(db) == (
+        "waiting: battery 11.20 V, below [daemon] min_battery_v = 11.5 V: charge it"
+    )
+    listed = mailbot("queue", "list", "--db", str(db))
+    assert listed.stdout.startswith("robot: waiting: battery 11.20 V")
+    assert jobs(db)[job].state == "queued"
+    assert daemon.stop() == 0
+
+
+@pytest.fixture
+def corridor_folder(tmp_path):
+    """A folder of frames of the thesis corridor, as a recorded drive would leave."""
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    renderer, rng = Renderer(default_world(), seed=1), np.random.default_rng(1)
+    for i, x in enumerate((0.6, 0.8, 1.0)):
+        image = renderer.render((x, 0.0, 0.0), rng).image
+        cv2.imwrite(str(folder / f"{i:03d}.png"), image)
+    return folder
+
+
+def test_on_a_serial_port_a_crash_leaves_the_robot_waiting_to_be_homed(
+    daemons, tmp_path, corridor_folder
+):
+    # the robot's path: a serial port (the simulated board on a pty, in this process) and a
+    # camera that is not the renderer (recorded frames)
+    db = tmp_path / "mailbot.db"
+    job = add(db, "María Núñez")
+    with Queue.open(db) as queue:
+        queue.take(1)  # a trip that a crash cut short: the job is left running
+    home = default_world().home
+    with SimulatedBoard(start_pose=Pose2D(*home)) as board:
+        daemon = daemons("robot", "--port", board.port, "--camera", str(corridor_folder), sim=False)
+        daemon.ready()
+        wait_until(lambda: "homed" in robot_status(db), 30, what="the homing status")
+        assert robot_status(db).startswith("waiting: the robot must be put at home")
+        assert states(db, job) == ["queued", "running", "interrupted", "queued"]
+        assert any(isinstance(c.command, Stop) for c in board.received())  # STOP at start-up
+        homed = mailbot("robot", "homed", "--db", str(db))
+        assert homed.returncode == 0, homed.stderr
+        wait_until(lambda: jobs(db)[job].state == "running", 30, what="the trip after homing")
+        stops_before = sum(isinstance(c.command, Stop) for c in board.received())
+        assert daemon.stop() == 0, daemon.text()
+        assert sum(isinstance(c.command, Stop) for c in board.received()) > stops_before
+    assert jobs(db)[job].state in ("queued", "failed")  # put back (or failed: its 2nd trip)

@@ -260,7 +260,11 @@ def _open(options: ServeOptions, config: Config, stack: contextlib.ExitStack) ->
     else:
         spec = parse_source(options.camera)
         grabber = Grabber(
-            lambda: open_source(spec, (width, height), options.fps), (width, height), name=spec.text
+            # a recording (a video file, a folder) is played again and again, as a camera
+            # would go on seeing the corridor
+            lambda: open_source(spec, (width, height), options.fps, loop=True),
+            (width, height),
+            name=spec.text,
         )
     stack.enter_context(grabber.start())
     first = grabber.first(_FIRST_FRAME_S)
