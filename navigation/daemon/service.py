@@ -306,7 +306,18 @@ class _Daemon:
         self._say("idle")
 
     def loop(self) -> None:
-        """Trips while there are deliveries and the robot may go; forever."""
+        """Trips while there are deliveries and the robot may go; forever. However it ends
+        (a signal anywhere, between taking the deliveries and starting their trip too), the
+        deliveries left running are put back."""
+        try:
+            self._loop()
+        finally:
+            running = [job.id for job in self.queue.deliveries("running")]
+            if running:
+                self.queue.interrupt(running, "the daemon was stopped during the trip")
+            self._say("stopped")
+
+    def _loop(self) -> None:
         while True:
             self.notifier.watchdog()
             waiting = self._why_not()
