@@ -208,6 +208,12 @@ def test_sigterm_while_driving_stops_the_base_and_puts_the_job_back(daemons):
     assert any(t.startswith("Stop") for t in sent[last_motion:])
     assert states(daemon.db, job) == ["queued", "running", "interrupted", "queued"]
     assert "Traceback" not in daemon.text()
+    # the trip cut short left its summary (no figures: a stop must be quick)
+    (trip,) = daemon.runs.iterdir()
+    summary = json.loads((trip / "summary.json").read_text(encoding="utf-8"))
+    assert summary["transitions"][-1]["target"] == "CANCELLED"
+    assert summary["trip"]["deliveries"][0]["state"] == "queued"
+    assert not (trip / "trajectory.png").exists()
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,6 @@
 from math import sqrt
 
 import numpy as np
-from scipy.stats import norm
 
 from texture.errors import ParameterError
 
@@ -38,6 +37,8 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
         raise ParameterError(f"k = {k} must lie between 0 and n = {n}")
     if not 0 < confidence < 1:
         raise ParameterError(f"confidence = {confidence} must lie strictly between 0 and 1")
+    from scipy.stats import norm  # here: SciPy's statistics take most of a second to import
+
     z = float(norm.ppf(0.5 + confidence / 2))
     p = k / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)

@@ -22,6 +22,7 @@ With ``sim`` the base is the simulated board on a real pty, the camera renders t
 its true pose, and the simulated people answer the announcements with the confirmation button.
 """
 
+import concurrent.futures
 import contextlib
 import logging
 import math
@@ -40,17 +41,23 @@ import numpy as np
 from mbase_driver import IrReading, MBase, Pose2D, SimulatedBoard
 from mbase_driver.clock import Clock
 from navigation.config import Config
-from navigation.daemon.camera import CallableSource, Grabber, open_source, parse_source
+from navigation.daemon.camera import (
+    CallableSource,
+    FrameSource,
+    Grabber,
+    open_source,
+    parse_source,
+)
 from navigation.daemon.notify import Notifier
 from navigation.daemon.queue import Delivery, Queue
 from navigation.daemon.speech import Announcer
 from navigation.errors import CameraError, DaemonError, NavigationError
 from navigation.geometry import Pose, compose, invert
+from navigation.io import NewRunFolder
 from navigation.mission.fsm import Event, State
 from navigation.mission.runner import MissionOutcome
 from navigation.mission.trip import ConfirmButton, Handover, Trip, TripObserver
 from navigation.perception.plates import PlateReader, directory_from_world
-from navigation.report.mission import write_run
 from navigation.sim.delivery import Observers, Recorder, SimCamera, SimPeople
 from navigation.sim.scenario import make_scenario
 from navigation.world import Door, World
@@ -249,34 +256,42 @@ def _open(options: ServeOptions, config: Config, stack: contextlib.ExitStack) ->
         port = board.port
     else:
         port = options.port or config.base.port
-    base = stack.enter_context(MBase.open(port, config.base))
-    base.ensure_stopped()  # STOP at start-up, confirmed by the board's reports
-    if options.camera == "sim":
-        if sim is None:
-            raise DaemonError("--camera sim renders from the simulated base: add --sim")
-        scenario = make_scenario(options.world, config.sim_board.seed, options.world.people[0].name)
-        render = SimCamera(scenario, sim.board)
-        grabber = Grabber(lambda: CallableSource(render, options.fps), (width, height), name="sim")
-    else:
-        spec = parse_source(options.camera)
-        grabber = Grabber(
-            # a recording (a video file, a folder) is played again and again, as a camera
-            # would go on seeing the corridor
-            lambda: open_source(spec, (width, height), options.fps, loop=True),
-            (width, height),
-            name=spec.text,
+    if options.camera == "sim" and sim is None:
+        raise DaemonError("--camera sim renders from the simulated base: add --sim")
+    # what costs a processor's time (the renderer's textures, the first run of the line
+    # finder) is done beside what waits (the base's session start, the OCR engine's models)
+    with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="mailbot-start") as pool:
+        opener = pool.submit(_camera_opener, options, config, sim)
+        base = stack.enter_context(MBase.open(port, config.base))
+        base.ensure_stopped()  # STOP at start-up, confirmed by the board's reports
+        reader = stack.enter_context(
+            contextlib.closing(PlateReader(directory_from_world(options.world), options.engine))
         )
-    stack.enter_context(grabber.start())
+        open_, name = opener.result()
+    grabber = stack.enter_context(Grabber(open_, (width, height), name=name).start())
     first = grabber.first(_FIRST_FRAME_S)
-    reader = stack.enter_context(
-        contextlib.closing(PlateReader(directory_from_world(options.world), options.engine))
-    )
-    # the first run of the line finder and of the OCR engine costs ten times the next (caches,
-    # the engine's models): paid here, before READY, not in the first ticks of a trip
-    corridor_view(first.image, options.camera_model)
+    # the first read costs ten times the next (the engine's models): paid before READY
     reader.read(first.image)
     announcer = stack.enter_context(Announcer(config.daemon.voice, speaker=not options.sim).start())
     return _Parts(queue, base, grabber, reader, announcer, sim)
+
+
+def _camera_opener(
+    options: ServeOptions, config: Config, sim: _Sim | None
+) -> tuple[Callable[[], FrameSource], str]:
+    """How the grabber opens the camera, and its name; the line finder run once (its first
+    run costs ten times the next: caches), on a frame of the renderer's or a blank one."""
+    width, height = options.camera_model.size
+    if options.camera == "sim":
+        scenario = make_scenario(options.world, config.sim_board.seed, options.world.people[0].name)
+        render = SimCamera(scenario, sim.board)
+        corridor_view(render(), options.camera_model)
+        return (lambda: CallableSource(render, options.fps)), "sim"
+    corridor_view(np.zeros((height, width, 3), np.uint8), options.camera_model)
+    spec = parse_source(options.camera)
+    # a recording (a video file, a folder) is played again and again, as a camera would go
+    # on seeing the corridor
+    return (lambda: open_source(spec, (width, height), options.fps, loop=True)), spec.text
 
 
 class _Daemon:
@@ -378,8 +393,11 @@ class _Daemon:
             run = _TripRun(self, jobs, people, folder, Path(speech))
             try:
                 run.go()
-            finally:
+            except BaseException:  # a signal: what is known of the trip, quickly
                 run.settle()
+                run.write(figures=False)
+                raise
+            run.settle()
             run.write()
         self._say("idle")
 
@@ -504,8 +522,9 @@ class _TripRun:
             sim.board.place(Pose2D(*self.daemon.options.world.home))
             queue.homed("--sim: the simulated robot was carried home")
 
-    def write(self) -> None:
-        """The trip's run folder (a failure to write it is logged, the daemon goes on)."""
+    def write(self, figures: bool = True) -> None:
+        """The trip's run folder (a failure to write it is logged, the daemon goes on);
+        without ``figures`` only its summary.json and announcements (a stop is quick)."""
         outcome = self.outcome
         if outcome is None:
             return
@@ -529,14 +548,23 @@ class _TripRun:
         }
         files = {f"speech/{p.name}": p.read_bytes() for p in sorted(self.speech_dir.glob("*.wav"))}
         try:
-            write_run(
-                record,
-                self.daemon.options.world,
-                self.folder,
-                command=COMMAND,
-                extra=extra,
-                files=files,
-            )
+            if figures:
+                from navigation.report.mission import write_run  # matplotlib: not at start-up
+
+                write_run(
+                    record,
+                    self.daemon.options.world,
+                    self.folder,
+                    command=COMMAND,
+                    extra=extra,
+                    files=files,
+                )
+                return
+            with NewRunFolder(self.folder, COMMAND) as out:
+                summary = {k: v for k, v in record.to_json().items() if k != "keyframes"}
+                out.json("summary.json", {**summary, **extra})
+                for name, data in files.items():
+                    out.data(name, data)
         except NavigationError as err:
             log.error("the trip's run folder was not written: %s", err)
 
