@@ -73,6 +73,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/memory.py
 	$(BIN)/python bench/image_files.py
 	$(BIN)/python bench/bad_input.py
+	$(BIN)/python bench/daemon.py
 
 clean:
 	rm -rf $(VENV) out build *.egg-info .pytest_cache .ruff_cache .hypothesis
