@@ -20,12 +20,10 @@ import numpy as np
 import pytest
 from waiting import wait_until
 
-from navigation.daemon.camera import (
+from navigation.daemon.camera import CameraStats, Frame, Grabber
+from navigation.daemon.sources import (
     CallableSource,
-    CameraStats,
     FolderSource,
-    Frame,
-    Grabber,
     SourceSpec,
     open_source,
     parse_source,

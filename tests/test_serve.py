@@ -9,6 +9,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -51,7 +52,12 @@ class Daemon:
         config.write_text(f'[base]\ncapture = "{self.capture}"\n{config_text}', encoding="utf-8")
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.sock.bind(str(tmp / f"{name}.notify"))
-        env = {**os.environ, "NOTIFY_SOCKET": str(tmp / f"{name}.notify")}
+        # systemd's WatchdogSec=2: the daemon must say WATCHDOG=1 at least every 0.5 s
+        env = {
+            **os.environ,
+            "NOTIFY_SOCKET": str(tmp / f"{name}.notify"),
+            "WATCHDOG_USEC": "2000000",
+        }
         args = ["--config", str(config), "serve", *(["--sim"] if sim else []), "--db", str(self.db)]
         args += ["--runs", str(self.runs), *extra]
         with self.log.open("wb") as out:
@@ -76,6 +82,28 @@ class Daemon:
                 pytest.fail(f"no READY=1 within {timeout_s} s; log:\n{self.text()}")
             if "READY=1" in lines:
                 return lines
+
+    def drain(self) -> None:
+        """Forget the messages sent so far."""
+        self.sock.setblocking(False)
+        try:
+            while True:
+                self.sock.recv(4096)
+        except BlockingIOError:
+            pass
+        finally:
+            self.sock.setblocking(True)
+
+    def watchdog_within(self, timeout_s: float) -> bool:
+        """Whether a WATCHDOG=1 comes within ``timeout_s`` (other messages are skipped)."""
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                if "WATCHDOG=1" in self.messages(left):
+                    return True
+            except TimeoutError:
+                return False
+        return False
 
     def text(self) -> str:
         return self.log.read_text(encoding="utf-8", errors="replace")
@@ -202,6 +230,8 @@ def test_sigterm_while_driving_stops_the_base_and_puts_the_job_back(daemons):
     daemon.ready()
     job = add(daemon.db, "Álvaro Muñoz")
     wait_until(lambda: "IDLE -> CENTRING" in daemon.text(), 60, what="the trip started")
+    daemon.drain()  # the waiting loop's; from now on the main thread only waits for the trip
+    assert daemon.watchdog_within(10.0)  # from the trip's control loop
     assert daemon.stop(signal.SIGTERM) == 0, daemon.text()
     sent = commands_to_board(daemon.capture)
     last_motion = max(i for i, t in enumerate(sent) if t.startswith(("TransVel", "RotVel")))
@@ -255,6 +285,7 @@ def test_a_low_battery_keeps_the_trip_waiting_and_says_why(daemons, tmp_path):
     daemon = daemons("low", config="[sim_board]\nbattery_full_v = 11.2\n")
     daemon.ready()
     wait_until(lambda: "battery" in robot_status(db), 30, what="the waiting status")
+    assert daemon.watchdog_within(10.0)  # from the waiting loop
     assert robot_status(db) == (
         "waiting: battery 11.20 V, below [daemon] min_battery_v = 11.5 V: charge it"
     )
@@ -300,3 +331,35 @@ def test_on_a_serial_port_a_crash_leaves_the_robot_waiting_to_be_homed(
         assert daemon.stop() == 0, daemon.text()
         assert sum(isinstance(c.command, Stop) for c in board.received()) > stops_before
     assert jobs(db)[job].state in ("queued", "failed")  # put back (or failed: its 2nd trip)
+
+
+_ADDER = """
+import sys
+from navigation.daemon.queue import Queue
+from navigation.world import default_world
+people = default_world().people
+with Queue.open(sys.argv[1], people) as queue:
+    for i in range(int(sys.argv[3])):
+        queue.add(people[i % len(people)].name, sender=sys.argv[2], key=f"{sys.argv[2]}-{i}")
+"""
+
+
+def test_two_processes_racing_100_adds_each_against_a_running_daemon(daemons):
+    daemon = daemons("race")
+    daemon.ready()
+    adders = [
+        subprocess.Popen(
+            [sys.executable, "-c", _ADDER, str(daemon.db), who, "100"], stderr=subprocess.PIPE
+        )
+        for who in ("a", "b")
+    ]
+    for adder in adders:
+        _, err = adder.communicate(timeout=120)
+        assert adder.returncode == 0, err.decode()
+    got = jobs(daemon.db)
+    assert len(got) == 200 and len({job.key for job in got.values()}) == 200
+    # meanwhile the daemon took deliveries on a trip, and is still at it
+    wait_until(lambda: any(j.state == "running" for j in jobs(daemon.db).values()), 30)
+    assert daemon.proc.poll() is None
+    assert daemon.stop() == 0
+    assert "locked" not in daemon.text() and "Traceback" not in daemon.text()

@@ -4,8 +4,9 @@
   robot's status and whether it must be homed);
 * :mod:`.service`: :func:`serve`, the supervisor: trips from the queue, handovers committed,
   crash recovery, shutdown with STOP;
-* :mod:`.camera`: camera sources (V4L2, video files, folders, URLs, the simulator's renderer)
-  and the grabber thread that keeps the newest frame;
+* :mod:`.sources`: camera sources (V4L2, video files, folders, URLs, the simulator's
+  renderer), by the text of ``--camera``;
+* :mod:`.camera`: the grabber thread that keeps the newest frame;
 * :mod:`.speech`: the announcements, through espeak-ng;
 * :mod:`.notify`: systemd's notification protocol (READY, STATUS, WATCHDOG, STOPPING).
 

@@ -166,11 +166,8 @@ class Mission:
         self.button_input = button_input
         self.state = State.IDLE
         self._start = world.home if start_pose is None else Pose(*start_pose)
-        # the start's y and yaw are unknown to the robot: it assumes the centre line; the
-        # odometry goes on from where it is (a second trip's is not at zero)
-        odom = base.odometry()
-        start_odom = (0.0, 0.0, 0.0) if odom is None else (odom.x_m, odom.y_m, odom.yaw_rad)
-        self.fuser = PoseFuser(Pose(self._start.x_m, 0.0, 0.0), params.fusion, start_odom)
+        # the start's y and yaw are unknown to the robot: it assumes the centre line
+        self.fuser = PoseFuser(Pose(self._start.x_m, 0.0, 0.0), params.fusion)
         self._handlers = self._state_handlers()
         check_handlers(self._handlers)
         self._cancel = threading.Event()
@@ -229,6 +226,10 @@ class Mission:
     def run(self) -> MissionOutcome:
         """Carry the mission out; returns when it is done, failed or cancelled."""
         self._t0 = self.clock.now()
+        odom = self.base.odometry()
+        if odom is not None:  # the odometry goes on from where it is (a second trip's is not 0)
+            start = (odom.x_m, odom.y_m, odom.yaw_rad)
+            self.fuser = PoseFuser(self.fuser.pose, self.params.fusion, start)
         self._go(Event.START, self._for_whom())
         next_tick = self.clock.now()
         try:
