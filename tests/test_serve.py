@@ -282,7 +282,7 @@ def robot_status(db: Path) -> str:
 def test_a_low_battery_keeps_the_trip_waiting_and_says_why(daemons, tmp_path):
     db = tmp_path / "mailbot.db"
     job = add(db, "María Núñez")
-    daemon = daemons("low", config="[sim_board]\nbattery_full_v = 11.2\n")
+    daemon = daemons("low", "--log-json", config="[sim_board]\nbattery_full_v = 11.2\n")
     daemon.ready()
     wait_until(lambda: "battery" in robot_status(db), 30, what="the waiting status")
     assert daemon.watchdog_within(10.0)  # from the waiting loop
@@ -293,6 +293,11 @@ def test_a_low_battery_keeps_the_trip_waiting_and_says_why(daemons, tmp_path):
     assert listed.stdout.startswith("robot: waiting: battery 11.20 V")
     assert jobs(db)[job].state == "queued"
     assert daemon.stop() == 0
+    # --log-json: every line of its log one JSON object
+    logged = [json.loads(line) for line in daemon.text().splitlines()]
+    waiting = [e for e in logged if e["message"].startswith("waiting: battery")]
+    assert waiting and waiting[0]["level"] == "INFO"
+    assert waiting[0]["logger"] == "navigation.daemon.service"
 
 
 @pytest.fixture

@@ -14,7 +14,9 @@ the queue, and the exit code is 0 for SIGTERM (systemd's stop), 130 for Ctrl-C. 
 """
 
 import argparse
+import json
 import logging
+from datetime import UTC, datetime
 from pathlib import Path
 
 from navigation.cli._common import load_camera, up_to
@@ -41,6 +43,9 @@ def _serve(args: argparse.Namespace) -> int:
         raise UsageError("--absent is for the simulated people: add --sim")
     if not args.debug:  # a daemon's log says what it does
         logging.getLogger("navigation.daemon").setLevel(logging.INFO)
+    if args.log_json:
+        for handler in logging.getLogger().handlers:
+            handler.setFormatter(JsonLines())
     world = load_world(args.map) if args.map else default_world()
     absent = tuple(_person(world, name) for name in args.absent)
     options = ServeOptions(
@@ -65,6 +70,22 @@ def _serve(args: argparse.Namespace) -> int:
         notifier.stopping()
         notifier.close()
     return 0
+
+
+class JsonLines(logging.Formatter):
+    """One JSON object a line: ``t`` (UTC, ISO 8601), ``level``, ``logger``, ``message`` (and
+    ``exception`` with ``--debug``), for a log collector."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        out = {
+            "t": datetime.fromtimestamp(record.created, UTC).isoformat(timespec="milliseconds"),
+            "level": record.levelname,
+            "logger": record.name,
+            "message": record.getMessage(),
+        }
+        if record.exc_info:
+            out["exception"] = self.formatException(record.exc_info)
+        return json.dumps(out, ensure_ascii=False)
 
 
 def _say(line: str) -> None:
@@ -129,5 +150,8 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         choices=("tesseract", "template"),
         default="tesseract",
         help="OCR engine (default tesseract)",
+    )
+    serve.add_argument(
+        "--log-json", action="store_true", help="log one JSON object a line (for a collector)"
     )
     serve.set_defaults(handler=_serve)
