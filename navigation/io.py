@@ -451,6 +451,8 @@ def check_out_file(path: Path, flag: str) -> None:
     path = Path(path)
     if path.is_dir():
         raise DatasetWriteError(f"{flag} {path}: is a folder; give the name of a file")
+    if path.exists() and not path.is_file() and os.access(path, os.W_OK):
+        return  # a device or a pipe (/dev/null): written through (new_file)
     blocker = _file_above(path)
     if blocker is not None:
         raise DatasetWriteError(
@@ -476,18 +478,31 @@ def new_file(path: Path) -> Iterator[Path]:
     ``path``, with the same suffix), which replaces ``path`` when the block ends without an
     error and is deleted when it raises.
 
+    A ``path`` that is not a regular file (``/dev/null``, ``/dev/stdout``, a named pipe) is
+    written through once the block has ended, never replaced: a rename would put a plain file
+    in the device's place (as root, for every program on the machine).
+
     Raises:
-        DatasetWriteError: the file cannot be moved into place.
+        DatasetWriteError: the file cannot be moved into place (or written through).
     """
     path = Path(path)
-    partial = path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+    special = path.exists() and not path.is_file()
+    where = Path(tempfile.mkdtemp(prefix="mailbot-")) if special else path.parent
+    partial = where / f".{path.stem}.partial-{os.getpid()}{path.suffix}"
     try:
         yield partial
         try:
-            partial.replace(path)
+            if special:
+                with Path(path).open("wb") as out:
+                    out.write(partial.read_bytes())
+            else:
+                partial.replace(path)
         except OSError as err:
             raise DatasetWriteError(
                 f"{path}: cannot write it ({err.strerror or err}); {_REMEDY}"
             ) from err
     finally:
         partial.unlink(missing_ok=True)
+        if special:
+            with contextlib.suppress(OSError):
+                where.rmdir()

@@ -5,7 +5,10 @@ import json
 import math
 import os
 import pickle
+import stat
 import tempfile
+import threading
+from pathlib import Path
 
 import cv2
 import matplotlib
@@ -289,6 +292,29 @@ def test_new_file_replaces_the_file_whole(tmp_path):
         assert path.read_bytes() == b"old"
     assert path.read_bytes() == b"new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
+
+
+def test_new_file_writes_through_a_device_and_leaves_it_a_device():
+    # a rename onto /dev/null would put a plain file in its place (as root: for the machine)
+    with new_file(Path("/dev/null")) as partial:
+        assert partial.parent != Path("/dev")
+        partial.write_text("diagram", encoding="utf-8")
+    assert stat.S_ISCHR(Path("/dev/null").stat().st_mode)
+    assert not partial.exists() and not partial.parent.exists()
+    check_out_file(Path("/dev/null"), "--out")  # a device that may be written passes
+
+
+def test_new_file_writes_through_a_named_pipe(tmp_path):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), name="fifo-reader")
+    reader.start()
+    with new_file(fifo) as partial:
+        partial.write_bytes(b"through the pipe")
+    reader.join(10)
+    assert got == [b"through the pipe"]
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
 
 
 def test_new_file_left_by_an_error_leaves_the_old_file(tmp_path):
