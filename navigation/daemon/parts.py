@@ -8,6 +8,7 @@ from pathlib import Path
 
 from mbase_driver import MBase, SimulatedBoard
 from navigation.daemon.camera import Grabber
+from navigation.daemon.hub import Hub
 from navigation.daemon.queue import Queue
 from navigation.daemon.speech import Announcer
 from navigation.perception.plates import PlateReader
@@ -66,4 +67,5 @@ class Parts:
     grabber: Grabber
     reader: PlateReader
     announcer: Announcer
+    hub: Hub
     sim: SimParts | None = None

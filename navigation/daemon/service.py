@@ -24,6 +24,7 @@ its true pose, and the simulated people answer the announcements with the confir
 
 import concurrent.futures
 import contextlib
+import dataclasses
 import logging
 import sys
 import tempfile
@@ -38,6 +39,7 @@ from mbase_driver import IrReading, MBase, Pose2D, SimulatedBoard
 from mbase_driver.clock import Clock
 from navigation.config import Config
 from navigation.daemon.camera import Grabber
+from navigation.daemon.hub import Hub
 from navigation.daemon.notify import Notifier
 from navigation.daemon.parts import Parts, ServeOptions, SimParts
 from navigation.daemon.queue import Delivery, Queue
@@ -59,8 +61,11 @@ _FIRST_FRAME_S = 10.0  # longest wait for the camera's first frame at start-up
 _SWITCH_S = 0.0005  # the interpreter's switch interval in the daemon
 
 
-def serve(options: ServeOptions, config: Config, notifier: Notifier) -> None:
-    """Run the daemon until a signal ends it (raised in the main thread).
+def serve(
+    options: ServeOptions, config: Config, notifier: Notifier, hub: Hub | None = None
+) -> None:
+    """Run the daemon until a signal ends it (raised in the main thread); ``hub`` is what it
+    shows and is asked (the web side's), a new one if None.
 
     Raises:
         QueueError: the database cannot be used.
@@ -80,7 +85,7 @@ def serve(options: ServeOptions, config: Config, notifier: Notifier) -> None:
     # most this long, not the default 5 ms, behind the camera's and the vision's threads
     sys.setswitchinterval(_SWITCH_S)
     with contextlib.ExitStack() as stack:
-        parts = _open(options, config, stack)
+        parts = _open(options, config, stack, hub or Hub())
         daemon = _Daemon(options, config, notifier, parts)
         daemon.start_up()
         daemon.loop()
@@ -109,7 +114,7 @@ def _check_queued(options: ServeOptions) -> None:
         )
 
 
-def _open(options: ServeOptions, config: Config, stack: contextlib.ExitStack) -> Parts:
+def _open(options: ServeOptions, config: Config, stack: contextlib.ExitStack, hub: Hub) -> Parts:
     """Open the database, the base (STOP), the camera and the reader, each closed by
     ``stack``; the camera's first frame is waited for."""
     queue = stack.enter_context(Queue.open(options.db, options.world.people))
@@ -146,7 +151,9 @@ def _open(options: ServeOptions, config: Config, stack: contextlib.ExitStack) ->
     # the first read costs ten times the next (the engine's models): paid before READY
     reader.read(first.image)
     announcer = stack.enter_context(Announcer(config.daemon.voice, speaker=not options.sim).start())
-    return Parts(queue, base, grabber, reader, announcer, sim)
+    hub.on_stop(base.stop)
+    hub.set_live(lambda: _live(base, grabber))
+    return Parts(queue, base, grabber, reader, announcer, hub, sim)
 
 
 def _camera_opener(
@@ -191,7 +198,7 @@ class _Daemon:
         if self.parts.sim is not None and self.queue.needs_homing():
             self.queue.homed("--sim: the simulated robot starts at home")
         self.notifier.ready("idle")
-        self._say("idle")
+        self._say("idle", "idle")
 
     def loop(self) -> None:
         """Trips while there are deliveries and the robot may go; forever. However it ends
@@ -203,37 +210,50 @@ class _Daemon:
             running = [job.id for job in self.queue.deliveries("running")]
             if running:
                 self.queue.interrupt(running, "the daemon was stopped during the trip")
-            self._say("stopped")
+            self._say("stopped", "stopped")
 
     def _loop(self) -> None:
         while True:
             self.notifier.watchdog()
-            waiting = self._why_not()
+            state, waiting = self._why_not()
             if waiting:
-                self._say(f"waiting: {waiting}")
+                self._say(f"waiting: {waiting}", state)
                 _pause(_POLL_S)
                 continue
             jobs = self.queue.take(self.config.daemon.tray_slots)
             if not jobs:
-                self._say("idle")
+                self._say("idle", "idle")
                 _pause(_POLL_S)
                 continue
+            for job in jobs:
+                self.parts.hub.publish("job", job.as_dict())
             self._trip(jobs)
 
-    def _say(self, status: str) -> None:
-        """A new status: to the database, systemd and the log (each change once)."""
+    def _say(self, status: str, state: str) -> None:
+        """A new status (and the state word the web side shows): to the database, systemd,
+        the hub and the log (each change once)."""
         if status == self._status:
             return
         self._status = status
         log.info("%s", status)
         self.queue.set_status(status)
         self.notifier.status(status)
+        self.parts.hub.set_status(state, status)
 
-    def _why_not(self) -> str:
-        """Why no trip may start now ("" when one may)."""
+    def _why_not(self) -> tuple[str, str]:
+        """Why no trip may start now, with the state word ("" when one may)."""
+        hub = self.parts.hub
+        if hub.estop:
+            return "estop", f"{hub.estop_why}; an operator resumes"
         homing = self.queue.needs_homing()
         if homing:
-            return f"the robot must be put at home ({homing}); then run `mailbot robot homed`"
+            return "needs_homing", (
+                f"the robot must be put at home ({homing}); then run `mailbot robot homed`"
+            )
+        return "waiting", self._not_ready()
+
+    def _not_ready(self) -> str:
+        """What of the base and the camera keeps a trip from starting ("" when nothing)."""
         base = self.parts.base
         if not base.link_up:
             return f"the base does not answer on {base.url}: check the cable and its power"
@@ -261,7 +281,7 @@ class _Daemon:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         folder = self.options.runs.resolve() / f"trip-{stamp}-{jobs[0].id:05d}"
         count = f"{len(jobs)} deliver{'y' if len(jobs) == 1 else 'ies'}"
-        self._say(f"on a trip: {', '.join(people)} ({count})")
+        self._say(f"on a trip: {', '.join(people)} ({count})", "trip")
         with tempfile.TemporaryDirectory(prefix="mailbot-trip-") as speech:
             run = TripRun(
                 self.parts,
@@ -281,7 +301,23 @@ class _Daemon:
                 raise
             run.settle()
             run.write()
-        self._say("idle")
+        self._say("idle", "idle")
+
+
+def _live(base: MBase, grabber: Grabber) -> dict:
+    """The base's and the camera's figures, for the hub's snapshot."""
+    battery = base.battery()
+    stats = base.stats()
+    camera = grabber.stats()
+    return {
+        "battery_v": None if battery is None else round(battery.volts, 2),
+        "link": dataclasses.asdict(stats),
+        "camera": {
+            "fps": round(camera.fps, 1),
+            "age_s": None if camera.age_s is None else round(camera.age_s, 3),
+            "reconnects": camera.reconnects,
+        },
+    }
 
 
 def _pause(seconds: float) -> None:

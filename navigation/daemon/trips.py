@@ -23,6 +23,7 @@ import numpy as np
 from mbase_driver import Pose2D
 from mbase_driver.clock import Clock
 from navigation.config import Config
+from navigation.daemon.hub import Hub
 from navigation.daemon.notify import Notifier
 from navigation.daemon.parts import Parts, ServeOptions
 from navigation.daemon.queue import Delivery
@@ -31,8 +32,10 @@ from navigation.errors import NavigationError
 from navigation.geometry import Pose, compose, invert
 from navigation.io import NewRunFolder
 from navigation.mission.fsm import Event, State
+from navigation.mission.records import TransitionRecord
 from navigation.mission.runner import MissionOutcome
 from navigation.mission.trip import ConfirmButton, Handover, Trip, TripObserver
+from navigation.perception.plates import Reading
 from navigation.sim.delivery import Observers, Recorder
 from navigation.world import Door, World
 
@@ -76,7 +79,9 @@ class Watch(TripObserver):
         announcer: Announcer,
         speech_dir: Path,
         hear: Callable[[str], None] | None,
+        hub: Hub,
     ) -> None:
+        self.hub = hub
         self.notifier = notifier
         self.announcer = announcer
         self.speech_dir = speech_dir
@@ -88,6 +93,15 @@ class Watch(TripObserver):
     def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None:
         self.ticks.times_s.append(time.monotonic())
         self.notifier.watchdog()
+        self.hub.tick(state.name, (estimate.x_m, estimate.y_m, math.degrees(estimate.yaw_rad)))
+
+    def on_transition(self, record: TransitionRecord) -> None:
+        self.hub.publish("transition", record.to_json())
+
+    def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None:
+        match = reading.match
+        person = match.person.name if match is not None and match.person is not None else None
+        self.hub.publish("read", {"door": door.id, "text": reading.text, "person": person})
 
     def on_arrival(self, t_s: float, person: str, door: Door) -> None:
         text = f"Correo para {person}"
@@ -144,7 +158,11 @@ class TripRun:
             None if sim is None else sim.board, compose(home, invert(odom0)), options.progress
         )
         self.watch = Watch(
-            notifier, parts.announcer, speech_dir, None if sim is None else sim.people.hear
+            notifier,
+            parts.announcer,
+            speech_dir,
+            None if sim is None else sim.people.hear,
+            parts.hub,
         )
         confirm = config.daemon.confirm_input
         self.trip = Trip(
@@ -175,7 +193,13 @@ class TripRun:
             log.error("the trip's control loop failed: %s", err)
 
     def go(self) -> None:
-        """Run the trip, committing its handovers, until its thread ends."""
+        """Run the trip, committing its handovers, until its thread ends (STOP from the web
+        side stops it at once, from the caller's thread)."""
+        hub = self.parts.hub
+        hub.set_trip({"recipients": list(self.trip.recipients), "folder": str(self.folder)})
+        unhook = hub.on_stop(self.trip.emergency_stop)
+        if hub.estop:  # pressed since the daemon looked
+            self.trip.emergency_stop()
         self.thread.start()
         try:
             while self.thread.is_alive():
@@ -184,6 +208,8 @@ class TripRun:
             self.trip.emergency_stop()  # STOP on the wire now, from this thread
             self.thread.join(_JOIN_S)
             raise
+        finally:
+            unhook()
 
     def _commit(self, timeout_s: float) -> None:
         """Commit the handovers that came (waiting up to ``timeout_s`` for one)."""
@@ -196,14 +222,17 @@ class TripRun:
             if job.recipient != handover.person:
                 continue
             if handover.taken:
-                cause = f"taken at door {handover.door_id}"
-                queue.move(job.id, "delivered", cause, door=handover.door_id, run=str(self.folder))
+                state, cause = "delivered", f"taken at door {handover.door_id}"
             else:
-                cause = (
-                    f"nobody confirmed at door {handover.door_id} within "
-                    f"{self.config.daemon.confirm_timeout_s:g} s; the mail came back"
+                state, cause = (
+                    "failed",
+                    (
+                        f"nobody confirmed at door {handover.door_id} within "
+                        f"{self.config.daemon.confirm_timeout_s:g} s; the mail came back"
+                    ),
                 )
-                queue.move(job.id, "failed", cause, door=handover.door_id, run=str(self.folder))
+            moved = queue.move(job.id, state, cause, door=handover.door_id, run=str(self.folder))
+            self.parts.hub.publish("job", moved.as_dict())
         recorded.set()
 
     def settle(self) -> None:
@@ -212,6 +241,15 @@ class TripRun:
         trip ended away from home); the simulated robot is carried home."""
         while not self.watch.handovers.empty():
             self._commit(timeout_s=0.0)
+        try:
+            self._put_away()
+        finally:
+            self.parts.hub.set_trip(None)
+            for job in self.jobs:
+                self.parts.hub.publish("job", self.queue.get(job.id).as_dict())
+
+    def _put_away(self) -> None:
+        """The deliveries still running: failed at home, or put back."""
         queue = self.queue
         left = [job for job in self.jobs if queue.get(job.id).state == "running"]
         outcome = self.outcome
