@@ -17,7 +17,9 @@ commands): every write takes the write lock at its start (``BEGIN IMMEDIATE``) a
 it up to ``busy_timeout_s``, so no change is lost and none fails with "database is locked".
 
 The schema has a version (``PRAGMA user_version``) and migrations from each version to the
-next; a database of a newer version than this code knows is refused, never changed.
+next; a database of a newer version than this code knows is refused, never changed. The same
+file holds the daemon's other tables: ``robot`` (version 2) and the HTTP API's ``tokens``
+(version 3, :mod:`navigation.daemon.tokens`).
 """
 
 import contextlib
@@ -83,6 +85,18 @@ MIGRATIONS = (
         value TEXT NOT NULL,
         at REAL NOT NULL,
         cause TEXT NOT NULL
+    );
+    """,
+    # 3: the HTTP API's tokens (navigation.daemon.tokens): a SHA-256 of each secret, never
+    # the secret itself
+    """
+    CREATE TABLE tokens (
+        id INTEGER PRIMARY KEY,
+        name TEXT NOT NULL DEFAULT '',
+        role TEXT NOT NULL CHECK (role IN ('operator', 'staff')),
+        digest TEXT NOT NULL UNIQUE,
+        created_at REAL NOT NULL,
+        revoked_at REAL
     );
     """,
 )
