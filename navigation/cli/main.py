@@ -37,7 +37,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from navigation.cli import base, camera, datasets, evaluate, queue, read, serve, simulate
+from navigation.cli import base, camera, datasets, evaluate, queue, read, serve, simulate, token
 from navigation.cli import texture as texture_cmd
 from navigation.cli._common import CommandParser
 from navigation.cli.signals import handled, report
@@ -111,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     read.add_parsers(groups)
     simulate.add_parsers(groups)
     queue.add_parsers(groups)
+    token.add_parsers(groups)
     serve.add_parsers(groups)
     show = groups.add_parser(
         "config",
