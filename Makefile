@@ -6,8 +6,9 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mailbot-installed
 # Debian packages the project needs: python3-venv so that a Debian python3 can make the virtual
-# environment; Tesseract with its English and Spanish models for reading doorplates.
-SYSTEM_PACKAGES := python3-venv tesseract-ocr tesseract-ocr-eng tesseract-ocr-spa espeak-ng
+# environment; Tesseract with its English and Spanish models for reading doorplates; espeak-ng for
+# the robot's announcements; chromium for the web page's tests (Playwright drives it).
+SYSTEM_PACKAGES := python3-venv tesseract-ocr tesseract-ocr-eng tesseract-ocr-spa espeak-ng chromium
 DEMO_OUT := out/demo
 
 .PHONY: all setup system-packages test test-stress lint format demo bench clean

@@ -59,7 +59,7 @@ class Daemon:
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.sock.bind(str(address))
         env = {**os.environ, "NOTIFY_SOCKET": str(address)}
-        argv = [sys.executable, "-m", "navigation.cli.entry", "serve", "--sim"]
+        argv = [sys.executable, "-m", "navigation.cli.entry", "serve", "--sim", "--listen", "off"]
         argv += ["--db", str(self.db), "--runs", str(folder / "trips")]
         self.t0 = time.monotonic()
         with self.log.open("wb") as out:

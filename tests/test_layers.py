@@ -26,7 +26,8 @@ ALLOWED = {
 # navigation's rooms, top to bottom: a room imports only from rooms below it (and itself); the
 # leaves may import each other (their own order is kept by the cycle check)
 NAVIGATION_LAYERS = (
-    ("cli", "api"),
+    ("cli",),
+    ("api",),  # `mailbot serve` (cli) starts the daemon's web side (api) over the daemon
     ("daemon",),
     ("config", "eval"),
     ("report",),  # eval writes its reports with report's helpers (report.markdown)

@@ -160,7 +160,7 @@ def test_events_are_append_only(queue):
 
 def test_the_database_is_versioned_and_in_wal_mode(queue):
     raw = sqlite3.connect(queue.path)
-    assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
+    assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 4
     assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     raw.close()
     assert queue._db.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
@@ -279,6 +279,10 @@ def test_a_database_of_the_first_schema_is_migrated_with_its_jobs(tmp_path):
     with Queue.open(path) as q:
         assert [(j.id, j.recipient, j.state) for j in q.deliveries()] == [(1, "someone", "queued")]
         assert q.needs_homing() == ""  # the table version 2 adds is there
+        # version 4's column, with its default for the jobs from before
+        assert q.get(1).requested_by == ""
+        later = q.add("another", requested_by="staff:Recepción")
+        assert q.get(later.id).requested_by == "staff:Recepción"
     raw = sqlite3.connect(path)
     assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
     raw.close()

@@ -59,7 +59,7 @@ class Daemon:
             "WATCHDOG_USEC": "2000000",
         }
         args = ["--config", str(config), "serve", *(["--sim"] if sim else []), "--db", str(self.db)]
-        args += ["--runs", str(self.runs), *extra]
+        args += ["--runs", str(self.runs), "--listen", "127.0.0.1:0", *extra]
         with self.log.open("wb") as out:
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "navigation.cli.entry", *args],

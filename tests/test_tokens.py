@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from navigation.daemon import tokens
-from navigation.daemon.queue import MIGRATIONS, Queue
+from navigation.daemon.queue import MIGRATIONS, SCHEMA_VERSION, Queue
 from navigation.daemon.tokens import ROLES, Token, TokenStore, operator_token, verify_operator
 from navigation.errors import DaemonError, UsageError
 
@@ -180,7 +180,7 @@ def test_a_database_of_schema_2_is_migrated_with_its_jobs(tmp_path):
             (1, "someone", "queued")
         ]
     raw = sqlite3.connect(path)
-    assert raw.execute("PRAGMA user_version").fetchone()[0] == 3
+    assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
     raw.close()
 
 

@@ -62,8 +62,9 @@ def _serve(args: argparse.Namespace) -> int:
         progress=_say,
     )
     notifier = Notifier.from_environment()
+    web = None if args.listen == "off" else _web(args, options)
     try:
-        serve(options, args.config_data, notifier)
+        serve(options, args.config_data, notifier, web)
     except Terminated:  # systemctl stop: the base is stopped, the tray's jobs put back
         return 0
     finally:
@@ -86,6 +87,42 @@ class JsonLines(logging.Formatter):
         if record.exc_info:
             out["exception"] = self.formatException(record.exc_info)
         return json.dumps(out, ensure_ascii=False)
+
+
+def _web(args: argparse.Namespace, options):
+    """What starts the HTTP API once the daemon's parts are open (``--listen``)."""
+    from navigation.api.app import check_listen
+
+    host, port = check_listen(args.listen)
+    token_file = args.token_file or options.db.parent / "operator-token"
+
+    def start(parts):
+        from navigation.api.app import make_app
+        from navigation.api.server import ApiServer
+        from navigation.daemon.tokens import operator_token
+        from navigation.errors import CameraError
+
+        token = operator_token(token_file)
+
+        def frame():
+            try:
+                return parts.grabber.newest(parts.grabber.max_age_s).image
+            except CameraError:
+                return None
+
+        app = make_app(parts.hub, options.db, options.world, token, frame)
+        server = ApiServer(app, host, port).start()
+        if host not in ("127.0.0.1", "::1", "localhost"):
+            logging.getLogger("navigation.api").warning(
+                "--listen %s: the API is open to the network over plain HTTP; put a TLS "
+                "terminator (a reverse proxy with HTTPS) in front of it",
+                args.listen,
+            )
+        shown = f"[{host}]" if ":" in host else host
+        _say(f"login: http://{shown}:{server.port}/?token={token}")
+        return server
+
+    return start
 
 
 def _say(line: str) -> None:
@@ -150,6 +187,18 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         choices=("tesseract", "template"),
         default="tesseract",
         help="OCR engine (default tesseract)",
+    )
+    serve.add_argument(
+        "--listen",
+        default="127.0.0.1:8080",
+        metavar="HOST:PORT",
+        help="the HTTP API and web page (default 127.0.0.1:8080; port 0: any free one; off: none)",
+    )
+    serve.add_argument(
+        "--token-file",
+        type=Path,
+        metavar="FILE",
+        help="the operator's token, written at the first start (default: beside --db)",
     )
     serve.add_argument(
         "--log-json", action="store_true", help="log one JSON object a line (for a collector)"

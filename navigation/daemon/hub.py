@@ -43,6 +43,7 @@ class Hub:
         self._stop_actions: list[Callable[[], None]] = []
         self._live: Callable[[], dict] = dict
         self._subscribers: list[queue.Queue] = []
+        self._seen: dict = {}
 
     # --- the daemon's side -----------------------------------------------------------------
 
@@ -64,6 +65,16 @@ class Hub:
         """The control loop's tick: the mission's state and pose estimate (never waits)."""
         with self._lock:
             self._mission, self._estimate = mission_state, estimate
+
+    def set_seen(self, **seen: Any) -> None:
+        """What perception last found in a frame (``segments``, ``plate`` corners), for the
+        camera picture; kept as given (the control loop's objects, never copied there)."""
+        with self._lock:
+            self._seen = {**self._seen, **seen}
+
+    def seen(self) -> dict:
+        with self._lock:
+            return dict(self._seen)
 
     def set_live(self, live: Callable[[], dict]) -> None:
         """What the snapshot asks for each time: battery, link, camera (the daemon's parts)."""

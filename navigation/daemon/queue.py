@@ -99,11 +99,16 @@ MIGRATIONS = (
         revoked_at REAL
     );
     """,
+    # 4: who asked for a delivery (the page's "role:name"), so that staff cancel only theirs
+    """
+    ALTER TABLE deliveries ADD COLUMN requested_by TEXT NOT NULL DEFAULT '';
+    """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 
 _COLUMNS = (
-    "id, recipient, sender, note, key, state, attempts, reason, door, run, created_at, finished_at"
+    "id, recipient, sender, note, key, state, attempts, reason, door, run, created_at, "
+    "finished_at, requested_by"
 )
 
 
@@ -122,6 +127,7 @@ class Delivery:
         door: the door it was delivered at ("" before).
         run: the trip's run folder ("" before).
         created_at, finished_at: Unix times, seconds (finished_at None while not ended).
+        requested_by: who asked for it through the API (``"staff:Recepción"``; "" otherwise).
     """
 
     id: int
@@ -136,6 +142,7 @@ class Delivery:
     run: str
     created_at: float
     finished_at: float | None
+    requested_by: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         """The fields, for JSON."""
@@ -241,7 +248,12 @@ class Queue:
     # --- requests ---------------------------------------------------------------------------
 
     def add(
-        self, recipient: str, sender: str = "", note: str = "", key: str | None = None
+        self,
+        recipient: str,
+        sender: str = "",
+        note: str = "",
+        key: str | None = None,
+        requested_by: str = "",
     ) -> Delivery:
         """Queue a delivery to ``recipient`` (as the directory writes the name, when known).
 
@@ -249,6 +261,7 @@ class Queue:
             recipient: the person; case, accents and titles do not matter.
             sender, note: who sends it; a note.
             key: an idempotency key: an ``add`` with a key already used returns that job.
+            requested_by: who asks, through the API (``"staff:Recepción"``).
 
         Raises:
             QueueError: a recipient not in the directory (with the closest names), or an
@@ -263,9 +276,9 @@ class Queue:
                 if found is not None:
                     return Delivery(*found)
             job = db.execute(
-                "INSERT INTO deliveries (recipient, sender, note, key, state, created_at) "
-                "VALUES (?, ?, ?, ?, 'queued', ?)",
-                (name, sender, note, key, self._clock()),
+                "INSERT INTO deliveries (recipient, sender, note, key, state, created_at, "
+                "requested_by) VALUES (?, ?, ?, ?, 'queued', ?, ?)",
+                (name, sender, note, key, self._clock(), requested_by),
             ).lastrowid
             self._event(db, job, "queued", "requested" + (f" by {sender}" if sender else ""))
         return self.get(job)
@@ -283,14 +296,21 @@ class Queue:
                 canonical(f"{person.title} {person.name}"),
             ):
                 return person.name
-        names = {canonical(p.name): p.name for p in self._people}
-        close = difflib.get_close_matches(canonical(recipient), names, n=3, cutoff=0.5)
+        close = self.closest(recipient)
         hint = (
-            f"did you mean {' or '.join(names[c] for c in close)}?"
+            f"did you mean {' or '.join(close)}?"
             if close
             else f"the directory has {', '.join(p.name for p in self._people)}"
         )
         raise QueueError(f"recipient {recipient!r} is not in the map's directory; {hint}")
+
+    def closest(self, recipient: str) -> list[str]:
+        """The directory's names closest to ``recipient`` (at most 3; accents and case free)."""
+        from vision.directory import canonical
+
+        names = {canonical(p.name): p.name for p in self._people}
+        close = difflib.get_close_matches(canonical(recipient), names, n=3, cutoff=0.5)
+        return [names[c] for c in close]
 
     def get(self, job: int) -> Delivery:
         """One delivery.

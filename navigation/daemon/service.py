@@ -62,10 +62,14 @@ _SWITCH_S = 0.0005  # the interpreter's switch interval in the daemon
 
 
 def serve(
-    options: ServeOptions, config: Config, notifier: Notifier, hub: Hub | None = None
+    options: ServeOptions,
+    config: Config,
+    notifier: Notifier,
+    web: Callable[[Parts], contextlib.AbstractContextManager] | None = None,
 ) -> None:
-    """Run the daemon until a signal ends it (raised in the main thread); ``hub`` is what it
-    shows and is asked (the web side's), a new one if None.
+    """Run the daemon until a signal ends it (raised in the main thread); ``web``, given the
+    daemon's parts once they are open, starts what serves them (the HTTP API), stopped before
+    they close.
 
     Raises:
         QueueError: the database cannot be used.
@@ -85,7 +89,9 @@ def serve(
     # most this long, not the default 5 ms, behind the camera's and the vision's threads
     sys.setswitchinterval(_SWITCH_S)
     with contextlib.ExitStack() as stack:
-        parts = _open(options, config, stack, hub or Hub())
+        parts = _open(options, config, stack, Hub())
+        if web is not None:
+            stack.enter_context(web(parts))
         daemon = _Daemon(options, config, notifier, parts)
         daemon.start_up()
         daemon.loop()

@@ -38,6 +38,7 @@ from navigation.mission.trip import ConfirmButton, Handover, Trip, TripObserver
 from navigation.perception.plates import Reading
 from navigation.sim.delivery import Observers, Recorder
 from navigation.world import Door, World
+from vision.positioning.corridor import CorridorView
 
 __all__ = ["COMMAND", "Ticks", "TripRun", "Watch", "in_door_order"]
 
@@ -98,7 +99,12 @@ class Watch(TripObserver):
     def on_transition(self, record: TransitionRecord) -> None:
         self.hub.publish("transition", record.to_json())
 
+    def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None:
+        segments = [(e.segment.x0, e.segment.y0, e.segment.x1, e.segment.y1) for e in view.edges]
+        self.hub.set_seen(segments=segments, plate=None)
+
     def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None:
+        self.hub.set_seen(plate=reading.corners_px)
         match = reading.match
         person = match.person.name if match is not None and match.person is not None else None
         self.hub.publish("read", {"door": door.id, "text": reading.text, "person": person})
