@@ -9,7 +9,10 @@ Which module holds which command (each adds its parsers and handlers with ``add_
 * :mod:`navigation.cli.evaluate`: ``eval positioning``, ``eval doorplates``.
 * :mod:`navigation.cli.read`: ``read``.
 * :mod:`navigation.cli.simulate`: ``mission diagram``, ``simulate``.
-* :mod:`navigation.cli.queue`: ``queue add``, ``queue list``, ``queue show``, ``queue cancel``.
+* :mod:`navigation.cli.queue`: ``queue add``, ``queue list``, ``queue show``, ``queue cancel``,
+  ``robot homed``.
+* :mod:`navigation.cli.serve`: ``serve`` (the onboard daemon, its HTTP API and page).
+* :mod:`navigation.cli.token`: ``token create``, ``token list``, ``token revoke``.
 * this module: ``config``; and what every command shares: it parses, loads the configuration,
   dispatches, and turns the packages' errors into one ``error: ...`` line on stderr and a
   non-zero exit code (a traceback only with ``--debug``).

@@ -8,7 +8,9 @@
   renderer), by the text of ``--camera``;
 * :mod:`.camera`: the grabber thread that keeps the newest frame;
 * :mod:`.speech`: the announcements, through espeak-ng;
-* :mod:`.notify`: systemd's notification protocol (READY, STATUS, WATCHDOG, STOPPING).
+* :mod:`.notify`: systemd's notification protocol (READY, STATUS, WATCHDOG, STOPPING);
+* :mod:`.hub`: what the daemon shows and is asked, between its threads and the web side;
+* :mod:`.tokens`: the HTTP API's tokens (the operator's file, staff tokens hashed in the database).
 
 ::
 
@@ -30,6 +32,8 @@ _NAMES = {
     **dict.fromkeys(
         ["Frame", "Grabber", "open_source", "parse_source"], "navigation.daemon.camera"
     ),
+    **dict.fromkeys(["Hub"], "navigation.daemon.hub"),
+    **dict.fromkeys(["TokenStore", "operator_token"], "navigation.daemon.tokens"),
     "Announcer": "navigation.daemon.speech",
     "Notifier": "navigation.daemon.notify",
 }

@@ -317,7 +317,7 @@ def _live(base: MBase, grabber: Grabber) -> dict:
     camera = grabber.stats()
     return {
         "battery_v": None if battery is None else round(battery.volts, 2),
-        "link": dataclasses.asdict(stats),
+        "link": {"up": stats.link_up, **dataclasses.asdict(stats)},
         "camera": {
             "fps": round(camera.fps, 1),
             "age_s": None if camera.age_s is None else round(camera.age_s, 3),
