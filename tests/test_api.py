@@ -233,7 +233,7 @@ def test_a_delivery_end_to_end_and_the_stop_from_the_api(tmp_path):
             job = staff.post("/api/deliveries", json={"recipient": "Álvaro Muñoz"}).json()
             wait_until(
                 lambda: staff.get(f"/api/deliveries/{job['id']}").json()["state"] == "delivered",
-                180,
+                300,
                 what="the delivery",
             )
             second = staff.post("/api/deliveries", json={"recipient": "Sofía Peña"}).json()

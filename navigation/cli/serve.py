@@ -59,7 +59,7 @@ def _serve(args: argparse.Namespace) -> int:
         absent=absent,
         engine=args.engine,
         fps=args.fps,
-        progress=_say,
+        progress=_logged if args.log_json else _say,
     )
     notifier = Notifier.from_environment()
     web = None if args.listen == "off" else _web(args, options)
@@ -119,10 +119,15 @@ def _web(args: argparse.Namespace, options):
                 args.listen,
             )
         shown = f"[{host}]" if ":" in host else host
-        _say(f"login: http://{shown}:{server.port}/?token={token}")
+        (_logged if args.log_json else _say)(f"login: http://{shown}:{server.port}/?token={token}")
         return server
 
     return start
+
+
+def _logged(line: str) -> None:
+    """A line of the daemon's progress, as a log record (``--log-json``: every line JSON)."""
+    logging.getLogger("navigation.daemon.serve").info("%s", line)
 
 
 def _say(line: str) -> None:
