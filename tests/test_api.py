@@ -75,7 +75,8 @@ class Served:
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    daemon = Served(tmp_path_factory.mktemp("api"))
+    # a slow camera: this daemon never drives, and its renderer would take a core from the rest
+    daemon = Served(tmp_path_factory.mktemp("api"), "--fps", "2")
     with daemon.client(daemon.token) as op:  # no trips here: the STOP is latched
         assert op.post("/api/robot/stop").json() == {"estop": True}
     yield daemon

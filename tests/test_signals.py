@@ -90,3 +90,35 @@ def test_the_console_script_handles_the_signals_before_it_imports_the_command():
     ).stdout
     ours = ["navigation", "navigation._lazy", "navigation.cli"]
     assert out.strip() == str([*ours, "navigation.cli.entry", "navigation.cli.signals"])
+
+
+_SWALLOWED = """
+import os, signal, sys
+from navigation.cli.signals import handled, report
+
+class Dropper:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)  # lands while Python runs this finaliser
+        for _ in range(100000):
+            pass
+
+with handled():
+    try:
+        Dropper()  # freed at once: the signal's exception is raised inside __del__
+        print("past the finaliser", flush=True)
+        while True:
+            pass
+    except KeyboardInterrupt as err:
+        sys.exit(report(err))
+"""
+
+
+def test_a_signal_raised_where_python_ignores_exceptions_is_raised_again():
+    # an exception in a finaliser or a weakref's callback is printed and dropped by Python; the
+    # signal must still end the command (once it had set SIG_IGN, nothing else would)
+    done = subprocess.run(
+        [sys.executable, "-c", _SWALLOWED], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 128 + signal.SIGTERM, done.stderr
+    assert done.stderr.endswith("error: terminated by SIGTERM\n")
+    assert "Exception ignored" not in done.stderr

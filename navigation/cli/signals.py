@@ -16,6 +16,7 @@ This module imports only the standard library: the console script (:mod:`navigat
 installs the handlers before it imports anything else.
 """
 
+import _thread
 import contextlib
 import signal
 import sys
@@ -45,6 +46,28 @@ def _on_signal(signum: int, frame: object) -> None:
     raise Terminated(signum)
 
 
+def _unraisable(unraisable: "sys.UnraisableHookArgs") -> None:
+    """Python's hook for an exception it cannot raise (one in a finaliser or a weakref's
+    callback, which it prints and drops): a signal's interrupt that landed there is delivered
+    again, to be raised where it can unwind (its handler had set the signals to be ignored, so
+    nothing else would end the command: a daemon would then wait for SIGKILL)."""
+    err = unraisable.exc_value
+    if isinstance(err, KeyboardInterrupt):
+        signum = getattr(err, "signum", signal.SIGINT)
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signum, _on_signal)
+        # from another thread, a moment later: raised here, in the hook, it would be dropped too
+        again = threading.Timer(_AGAIN_S, _thread.interrupt_main, (signum,))
+        again.name, again.daemon = "mailbot-signal-again", True
+        again.start()
+        return
+    _hooks[-1](unraisable)
+
+
+_hooks: list = []  # the unraisable hooks found by handled(), innermost last
+_AGAIN_S = 0.01  # how soon a dropped signal is delivered again
+
+
 @contextlib.contextmanager
 def handled() -> Iterator[None]:
     """Handle the three signals inside the block (in the main thread; elsewhere Python allows
@@ -53,9 +76,12 @@ def handled() -> Iterator[None]:
         yield
         return
     previous = {sig: signal.signal(sig, _on_signal) for sig in SIGNALS}
+    _hooks.append(sys.unraisablehook)
+    sys.unraisablehook = _unraisable
     try:
         yield
     finally:
+        sys.unraisablehook = _hooks.pop()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
