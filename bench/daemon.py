@@ -109,7 +109,7 @@ def hammer(db: str, stop: multiprocessing.Event, counts: multiprocessing.Value) 
                 queue.events(jobs[len(jobs) // 2].id)
             queue.status()
             queue.needs_homing()
-            with queue._write():  # a write transaction: the lock the daemon's writes take
+            with queue.transaction():  # a write transaction: the lock the daemon's writes take
                 pass
             with counts.get_lock():
                 counts.value += 1

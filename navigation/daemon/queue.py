@@ -229,8 +229,10 @@ class Queue:
         self.close()
 
     @contextlib.contextmanager
-    def _write(self) -> Iterator[sqlite3.Connection]:
-        """One transaction holding the write lock from its start, committed at the end."""
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        """One transaction holding the write lock from its start (``BEGIN IMMEDIATE``),
+        committed at the end, rolled back on an error; the connection to write with (the
+        token store's writes take it too)."""
         self._db.execute("BEGIN IMMEDIATE")
         try:
             yield self._db
@@ -268,7 +270,7 @@ class Queue:
                 empty one.
         """
         name = self._recipient(recipient)
-        with self._write() as db:
+        with self.transaction() as db:
             if key is not None:
                 found = db.execute(
                     f"SELECT {_COLUMNS} FROM deliveries WHERE key = ?", (key,)
@@ -356,7 +358,7 @@ class Queue:
         """
         if state not in STATES:
             raise QueueError(f"state {state!r}: use one of {', '.join(STATES)}")
-        with self._write() as db:
+        with self.transaction() as db:
             self._change(db, job, state, cause, door=door, run=run)
         return self.get(job)
 
@@ -407,7 +409,7 @@ class Queue:
     def take(self, slots: int) -> list[Delivery]:
         """The oldest queued deliveries, up to ``slots``, moved to ``running`` in one
         transaction (a trip's load)."""
-        with self._write() as db:
+        with self.transaction() as db:
             jobs = [
                 row[0]
                 for row in db.execute(
@@ -439,7 +441,7 @@ class Queue:
             Those deliveries, as they are now.
         """
         done = []
-        with self._write() as db:
+        with self.transaction() as db:
             for job in jobs:
                 row = db.execute(
                     "SELECT attempts FROM deliveries WHERE id = ? AND state = 'running'", (job,)
@@ -475,13 +477,13 @@ class Queue:
 
     def homed(self, cause: str = "the operator confirmed the robot at home") -> None:
         """The robot stands at home again: the next trip may start."""
-        with self._write() as db:
+        with self.transaction() as db:
             self._set_robot(db, "needs_homing", "no", cause)
 
     def set_status(self, text: str) -> None:
         """What the daemon is doing or waiting for ("idle", "on a trip: ...", "waiting: ..."),
         for ``mailbot queue list`` and the web page."""
-        with self._write() as db:
+        with self.transaction() as db:
             self._set_robot(db, "status", text, "the daemon")
 
     def status(self) -> tuple[str, float] | None:

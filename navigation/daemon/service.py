@@ -152,11 +152,11 @@ def _open(options: ServeOptions, config: Config, stack: contextlib.ExitStack, hu
             contextlib.closing(PlateReader(directory_from_world(options.world), options.engine))
         )
         open_, name = opener.result()
-    grabber = stack.enter_context(Grabber(open_, (width, height), name=name).start())
+    grabber = stack.enter_context(Grabber(open_, (width, height), name=name))  # entering starts it
     first = grabber.first(_FIRST_FRAME_S)
     # the first read costs ten times the next (the engine's models): paid before READY
     reader.read(first.image)
-    announcer = stack.enter_context(Announcer(config.daemon.voice, speaker=not options.sim).start())
+    announcer = stack.enter_context(Announcer(config.daemon.voice, speaker=not options.sim))
     hub.on_stop(base.stop)
     hub.set_live(lambda: _live(base, grabber))
     return Parts(queue, base, grabber, reader, announcer, hub, sim)

@@ -24,7 +24,6 @@ compares it with every row, so the time it takes says nothing of which rows it r
         store.check(secret)  # -> token, until store.revoke(token.id)
 """
 
-import contextlib
 import dataclasses
 import hashlib
 import logging
@@ -35,7 +34,6 @@ import shlex
 import sqlite3
 import stat
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass
 from hmac import compare_digest
 from pathlib import Path
@@ -125,17 +123,6 @@ class TokenStore:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    @contextlib.contextmanager
-    def _write(self) -> Iterator[sqlite3.Connection]:
-        """One transaction holding the write lock from its start, committed at the end."""
-        self._db.execute("BEGIN IMMEDIATE")
-        try:
-            yield self._db
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
-        self._db.execute("COMMIT")
-
     def create(self, role: str, name: str = "") -> tuple[Token, str]:
         """Make a token.
 
@@ -153,7 +140,7 @@ class TokenStore:
         if role not in ROLES:
             raise UsageError(f"role {role!r}: use one of {', '.join(ROLES)}")
         secret = secrets.token_urlsafe(_SECRET_BYTES)
-        with self._write() as db:
+        with self._queue.transaction() as db:
             token_id = db.execute(
                 "INSERT INTO tokens (name, role, digest, created_at) VALUES (?, ?, ?, ?)",
                 (name.strip(), role, _digest(secret), self._clock()),
@@ -181,7 +168,7 @@ class TokenStore:
         Raises:
             UsageError: no token of that number, or one already revoked.
         """
-        with self._write() as db:
+        with self._queue.transaction() as db:
             row = db.execute("SELECT revoked_at FROM tokens WHERE id = ?", (token_id,)).fetchone()
             if row is None:
                 raise UsageError(
