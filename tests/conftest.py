@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 from hypothesis import settings
+from threadpoolctl import threadpool_limits
 
 from navigation.sim.datasets.texture import write_texture_dataset
 from navigation.sim.render import Renderer
@@ -16,6 +17,9 @@ from navigation.world import World, default_world
 settings.register_profile("repeatable", derandomize=True, print_blob=True)
 settings.register_profile("explore", print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
+# numpy's BLAS on one thread, as ``mailbot`` runs it (navigation/cli/entry.py): its idle
+# threads spin on a core after each call, beside the daemons the tests start
+threadpool_limits(1, user_api="blas")
 
 
 @pytest.fixture(scope="session")

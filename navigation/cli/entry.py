@@ -4,9 +4,16 @@ A SIGTERM or Ctrl-C that lands while the command's modules import (a few tens of
 with the same exit code as one that lands later, and never lets it go on to drive. Before
 Python runs this module's first line, a signal ends the process the system's way; the base
 has not been opened then, so there is nothing to stop.
+
+numpy's BLAS is told to use one thread, before numpy is imported: its threads spin on a core
+for a while after each call (the renderer's and the fusion's small products, many a second),
+and the robot's programs have threads and processes of their own to use the cores with.
 """
 
+import os
 import sys
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from collections.abc import Sequence
 
 from navigation.cli.signals import handled, report
