@@ -107,10 +107,35 @@ def test_the_database_holds_a_digest_not_the_secret(tmp_path):
 def test_a_token_made_or_revoked_elsewhere_counts_at_once(tmp_path):
     path = tmp_path / "mailbot.db"
     with TokenStore.open(path) as daemon, TokenStore.open(path) as command:
+        assert daemon.check("x" * 43) is None  # the daemon has its copy of the table now
         token, secret = command.create("staff")
         assert daemon.check(secret) == token
         command.revoke(token.id)
         assert daemon.check(secret) is None
+
+
+def test_a_store_sees_its_own_changes_at_once(store):
+    assert store.check("x" * 43) is None
+    token, secret = store.create("staff")
+    assert store.check(secret) == token
+    store.revoke(token.id)
+    assert store.check(secret) is None
+
+
+def test_the_table_is_read_again_only_after_a_change(tmp_path):
+    path = tmp_path / "mailbot.db"
+    with TokenStore.open(path) as daemon, TokenStore.open(path) as command:
+        _, secret = command.create("staff")
+        reads = []
+        daemon._db.set_trace_callback(
+            lambda sql: reads.append(sql) if sql.startswith("SELECT") else None
+        )
+        for _ in range(5):
+            daemon.check(secret)
+        assert len(reads) == 1
+        command.create("staff", name="another")
+        daemon.check(secret)
+        assert len(reads) == 2
 
 
 def test_a_role_not_known_is_refused(store):

@@ -13,6 +13,7 @@ the queue, cancel a delivery it requested, and press STOP. Errors are JSON ``{"e
 """
 
 import asyncio
+import contextlib
 import html
 import json
 import logging
@@ -53,8 +54,12 @@ CSP = (
     "default-src 'self'; img-src 'self' data:; connect-src 'self'; script-src 'self'; "
     "style-src 'self'; frame-ancestors 'none'"
 )
+_SECURITY = [
+    (b"content-security-policy", CSP.encode()),
+    (b"x-content-type-options", b"nosniff"),
+    (b"referrer-policy", b"no-referrer"),
+]
 _STATIC = resources.files("navigation.api") / "static"
-_EVENT_POLL_S = 0.1
 _ROBOT_EVERY_S = 0.5  # the robot's state on the event stream: 2 Hz
 _TEXT_MAX = 200
 
@@ -127,7 +132,12 @@ def make_app(
     )
     dbs = _Databases(db, world)
 
-    def who(request: Request) -> Who:
+    def identify(request: Request) -> Who:
+        """Who sent ``request`` (its bearer token, or its session cookie).
+
+        Raises:
+            HTTPException: 401, no token or one unknown or revoked.
+        """
         header = request.headers.get("authorization", "")
         secret = header[7:].strip() if header.lower().startswith("bearer ") else ""
         secret = secret or request.cookies.get(COOKIE, "")
@@ -140,7 +150,12 @@ def make_app(
             raise _error(401, "unknown or revoked token", None)
         return Who(token.role, token.name or f"token #{token.id}")
 
-    def operator(user: Annotated[Who, Depends(who)]) -> Who:
+    # on the event loop, not a worker thread: the tokens are checked in memory
+    # (TokenStore.check), and a thread's hop would cost more than the check
+    async def who(request: Request) -> Who:
+        return identify(request)
+
+    async def operator(user: Annotated[Who, Depends(who)]) -> Who:
         if user.role != "operator":
             raise _error(403, "operators only", {"role": user.role})
         return user
@@ -148,13 +163,7 @@ def make_app(
     Anyone = Annotated[Who, Depends(who)]
     Operator = Annotated[Who, Depends(operator)]
 
-    @app.middleware("http")
-    async def headers(request: Request, call_next):
-        response = await call_next(request)
-        response.headers["Content-Security-Policy"] = CSP
-        response.headers["X-Content-Type-Options"] = "nosniff"
-        response.headers["Referrer-Policy"] = "no-referrer"
-        return response
+    app.add_middleware(_Headers)
 
     @app.exception_handler(HTTPException)
     async def http_error(request: Request, err: HTTPException) -> JSONResponse:
@@ -176,7 +185,7 @@ def make_app(
     def page(request: Request, token: str | None = None) -> Response:
         if token is not None:  # the login URL: the token into a cookie, out of the address
             try:
-                who(_with_token(request, token))
+                identify(_with_token(request, token))
             except HTTPException as err:
                 return JSONResponse(err.detail, status_code=err.status_code)
             response = RedirectResponse("/", status_code=303)
@@ -188,11 +197,13 @@ def make_app(
 
     app.mount("/static", StaticFiles(directory=str(_STATIC)), name="static")
 
+    # the robot's state is read on the event loop (the hub's snapshot: an assignment read
+    # under a lock, never a wait), answered as JSON without a response model's validation
     @app.get("/api/health", include_in_schema=False)
-    def health() -> dict:
+    async def health() -> JSONResponse:
         snap = hub.snapshot()
         ok = snap.get("link", {}).get("link_up", False) and snap["state"] != "stopped"
-        return {"status": "ok" if ok else "degraded"}
+        return JSONResponse({"status": "ok" if ok else "degraded"})
 
     @app.get("/api/me")
     def me(user: Anyone) -> dict:
@@ -200,9 +211,9 @@ def make_app(
 
     # --- the robot ------------------------------------------------------------------------------
 
-    @app.get("/api/robot")
-    def robot(user: Anyone) -> dict:
-        return hub.snapshot()
+    @app.get("/api/robot", response_class=JSONResponse)
+    async def robot(user: Anyone) -> JSONResponse:
+        return JSONResponse(hub.snapshot())
 
     @app.post("/api/robot/stop")
     def stop(user: Anyone) -> dict:
@@ -282,7 +293,7 @@ def make_app(
 
     @app.get("/api/events")
     async def events(request: Request, user: Anyone) -> StreamingResponse:
-        return StreamingResponse(_stream(request, hub), media_type="text/event-stream")
+        return StreamingResponse(_stream(hub), media_type="text/event-stream")
 
     @app.get("/api/camera.jpg")
     def camera_jpg(user: Anyone) -> Response:
@@ -312,6 +323,25 @@ def make_app(
     return app
 
 
+class _Headers:
+    """The security headers on every HTTP response: a plain ASGI middleware (Starlette's
+    ``BaseHTTPMiddleware`` costs a task and two memory streams a request)."""
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def send_with_headers(message) -> None:
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", ()), *_SECURITY]}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers)
+
+
 def _with_token(request: Request, token: str) -> Request:
     """The request as if it carried ``token`` as its bearer (to check a login URL's)."""
     scope = dict(request.scope)
@@ -335,22 +365,28 @@ def _language(accept: str) -> str:
     return "es" if best.get("es", 0.0) > best.get("en", 0.0) else "en"
 
 
-async def _stream(request: Request, hub: Hub):
-    """Server-Sent Events: the hub's events as they come, and the robot at 2 Hz."""
-    events = hub.subscribe()
+async def _stream(hub: Hub):
+    """Server-Sent Events: the hub's events as they come, and the robot at 2 Hz. The stream
+    sleeps until an event or the next robot's time (the publisher wakes it); Starlette ends
+    it when the client goes."""
+    loop = asyncio.get_running_loop()
+    ready = asyncio.Event()
+    events = hub.subscribe(lambda: loop.call_soon_threadsafe(ready.set))
     try:
         yield "retry: 2000\n\n"
         next_robot = 0.0
-        loop = asyncio.get_running_loop()
-        while not await request.is_disconnected():
+        while True:
             now = loop.time()
             if now >= next_robot:
                 next_robot = now + _ROBOT_EVERY_S
                 yield _sse("robot", hub.snapshot())
+            ready.clear()
             while not events.empty():
                 kind, data = events.get_nowait()
                 yield _sse(kind, data)
-            await asyncio.sleep(_EVENT_POLL_S)
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(max(0.0, next_robot - loop.time())):
+                    await ready.wait()
     finally:
         hub.unsubscribe(events)
 

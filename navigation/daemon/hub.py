@@ -42,7 +42,8 @@ class Hub:
         self._estop_why = ""
         self._stop_actions: list[Callable[[], None]] = []
         self._live: Callable[[], dict] = dict
-        self._subscribers: list[queue.Queue] = []
+        # each subscriber's queue, and what wakes it (or None)
+        self._subscribers: list[tuple[queue.Queue, Callable[[], None] | None]] = []
         self._seen: dict = {}
 
     # --- the daemon's side -----------------------------------------------------------------
@@ -149,23 +150,24 @@ class Hub:
             log.debug("the live part of the snapshot failed", exc_info=True)
         return out
 
-    def subscribe(self) -> queue.Queue:
-        """A new queue of (kind, data) events."""
+    def subscribe(self, wake: Callable[[], None] | None = None) -> queue.Queue:
+        """A new queue of (kind, data) events; ``wake`` is called (in the publisher's thread)
+        after each event is put, to wake whoever waits on it (an event loop's
+        ``call_soon_threadsafe``)."""
         events: queue.Queue = queue.Queue(_SUBSCRIBER_EVENTS)
         with self._lock:
-            self._subscribers.append(events)
+            self._subscribers.append((events, wake))
         return events
 
     def unsubscribe(self, events: queue.Queue) -> None:
         with self._lock:
-            if events in self._subscribers:
-                self._subscribers.remove(events)
+            self._subscribers = [s for s in self._subscribers if s[0] is not events]
 
     def publish(self, kind: str, data: Any) -> None:
         """An event to every subscriber, never blocking: a full queue loses its oldest."""
         with self._lock:
             subscribers = list(self._subscribers)
-        for events in subscribers:
+        for events, wake in subscribers:
             while True:
                 try:
                     events.put_nowait((kind, data))
@@ -173,3 +175,8 @@ class Hub:
                 except queue.Full:
                     with contextlib.suppress(queue.Empty):
                         events.get_nowait()
+            if wake is not None:
+                try:
+                    wake()
+                except RuntimeError:  # its event loop closed: the stream is going away
+                    log.debug("a subscriber's wake failed", exc_info=True)

@@ -87,6 +87,10 @@ class TokenStore:
     Any number of processes may use one database at once, as with :class:`Queue`: a token
     made or revoked by ``mailbot token`` counts at the daemon's next :meth:`check`. A store
     is used from the thread that opened it (sqlite3's rule); open one per thread.
+
+    :meth:`check` compares with a copy of the table in memory, read again whenever the
+    database has changed since (SQLite's ``PRAGMA data_version``: a few microseconds a
+    check, where reading the table was a query each time).
     """
 
     def __init__(self, queue: Queue, clock: Any = time.time) -> None:
@@ -95,6 +99,8 @@ class TokenStore:
         self._db: sqlite3.Connection = queue._db
         self.path = queue.path
         self._clock = clock
+        self._rows: list[tuple] | None = None  # the table as check() last read it
+        self._version: int | None = None  # the database's data_version then
 
     @classmethod
     def open(
@@ -145,6 +151,7 @@ class TokenStore:
                 "INSERT INTO tokens (name, role, digest, created_at) VALUES (?, ?, ?, ?)",
                 (name.strip(), role, _digest(secret), self._clock()),
             ).lastrowid
+        self._rows = None  # this connection's own change: data_version does not count it
         log.info("made token #%d (%s, %r) in %s", token_id, role, name.strip(), self.path)
         return self._get(token_id), secret
 
@@ -180,6 +187,7 @@ class TokenStore:
                     f"token {token_id} was already revoked, at {when}; nothing changed"
                 )
             db.execute("UPDATE tokens SET revoked_at = ? WHERE id = ?", (self._clock(), token_id))
+        self._rows = None
         log.info("revoked token #%d in %s", token_id, self.path)
         return self._get(token_id)
 
@@ -197,12 +205,21 @@ class TokenStore:
         """
         digest = _digest(secret)
         found = None
-        for *fields, stored in self._db.execute(f"SELECT {_COLUMNS}, digest FROM tokens"):
+        for *fields, stored in self._table():
             if compare_digest(digest, stored):
                 found = Token(*fields)
         if found is None or found.revoked_at is not None:
             return None
         return found
+
+    def _table(self) -> list[tuple]:
+        """The tokens' rows (their fields and digest), read again when another connection
+        has committed since the last read (this one's own changes clear the copy)."""
+        (version,) = self._db.execute("PRAGMA data_version").fetchone()
+        if self._rows is None or version != self._version:
+            self._rows = self._db.execute(f"SELECT {_COLUMNS}, digest FROM tokens").fetchall()
+            self._version = version
+        return self._rows
 
 
 def _digest(secret: str) -> str:
