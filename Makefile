@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.mailbot-installed
 # Debian packages the project needs: python3-venv so that a Debian python3 can make the virtual
 # environment; Tesseract with its English and Spanish models for reading doorplates; espeak-ng for
 # the robot's announcements; chromium for the web page's tests (Playwright drives it).
-SYSTEM_PACKAGES := python3-venv tesseract-ocr tesseract-ocr-eng tesseract-ocr-spa espeak-ng chromium
+SYSTEM_PACKAGES := python3-venv tesseract-ocr tesseract-ocr-eng tesseract-ocr-spa espeak-ng chromium openssl
 DEMO_OUT := out/demo
 
 .PHONY: all setup system-packages test test-stress lint format demo bench clean

@@ -5,6 +5,7 @@ end and the emergency stop."""
 
 import json
 import re
+import ssl
 import subprocess
 import sys
 from pathlib import Path
@@ -15,9 +16,11 @@ import numpy as np
 import pytest
 from waiting import wait_until
 
+from navigation.api.app import Tls, check_tls, exposure_warning
 from navigation.daemon.tokens import TokenStore
+from navigation.errors import UsageError
 
-LOGIN = re.compile(r"login: (http://[^/]+)/\?token=(\S+)")
+LOGIN = re.compile(r"login: (https?://[^/]+)/\?token=(\S+)")
 PROTECTED = [
     ("GET", "/api/me"),
     ("GET", "/api/robot"),
@@ -64,9 +67,9 @@ class Served:
     def text(self) -> str:
         return self.log.read_text(encoding="utf-8", errors="replace")
 
-    def client(self, token: str | None = None) -> httpx.Client:
+    def client(self, token: str | None = None, verify: object = True) -> httpx.Client:
         headers = {} if token is None else {"Authorization": f"Bearer {token}"}
-        return httpx.Client(base_url=self.url, headers=headers, timeout=10)
+        return httpx.Client(base_url=self.url, headers=headers, timeout=10, verify=verify)
 
     def close(self) -> None:
         self.proc.terminate()
@@ -247,5 +250,72 @@ def test_a_delivery_end_to_end_and_the_stop_from_the_api(tmp_path):
                 what="the stopped trip's delivery put back",
             )
             assert op.post("/api/robot/resume").json() == {"estop": False}
+    finally:
+        daemon.close()
+
+
+def make_certificate(folder: Path, name: str = "server") -> tuple[Path, Path]:
+    """A self-signed certificate for 127.0.0.1 and its key, made by openssl."""
+    cert, key = folder / f"{name}.pem", folder / f"{name}.key"
+    subprocess.run(
+        [
+            *("openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2"),
+            *("-subj", "/CN=127.0.0.1", "-addext", "subjectAltName=IP:127.0.0.1"),
+            *("-keyout", str(key), "-out", str(cert)),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    return cert, key
+
+
+def test_tls_is_a_certificate_and_its_own_key(tmp_path):
+    cert, key = make_certificate(tmp_path)
+    _, other_key = make_certificate(tmp_path, "other")
+    assert check_tls(None, None) is None
+    assert check_tls(cert, key) == Tls(cert, key)
+    with pytest.raises(UsageError, match="--tls-cert without --tls-key"):
+        check_tls(cert, None)
+    with pytest.raises(UsageError, match="--tls-key without --tls-cert"):
+        check_tls(None, key)
+    with pytest.raises(UsageError, match=f"--tls-cert {tmp_path / 'nope.pem'}: no such file"):
+        check_tls(tmp_path / "nope.pem", key)
+    with pytest.raises(UsageError, match="not a PEM certificate and its private key"):
+        check_tls(cert, other_key)
+    with pytest.raises(UsageError, match="not a PEM certificate and its private key"):
+        check_tls(key, key)
+
+
+@pytest.mark.parametrize(
+    ("listen", "host", "tls", "warned"),
+    [
+        ("127.0.0.1:8080", "127.0.0.1", False, False),
+        ("[::1]:8080", "::1", False, False),
+        ("localhost:8080", "localhost", False, False),
+        ("0.0.0.0:8080", "0.0.0.0", False, True),
+        ("192.168.1.20:80", "192.168.1.20", False, True),
+        ("0.0.0.0:8443", "0.0.0.0", True, False),
+    ],
+)
+def test_plain_http_beyond_this_machine_is_warned_of(listen, host, tls, warned):
+    warning = exposure_warning(listen, host, tls)
+    assert (warning is not None) == warned
+    if warned:
+        assert f"--listen {listen}" in warning and "--tls-cert" in warning
+
+
+def test_the_daemon_serves_https_with_its_certificate_and_a_secure_cookie(tmp_path):
+    cert, key = make_certificate(tmp_path)
+    daemon = Served(tmp_path, "--fps", "2", "--tls-cert", str(cert), "--tls-key", str(key))
+    try:
+        assert daemon.url.startswith("https://127.0.0.1:")
+        trusted = ssl.create_default_context(cafile=str(cert))
+        with daemon.client(verify=trusted) as browser:
+            assert browser.get("/api/health").json()["status"] in ("ok", "degraded")
+            got = browser.get(f"/?token={daemon.token}", follow_redirects=False)
+            assert got.status_code == 303 and "Secure" in got.headers["set-cookie"]
+        with daemon.client() as stranger, pytest.raises(httpx.ConnectError):
+            stranger.get("/api/health")  # a certificate nobody vouches for: refused
+        assert "plain HTTP" not in daemon.text()
     finally:
         daemon.close()

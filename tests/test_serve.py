@@ -249,6 +249,25 @@ def test_sigterm_while_driving_stops_the_base_and_puts_the_job_back(daemons):
 @pytest.mark.parametrize(
     ("args", "words"),
     [
+        (["--sim", "--port", "/dev/ttyS0"], "--sim and --port"),
+        (["--camera", "sim"], "--camera sim renders from the simulated base: add --sim"),
+        (["--absent", "Ana"], "--absent is for the simulated people: add --sim"),
+        (["--sim", "--listen", "8080"], "--listen '8080': give HOST:PORT"),
+        (["--sim", "--listen", "off", "--tls-cert", "c.pem"], "with --listen off"),
+        (["--sim", "--tls-cert", "c.pem"], "--tls-cert without --tls-key"),
+        (["--sim", "--tls-cert", "c.pem", "--tls-key", "k.pem"], "--tls-cert c.pem: no such file"),
+    ],
+)
+def test_serve_refuses_options_that_do_not_go_together(tmp_path, args, words):
+    done = mailbot("serve", "--db", str(tmp_path / "q.db"), *args)
+    assert done.returncode == 1, done.stderr
+    assert words in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "q.db").exists()  # refused before anything was opened
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
         (["--camera", "/dev/video9"], "/dev/video9"),
         (["--db", "/proc/no-such-dir/mailbot.db"], "/proc/no-such-dir/mailbot.db"),
     ],

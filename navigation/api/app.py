@@ -18,6 +18,7 @@ import html
 import json
 import logging
 import math
+import ssl
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,7 +46,7 @@ from navigation.daemon.tokens import TokenStore, verify_operator
 from navigation.errors import QueueError, UsageError
 from navigation.world import World
 
-__all__ = ["COOKIE", "CSP", "make_app"]
+__all__ = ["COOKIE", "CSP", "Tls", "check_listen", "check_tls", "exposure_warning", "make_app"]
 
 log = logging.getLogger(__name__)
 
@@ -113,6 +114,7 @@ def make_app(
     world: World,
     operator_token: str,
     camera: Callable[[], np.ndarray | None],
+    secure: bool = False,
 ) -> FastAPI:
     """The API and the page.
 
@@ -122,6 +124,7 @@ def make_app(
         world: the map (the directory, the map picture).
         operator_token: the operator's secret.
         camera: the newest camera frame (BGR), or None when there is none.
+        secure: served over HTTPS: the session cookie is sent only over HTTPS.
     """
     app = FastAPI(
         title="mailbot",
@@ -189,7 +192,9 @@ def make_app(
             except HTTPException as err:
                 return JSONResponse(err.detail, status_code=err.status_code)
             response = RedirectResponse("/", status_code=303)
-            response.set_cookie(COOKIE, token, httponly=True, samesite="strict", path="/")
+            response.set_cookie(
+                COOKIE, token, httponly=True, samesite="strict", path="/", secure=secure
+            )
             return response
         text = (_STATIC / "index.html").read_text(encoding="utf-8")
         lang = _language(request.headers.get("accept-language", ""))
@@ -475,6 +480,52 @@ def _docs_page(schema: dict) -> str:
         "<title>mailbot API</title></head>"
         '<body><h1>mailbot API</h1><p>The schema: <a href="/openapi.json">/openapi.json</a>.</p>'
         "<table>" + "".join(rows) + "</table></body></html>"
+    )
+
+
+@dataclass(frozen=True)
+class Tls:
+    """The daemon's own HTTPS: a certificate and its key, both PEM files."""
+
+    cert: Path
+    key: Path
+
+
+def check_tls(cert: Path | None, key: Path | None) -> Tls | None:
+    """``--tls-cert`` and ``--tls-key``, loaded once to see that they are a pair (None: plain
+    HTTP).
+
+    Raises:
+        UsageError: one given without the other, a file missing or unreadable, or not a PEM
+            certificate and the key that goes with it.
+    """
+    if cert is None and key is None:
+        return None
+    if cert is None or key is None:
+        given, missing = ("--tls-cert", "--tls-key") if key is None else ("--tls-key", "--tls-cert")
+        raise UsageError(f"{given} without {missing}: give the certificate and its key together")
+    for flag, path in (("--tls-cert", cert), ("--tls-key", key)):
+        if not path.is_file():
+            raise UsageError(f"{flag} {path}: no such file; give a PEM file")
+    try:
+        ssl.create_default_context(ssl.Purpose.CLIENT_AUTH).load_cert_chain(cert, key)
+    except (ssl.SSLError, OSError, ValueError) as err:
+        raise UsageError(
+            f"--tls-cert {cert} --tls-key {key}: not a PEM certificate and its private key "
+            f"({getattr(err, 'reason', None) or err}); give the pair the certificate was made with"
+        ) from err
+    return Tls(cert, key)
+
+
+def exposure_warning(listen: str, host: str, tls: bool) -> str | None:
+    """What to warn of when the API listens beyond this machine without HTTPS (tokens and
+    cookies would cross the network readable), or None."""
+    if tls or host in ("127.0.0.1", "::1", "localhost"):
+        return None
+    return (
+        f"--listen {listen}: the API is open to the network over plain HTTP; put a TLS "
+        "terminator (a reverse proxy with HTTPS) in front of it, or give --tls-cert and "
+        "--tls-key"
     )
 
 

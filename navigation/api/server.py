@@ -22,11 +22,19 @@ log = logging.getLogger(__name__)
 
 
 class ApiServer:
-    """uvicorn serving ``app`` on ``host:port`` in the thread ``mailbot-http``."""
+    """uvicorn serving ``app`` on ``host:port`` in the thread ``mailbot-http`` (HTTPS with
+    ``tls``, a :class:`navigation.api.app.Tls`)."""
 
-    def __init__(self, app, host: str, port: int) -> None:
+    def __init__(self, app, host: str, port: int, tls=None) -> None:
         config = uvicorn.Config(
-            app, host=host, port=port, log_level="warning", lifespan="off", access_log=False
+            app,
+            host=host,
+            port=port,
+            log_level="warning",
+            lifespan="off",
+            access_log=False,
+            ssl_certfile=None if tls is None else str(tls.cert),
+            ssl_keyfile=None if tls is None else str(tls.key),
         )
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._run, name="mailbot-http", daemon=True)

@@ -41,6 +41,10 @@ def _serve(args: argparse.Namespace) -> int:
         raise UsageError("--camera sim renders from the simulated base: add --sim")
     if args.absent and not args.sim:
         raise UsageError("--absent is for the simulated people: add --sim")
+    if args.listen == "off" and (args.tls_cert or args.tls_key):
+        raise UsageError(
+            "--tls-cert/--tls-key with --listen off: there is no web server to use them"
+        )
     if not args.debug:  # a daemon's log says what it does
         logging.getLogger("navigation.daemon").setLevel(logging.INFO)
     if args.log_json:
@@ -91,9 +95,10 @@ class JsonLines(logging.Formatter):
 
 def _web(args: argparse.Namespace, options):
     """What starts the HTTP API once the daemon's parts are open (``--listen``)."""
-    from navigation.api.app import check_listen
+    from navigation.api.app import check_listen, check_tls, exposure_warning
 
     host, port = check_listen(args.listen)
+    tls = check_tls(args.tls_cert, args.tls_key)
     token_file = args.token_file or options.db.parent / "operator-token"
 
     def start(parts):
@@ -110,16 +115,16 @@ def _web(args: argparse.Namespace, options):
             except CameraError:
                 return None
 
-        app = make_app(parts.hub, options.db, options.world, token, frame)
-        server = ApiServer(app, host, port).start()
-        if host not in ("127.0.0.1", "::1", "localhost"):
-            logging.getLogger("navigation.api").warning(
-                "--listen %s: the API is open to the network over plain HTTP; put a TLS "
-                "terminator (a reverse proxy with HTTPS) in front of it",
-                args.listen,
-            )
+        app = make_app(parts.hub, options.db, options.world, token, frame, secure=tls is not None)
+        server = ApiServer(app, host, port, tls).start()
+        warning = exposure_warning(args.listen, host, tls is not None)
+        if warning:
+            logging.getLogger("navigation.api").warning("%s", warning)
         shown = f"[{host}]" if ":" in host else host
-        (_logged if args.log_json else _say)(f"login: http://{shown}:{server.port}/?token={token}")
+        scheme = "http" if tls is None else "https"
+        (_logged if args.log_json else _say)(
+            f"login: {scheme}://{shown}:{server.port}/?token={token}"
+        )
         return server
 
     return start
@@ -198,6 +203,16 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         default="127.0.0.1:8080",
         metavar="HOST:PORT",
         help="the HTTP API and web page (default 127.0.0.1:8080; port 0: any free one; off: none)",
+    )
+    serve.add_argument(
+        "--tls-cert",
+        type=Path,
+        metavar="FILE",
+        help="serve HTTPS with this certificate (PEM; with --tls-key), instead of a TLS "
+        "terminator in front of the daemon",
+    )
+    serve.add_argument(
+        "--tls-key", type=Path, metavar="FILE", help="the private key of --tls-cert (PEM)"
     )
     serve.add_argument(
         "--token-file",
