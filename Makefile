@@ -75,6 +75,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/image_files.py
 	$(BIN)/python bench/bad_input.py
 	$(BIN)/python bench/daemon.py
+	$(BIN)/python bench/api.py
 
 clean:
 	rm -rf $(VENV) out build *.egg-info .pytest_cache .ruff_cache .hypothesis

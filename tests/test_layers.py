@@ -32,7 +32,8 @@ NAVIGATION_LAYERS = (
     ("config", "eval"),
     ("report",),  # eval writes its reports with report's helpers (report.markdown)
     ("sim",),
-    ("mission", "record"),
+    ("record",),  # what a mission saw and did, recorded (MCAP): over the mission's types
+    ("mission",),
     ("perception",),
     ("world", "geometry", "io", "parallel", "_validate", "_lazy", "errors"),
 )

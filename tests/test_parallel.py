@@ -107,7 +107,9 @@ def test_an_error_in_a_job_ends_the_other_workers_without_waiting_for_their_jobs
     with pytest.raises(ValueError, match="job 0 failed"):
         run_all(_fail_first, [0, 60.0, 60.0, 60.0], workers=2)
     assert time.monotonic() - start < 30.0  # the other jobs take a minute
-    assert multiprocessing.active_children() == []
+    # killed, they are gone as soon as the kernel has torn them down (a fork of this large
+    # test process: once over 2 s on a loaded machine)
+    wait_until(lambda: multiprocessing.active_children() == [], 30, what="the workers' ends")
 
 
 def _dispositions(_: object) -> tuple:

@@ -32,13 +32,13 @@ from navigation.errors import NavigationError
 from navigation.geometry import Pose, compose, invert
 from navigation.io import NewRunFolder
 from navigation.mission.fsm import Event, State
+from navigation.mission.looking import Look
 from navigation.mission.records import TransitionRecord
 from navigation.mission.runner import MissionOutcome
 from navigation.mission.trip import ConfirmButton, Handover, Trip, TripObserver
 from navigation.perception.plates import Reading
 from navigation.sim.delivery import Observers, Recorder
 from navigation.world import Door, World
-from vision.positioning.corridor import CorridorView
 
 __all__ = ["COMMAND", "Ticks", "TripRun", "Watch", "in_door_order"]
 
@@ -99,8 +99,9 @@ class Watch(TripObserver):
     def on_transition(self, record: TransitionRecord) -> None:
         self.hub.publish("transition", record.to_json())
 
-    def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None:
-        segments = [(e.segment.x0, e.segment.y0, e.segment.x1, e.segment.y1) for e in view.edges]
+    def on_view(self, t_s: float, state: State, image: np.ndarray, look: Look) -> None:
+        edges = look.view.edges
+        segments = [(e.segment.x0, e.segment.y0, e.segment.x1, e.segment.y1) for e in edges]
         self.hub.set_seen(segments=segments, plate=None)
 
     def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None:

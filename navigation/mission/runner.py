@@ -35,7 +35,7 @@ from navigation.perception.doors import DoorSighting, door_in_view
 from navigation.perception.plates import PlateReader, Reading
 from navigation.world import Door, World
 from vision.camera import THESIS_CAMERA, CameraModel
-from vision.positioning.corridor import CorridorView, corridor_view
+from vision.positioning.corridor import corridor_view
 
 __all__ = ["Mission", "MissionObserver", "MissionOutcome"]
 
@@ -63,7 +63,12 @@ class MissionObserver:
 
     def on_tick(self, t_s: float, state: State, estimate: Pose, odom: Pose) -> None: ...
 
-    def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None: ...
+    def on_view(self, t_s: float, state: State, image: np.ndarray, look: Look) -> None:
+        """A frame taken to correct the pose: what vision made of it (``look.view``), what it
+        measured, and whether the fusion used it."""
+
+    def on_command(self, t_s: float, v_m_s: float, w_rad_s: float) -> None:
+        """The velocity sent to the base this tick (before the driver's limits)."""
 
     def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None: ...
 
@@ -333,6 +338,7 @@ class Mission:
         command = tick(self, pose, odom, obstacle)
         if command is not None and self.state not in ENDS:
             self.base.set_velocity(command.v_m_s, command.w_rad_s)
+            self.observer.on_command(self._now(), command.v_m_s, command.w_rad_s)
 
     # --- vision and moves ------------------------------------------------------------------
 
@@ -349,8 +355,9 @@ class Mission:
         if heading is not None or offset is not None:
             fix = self.fuser.correct(odom, heading, offset)
             used = (fix.heading_used, fix.offset_used)
-        self.observer.on_view(self._now(), self.state, image, view)
-        return Look(view, heading, offset, *used)
+        look = Look(view, heading, offset, *used)
+        self.observer.on_view(self._now(), self.state, image, look)
+        return look
 
     def _route(self, xy: tuple[float, float], final_yaw_rad: float) -> list[Leg]:
         """From the fused pose to ``xy``, ending at ``final_yaw_rad``."""

@@ -30,6 +30,7 @@ from mbase_driver.clock import Clock, VirtualClock
 from navigation.errors import UsageError
 from navigation.geometry import Pose, compose
 from navigation.mission.fsm import State
+from navigation.mission.looking import Look
 from navigation.mission.params import MissionParams
 from navigation.mission.records import TransitionRecord
 from navigation.mission.runner import Mission, MissionObserver, MissionOutcome
@@ -227,7 +228,8 @@ class Recorder(MissionObserver):
             )
         )
 
-    def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None:
+    def on_view(self, t_s: float, state: State, image: np.ndarray, look: Look) -> None:
+        view = look.view
         self._views += 1
         self._last_view = (t_s, image, view)
         if state == State.CENTRING and self._views == 1:
@@ -334,9 +336,13 @@ class Observers(TripObserver):
         for o in self.observers:
             o.on_tick(t_s, state, estimate, odom)
 
-    def on_view(self, t_s: float, state: State, image: np.ndarray, view: CorridorView) -> None:
+    def on_view(self, t_s: float, state: State, image: np.ndarray, look: Look) -> None:
         for o in self.observers:
-            o.on_view(t_s, state, image, view)
+            o.on_view(t_s, state, image, look)
+
+    def on_command(self, t_s: float, v_m_s: float, w_rad_s: float) -> None:
+        for o in self.observers:
+            o.on_command(t_s, v_m_s, w_rad_s)
 
     def on_read(self, t_s: float, door: Door, image: np.ndarray, reading: Reading) -> None:
         for o in self.observers:
