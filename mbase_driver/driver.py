@@ -83,6 +83,7 @@ __all__ = ["MBase", "ReportCallback"]
 log = logging.getLogger(__name__)
 
 ReportCallback = Callable[[float, Report], None]
+TapCallback = Callable[[float, bytes, bytes], None]  # (stamp_s, TO_BOARD or TO_HOST, data)
 
 _PORT_ERRORS = (serial.SerialException, OSError, TypeError, AttributeError)
 _PAST_S = 2e-6  # a watchdog wakes just past its deadline: its tests are "more than"
@@ -125,6 +126,7 @@ class MBase:
         self._backoff_s = config.reconnect_min_s
         self._lost_reason = ""
         self._subscribers: list[ReportCallback] = []
+        self._taps: list[TapCallback] = []
         self._odometry: Odometry | None = None
         self._wheels: WheelSpeeds | None = None
         self._battery: BatteryState | None = None
@@ -487,6 +489,38 @@ class MBase:
 
         return unsubscribe
 
+    def tap(self, callback: TapCallback) -> Callable[[], None]:
+        """Call ``callback(stamp_s, direction, data)`` with the bytes of the link each way as
+        they pass (``TO_BOARD`` from the writer thread, ``TO_HOST`` from the reader thread),
+        as the capture file records them. The callback must not block: it runs on the link's
+        threads (a recorder puts the bytes on its own queue).
+
+        Returns:
+            A function that removes the tap.
+        """
+        with self._lock:
+            self._taps.append(callback)
+
+        def untap() -> None:
+            with self._lock, contextlib.suppress(ValueError):
+                self._taps.remove(callback)
+
+        return untap
+
+    def _bytes(self, direction: bytes, data: bytes) -> None:
+        """The link's bytes to the capture file and the taps."""
+        if self._capture is not None:
+            self._capture.write(direction, data)
+        if not self._taps:
+            return
+        now = self._clock.now()
+        for callback in list(self._taps):
+            try:
+                callback(now, direction, data)
+            except Exception:
+                self._counts["callback_errors"] += 1
+                log.exception("link tap %r failed", callback)
+
     def stats(self) -> LinkStats:
         """The link's counters since the driver was opened."""
         d = self._decoder.stats
@@ -539,8 +573,7 @@ class MBase:
             if not data:
                 continue
             self._counts["bytes_received"] += len(data)
-            if self._capture is not None:
-                self._capture.write(TO_HOST, data)
+            self._bytes(TO_HOST, data)
             for payload in self._decoder.feed(data):
                 self._handle(payload)
             self._clock.received(len(data), TO_HOST)
@@ -608,8 +641,7 @@ class MBase:
                 continue
             sent = self._clock.now()
             self._clock.sent(len(data), TO_BOARD)
-            if self._capture is not None:
-                self._capture.write(TO_BOARD, data)
+            self._bytes(TO_BOARD, data)
             with self._lock:
                 self._last_sent_s = sent
                 self._outbox.sent(command, sent)

@@ -34,7 +34,7 @@ from mbase_driver import (
     StopNotConfirmed,
     codec,
 )
-from mbase_driver.capture import TO_BOARD, read_capture
+from mbase_driver.capture import TO_BOARD, TO_HOST, read_capture
 from mbase_driver.clock import EPS_S, VirtualClock
 from mbase_driver.codec import (
     CloseController,
@@ -348,6 +348,37 @@ def test_subscribers_get_reports_and_a_failing_one_is_contained(board):
         # ... and the unsubscribed one got at most the report being handled as it left
         assert len(got) <= n + 1
         assert base.wait_for_report(5.0)  # the reader thread is still alive
+
+
+def test_taps_see_the_bytes_the_capture_file_records_and_a_failing_one_is_contained(
+    board, tmp_path
+):
+    capture = tmp_path / "link.mbcap"
+    tapped: dict[bytes, bytearray] = {TO_BOARD: bytearray(), TO_HOST: bytearray()}
+    stamps = []
+
+    def tap(stamp_s: float, direction: bytes, data: bytes) -> None:
+        stamps.append(stamp_s)
+        tapped[direction] += data
+
+    with MBase.open(board.port, replace(FAST, capture=str(capture))) as base:
+        base.tap(tap)
+        untap = base.tap(lambda t, d, b: 1 / 0)
+        base.set_velocity(0.1, 0.0)
+        wait_until(lambda: len(tapped[TO_HOST]) > 200, 5.0, what="reports through the tap")
+        untap()
+        errors = base.stats().callback_errors
+        base.stop()
+        assert base.wait_for_report(5.0)
+        assert base.stats().callback_errors == errors  # the failing tap is gone
+        assert errors > 0
+    recorded: dict[bytes, bytearray] = {TO_BOARD: bytearray(), TO_HOST: bytearray()}
+    for record in read_capture(capture):
+        recorded[record.direction] += record.data
+    # the tap came in after the session's first bytes: what it saw is the capture's tail
+    for direction in (TO_BOARD, TO_HOST):
+        assert tapped[direction] and recorded[direction].endswith(tapped[direction])
+    assert all(isinstance(t, float) for t in stamps)
 
 
 def test_ir_obstacle_from_the_world(tmp_path):
