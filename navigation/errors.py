@@ -67,6 +67,11 @@ class CameraError(NavigationError, OSError):
     (named, with what to do)."""
 
 
+class RecordError(NavigationError, OSError):
+    """A recording that cannot be written (its file, its writer's thread) or read (not MCAP,
+    not a mailbot recording), named, with what to do."""
+
+
 class DaemonError(NavigationError, RuntimeError):
     """The onboard daemon cannot start or go on: its base, camera, database or service manager
     (named, with what to do)."""

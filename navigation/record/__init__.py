@@ -15,20 +15,14 @@ that mailbot reads back to evaluate and replay a run.
         outcome = Mission(..., observer=MissionRecorder(rec, camera_model)).run()
     run = read_recording(folder / "run.mcap")     # run.frames, run.poses["/estimate"], ...
 
-The error (one for the room, a recording that cannot be written or read)::
+The error, in navigation's tree (a recording that cannot be written or read)::
 
     NavigationError
      └── RecordError(NavigationError, OSError)
 """
 
 from navigation._lazy import attach
-from navigation.errors import NavigationError
-
-
-class RecordError(NavigationError, OSError):
-    """A recording that cannot be written (its file, its writer's thread) or read (not MCAP,
-    not a mailbot recording), named, with what to do."""
-
+from navigation.errors import RecordError as RecordError  # re-exported: the room's error
 
 _NAMES = {
     **dict.fromkeys(["Recording", "RecordingLogHandler"], "navigation.record.writer"),

@@ -36,8 +36,8 @@ from mcap.stream_reader import MAGIC_SIZE, StreamReader
 from mcap.writer import MCAP0_MAGIC
 from zstandard import ZstdError
 
+from navigation.errors import RecordError
 from navigation.geometry import Pose
-from navigation.record import RecordError
 from navigation.record.schemas import CHANNELS, POSE_TOPICS
 from navigation.record.writer import METADATA_NAME
 from vision.camera import CameraModel

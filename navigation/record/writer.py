@@ -45,9 +45,8 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from mbase_driver import IrState
 from navigation._validate import is_number, whole
-from navigation.errors import UsageError
+from navigation.errors import RecordError, UsageError
 from navigation.geometry import Pose
-from navigation.record import RecordError
 from navigation.record.schemas import (
     CHANNELS,
     MESSAGE_ENCODING,
