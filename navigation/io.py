@@ -27,6 +27,7 @@ that names the file and says what to do.
 """
 
 import contextlib
+import errno
 import json
 import logging
 import os
@@ -164,6 +165,34 @@ class RunFolder:
             path.write_bytes(data)
         except OSError as err:
             raise DatasetWriteError(f"{path}: cannot write ({err}); {_REMEDY}") from err
+        return path
+
+    def move(self, name: str, source: Path) -> Path:
+        """Move the finished file ``source`` into the folder as ``name`` (a recording written
+        beside the run while it went on): renamed when on the same file system, else copied
+        and then removed.
+
+        Returns:
+            The file's path.
+
+        Raises:
+            DatasetWriteError: naming the files, when it cannot be moved (``source`` is then
+                where it was).
+        """
+        path = self._target(name)
+        try:
+            try:
+                Path(source).replace(path)
+            except OSError as err:
+                if err.errno != errno.EXDEV:
+                    raise
+                shutil.copyfile(source, path)
+                Path(source).unlink()
+        except OSError as err:
+            raise DatasetWriteError(
+                f"{source}: cannot move it into the run as {path} ({err.strerror or err}); "
+                f"{_REMEDY}"
+            ) from err
         return path
 
     def json(self, name: str, data: Any, *, indent: int = 2, allow_nan: bool = False) -> Path:
@@ -414,6 +443,20 @@ class NewRunFolder:
             shutil.rmtree(old, ignore_errors=True)
             if old.exists():
                 log.warning("%s: could not delete the replaced run; delete it yourself", old)
+
+
+def staged(folder: Path, name: str) -> Path:
+    """Where the file ``name`` of the run folder ``folder`` is written while the run goes on
+    (a recording): beside the folder, on its file system, so that :meth:`RunFolder.move` takes
+    it in by a rename; a run killed before its folder was written leaves it there, named after
+    its run (``FOLDER.NAME``). The folder's parent is created.
+
+    Raises:
+        DatasetWriteError: the parent cannot be created.
+    """
+    real = Path(os.path.realpath(folder))
+    _make_folder(real.parent)
+    return real.with_name(f"{real.name}.{name}")
 
 
 def _file_above(path: Path) -> Path | None:

@@ -7,6 +7,7 @@ import pytest
 from navigation.cli.main import main
 from navigation.cli.simulate import find_person
 from navigation.errors import UsageError
+from navigation.record import read_recording
 from navigation.world import default_world
 
 
@@ -23,6 +24,12 @@ def test_a_delivery_writes_its_run_folder_and_prints_json(tmp_path, capsys):
     for name in ("summary.json", "trajectory.png", "timeline.png"):
         assert (out / name).stat().st_size > 1000
     assert list((out / "keyframes").glob("*_plate.png"))
+    recorded = read_recording(out / "run.mcap")
+    assert recorded.complete and len(recorded.frames) >= 5
+    reads = [e.data for e in recorded.events if e.kind == "read"]
+    assert reads and reads[-1]["door"] == "L2"
+    assert len(recorded.poses["/truth"]) == len(summary["track"])
+    assert not list(tmp_path.glob("*.run.mcap"))  # moved in, nothing left beside
 
 
 def test_names_are_found_whatever_the_accents_case_and_title():

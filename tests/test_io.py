@@ -124,6 +124,39 @@ def test_a_text_that_cannot_be_written_names_the_file_and_a_remedy(tmp_path):
         RunFolder(tmp_path).text("report.md", "x")
 
 
+def test_a_finished_file_is_moved_in_by_a_rename(tmp_path):
+    source = tmp_path / "beside.mcap"
+    source.write_bytes(b"recorded")
+    inode = source.stat().st_ino
+    path = RunFolder(tmp_path / "run").move("run.mcap", source)
+    assert path == tmp_path / "run" / "run.mcap" and path.read_bytes() == b"recorded"
+    assert path.stat().st_ino == inode and not source.exists()  # renamed, not copied
+
+
+@pytest.mark.skipif(
+    not Path("/dev/shm").is_dir()
+    or Path("/dev/shm").stat().st_dev == Path(tempfile.gettempdir()).stat().st_dev,
+    reason="needs /dev/shm on another file system than the temporary folder",
+)
+def test_a_finished_file_on_another_file_system_is_copied_then_removed(tmp_path):
+    with tempfile.NamedTemporaryFile(dir="/dev/shm", delete=False) as file:
+        file.write(b"recorded")
+    source = Path(file.name)
+    path = RunFolder(tmp_path / "run").move("run.mcap", source)
+    assert path.read_bytes() == b"recorded" and not source.exists()
+
+
+def test_a_file_that_cannot_be_moved_in_names_it_and_stays(tmp_path):
+    with pytest.raises(DatasetWriteError, match=r"nothing\.mcap: cannot move it into the run"):
+        RunFolder(tmp_path / "run").move("run.mcap", tmp_path / "nothing.mcap")
+    source = tmp_path / "kept.mcap"
+    source.write_bytes(b"recorded")
+    (tmp_path / "run" / "run.mcap").mkdir(parents=True)  # a folder where the file should go
+    with pytest.raises(DatasetWriteError, match=r"kept\.mcap: cannot move it into the run"):
+        RunFolder(tmp_path / "run").move("run.mcap", source)
+    assert source.read_bytes() == b"recorded"
+
+
 def test_a_run_folder_is_a_value_for_worker_processes(tmp_path):
     out = RunFolder(tmp_path / "run")
     again = pickle.loads(pickle.dumps(out))

@@ -21,6 +21,7 @@ from mbase_driver import Pose2D, SimulatedBoard
 from mbase_driver.capture import TO_BOARD, replay
 from mbase_driver.codec import Stop
 from navigation.daemon.queue import Queue
+from navigation.record import read_recording
 from navigation.sim.render import Renderer
 from navigation.world import default_world
 
@@ -191,6 +192,13 @@ def test_three_deliveries_are_one_trip_in_corridor_order_each_confirmed(daemons,
     ]
     assert summary["transitions"][-1]["target"] == "DONE"  # back home
     assert (run / "trajectory.png").exists() and (run / "timeline.png").exists()
+    # the trip's recording, moved into its folder: whole, with the handovers and the truth
+    recorded = read_recording(run / "run.mcap")
+    assert recorded.complete and recorded.frames
+    handed = [e.data for e in recorded.events if e.kind == "handover"]
+    assert [h["door"] for h in handed] == ["L2", "R2", "L4"]
+    assert recorded.poses["/truth"] and recorded.serial
+    assert not list(daemon.runs.glob("*.run.mcap"))  # nothing left beside the folders
     assert daemon.stop() == 0
 
 
@@ -199,9 +207,15 @@ def test_kill_9_in_the_middle_of_a_trip_then_restart_retries_it_once(daemons):
     first.ready()
     job = add(first.db, "María Núñez")
     wait_until(lambda: "CENTRING -> CRUISING" in first.text(), 60, what="the robot on its way")
+    wait_until(lambda: list(first.runs.glob("*.run.mcap")), 30, what="the trip's recording")
+    (staged,) = first.runs.glob("*.run.mcap")
+    # a few frames into the file's chunks (each 256 KiB before compression)
+    wait_until(lambda: staged.stat().st_size > 200_000, 60, what="the recording's first chunks")
     first.proc.send_signal(signal.SIGKILL)
     first.proc.wait(10)
     assert jobs(first.db)[job].state == "running"  # as the crash left it
+    cut = read_recording(staged)  # the killed trip's recording, readable to its last chunk
+    assert not cut.complete and cut.frames and cut.poses["/estimate"]
     second = daemons("second")
     second.ready()
     wait_until(
@@ -244,6 +258,7 @@ def test_sigterm_while_driving_stops_the_base_and_puts_the_job_back(daemons):
     assert summary["transitions"][-1]["target"] == "CANCELLED"
     assert summary["trip"]["deliveries"][0]["state"] == "queued"
     assert not (trip / "trajectory.png").exists()
+    assert read_recording(trip / "run.mcap").complete  # closed before the folder was written
 
 
 @pytest.mark.parametrize(
@@ -360,6 +375,7 @@ def test_on_a_serial_port_a_crash_leaves_the_robot_waiting_to_be_homed(
 _ADDER = """
 import sys
 from navigation.daemon.queue import Queue
+from navigation.record import read_recording
 from navigation.world import default_world
 people = default_world().people
 with Queue.open(sys.argv[1], people) as queue:

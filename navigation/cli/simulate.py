@@ -104,6 +104,8 @@ def _trials(args: argparse.Namespace, world: "World") -> int:
 
 def _deliver(args: argparse.Namespace, world: "World") -> int:
     """One mission to ``--to``, its run folder and verdict; exit code 3 when not delivered."""
+    from navigation.io import staged
+    from navigation.record.observer import RECORDING
     from navigation.report.mission import write_run
     from navigation.sim.delivery import run_delivery
     from navigation.sim.scenario import make_scenario
@@ -118,14 +120,19 @@ def _deliver(args: argparse.Namespace, world: "World") -> int:
             f"x {x:.2f} m, y {y:+.2f} m, yaw {yaw * 57.29578:+.1f} deg; "
             f"{'real' if args.realtime else 'virtual'} time"
         )
-    record = run_delivery(
-        scenario,
-        realtime=args.realtime,
-        engine=args.engine,
-        progress=None if args.json else _say,
-        **_settings(args.config_data),
-    )
-    paths = write_run(record, world, out)
+    recording = staged(out, RECORDING)
+    try:
+        record = run_delivery(
+            scenario,
+            realtime=args.realtime,
+            engine=args.engine,
+            progress=None if args.json else _say,
+            recording=recording,
+            **_settings(args.config_data),
+        )
+        paths = write_run(record, world, out, files={RECORDING: recording})
+    finally:
+        recording.unlink(missing_ok=True)  # moved into the run, or the run failed
     verdict = f"delivered at door {record.door_id}" if record.success else "not delivered"
     emit(
         lambda: json.loads(paths["summary"].read_text()),

@@ -9,6 +9,7 @@ put back (it ended away from home), and :meth:`TripRun.write` writes the trip's 
 the announcements, the handovers handed over; never the database.
 """
 
+import contextlib
 import logging
 import math
 import queue as queues
@@ -29,14 +30,15 @@ from navigation.daemon.parts import Parts, ServeOptions
 from navigation.daemon.queue import Delivery
 from navigation.daemon.speech import Announcer
 from navigation.errors import NavigationError
-from navigation.geometry import Pose, compose, invert
-from navigation.io import NewRunFolder
+from navigation.geometry import Pose, as_pose, compose, invert
+from navigation.io import NewRunFolder, staged
 from navigation.mission.fsm import Event, State
 from navigation.mission.looking import Look
 from navigation.mission.records import TransitionRecord
 from navigation.mission.runner import MissionOutcome
 from navigation.mission.trip import ConfirmButton, Handover, Trip, TripObserver
 from navigation.perception.plates import Reading
+from navigation.record.observer import RECORDING, recording_of
 from navigation.sim.delivery import Observers, Recorder
 from navigation.world import Door, World
 
@@ -171,6 +173,23 @@ class TripRun:
             None if sim is None else sim.people.hear,
             parts.hub,
         )
+        clock = Clock()
+        # the trip's recording, beside its run folder until the folder is written (a daemon
+        # killed meanwhile leaves it there, readable to its last chunk)
+        self.recording = staged(folder, RECORDING)
+        self._taping = contextlib.ExitStack()
+        truth = None if sim is None else (lambda: as_pose(sim.board.true_pose(), "the true pose"))
+        self.taping = self._taping.enter_context(
+            recording_of(
+                self.recording,
+                parts.base,
+                clock,
+                options.camera_model,
+                odom_origin=compose(home, invert(odom0)),
+                truth=truth,
+                metadata={"recipients": ", ".join(people), "folder": str(folder)},
+            )
+        )
         confirm = config.daemon.confirm_input
         self.trip = Trip(
             options.world,
@@ -178,10 +197,10 @@ class TripRun:
             parts.base,
             parts.grabber,
             parts.reader,
-            Clock(),
+            clock,
             config.mission_params(),
             ConfirmButton(parts.base, confirm),
-            Observers(self.recorder, self.watch),
+            Observers(self.recorder, self.watch, self.taping),
             home,
             options.camera_model,
             confirm,
@@ -286,9 +305,15 @@ class TripRun:
 
     def write(self, figures: bool = True) -> None:
         """The trip's run folder (a failure to write it is logged, the daemon goes on);
-        without ``figures`` only its summary.json and announcements (a stop is quick)."""
+        without ``figures`` only its summary.json, announcements and recording (a stop is
+        quick)."""
         outcome = self.outcome
+        if outcome is not None:
+            self.taping.outcome(outcome)
+        self._taping.close()  # the recording finished (again: nothing)
         if outcome is None:
+            if self.recording.exists():
+                log.warning("the trip's recording is in %s", self.recording)
             return
         record = self.recorder.record(
             outcome,
@@ -308,7 +333,11 @@ class TripRun:
                 "control_loop": self.watch.ticks.summary(self.trip.params.tick_s),
             }
         }
-        files = {f"speech/{p.name}": p.read_bytes() for p in sorted(self.speech_dir.glob("*.wav"))}
+        files: dict[str, bytes | Path] = {
+            f"speech/{p.name}": p.read_bytes() for p in sorted(self.speech_dir.glob("*.wav"))
+        }
+        if self.recording.exists():
+            files[RECORDING] = self.recording
         try:
             if figures:
                 from navigation.report.mission import write_run  # matplotlib: not at start-up
@@ -326,9 +355,14 @@ class TripRun:
                 summary = {k: v for k, v in record.to_json().items() if k != "keyframes"}
                 out.json("summary.json", {**summary, **extra})
                 for name, data in files.items():
-                    out.data(name, data)
+                    if isinstance(data, Path):
+                        out.move(name, data)
+                    else:
+                        out.data(name, data)
         except NavigationError as err:
             log.error("the trip's run folder was not written: %s", err)
+            if self.recording.exists():
+                log.warning("the trip's recording is in %s", self.recording)
 
 
 def in_door_order(world: World, jobs: Sequence[Delivery]) -> list[str]:

@@ -26,7 +26,7 @@ from navigation.errors import RecordError as RecordError  # re-exported: the roo
 
 _NAMES = {
     **dict.fromkeys(["Recording", "RecordingLogHandler"], "navigation.record.writer"),
-    "MissionRecorder": "navigation.record.observer",
+    **dict.fromkeys(["RECORDING", "MissionRecorder", "recording_of"], "navigation.record.observer"),
     **dict.fromkeys(["RecordedRun", "read_recording", "summary"], "navigation.record.reader"),
     "CHANNELS": "navigation.record.schemas",
 }

@@ -17,12 +17,18 @@ camera, the daemon's grabber's are read-only), and the recording does not change
     recorder.outcome(outcome)
 """
 
+import contextlib
+import logging
 import math
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
 
 import numpy as np
 
-from mbase_driver import BatteryState, IrState
+from mbase_driver import BatteryState, IrState, MBase
+from mbase_driver.clock import Clock
+from navigation.errors import RecordError
 from navigation.geometry import Pose, compose
 from navigation.mission.fsm import State
 from navigation.mission.looking import Look
@@ -30,12 +36,20 @@ from navigation.mission.records import TransitionRecord, rounded
 from navigation.mission.runner import MissionOutcome
 from navigation.mission.trip import Handover, TripObserver
 from navigation.perception.plates import Reading
-from navigation.record.writer import Recording
+from navigation.record.writer import Recording, RecordingLogHandler
 from navigation.world import Door
 from vision.camera import THESIS_CAMERA, CameraModel
 from vision.mount import CameraMount
 
-__all__ = ["MissionRecorder"]
+__all__ = ["RECORDING", "MissionRecorder", "recording_of"]
+
+RECORDING = "run.mcap"  # a run's recording, in its run folder
+
+log = logging.getLogger(__name__)
+
+# the loggers a run's /log takes (the robot's own; not the web server's or a library's)
+_LOGGERS = ("navigation", "mbase_driver", "vision")
+_CLOSE_S = 10.0
 
 _ORIGIN = Pose(0.0, 0.0, 0.0)
 
@@ -184,3 +198,59 @@ class MissionRecorder(TripObserver):
             "door": outcome.door_id,
         }
         self.recording.mission(outcome.time_s, "outcome", data)
+
+
+@contextlib.contextmanager
+def recording_of(
+    path: Path,
+    base: MBase,
+    clock: Clock,
+    camera_model: CameraModel,
+    *,
+    odom_origin: Pose = _ORIGIN,
+    truth: Callable[[], Pose | None] | None = None,
+    metadata: Mapping[str, str] | None = None,
+) -> Iterator[MissionRecorder]:
+    """A run recorded to ``path`` (``run.mcap``): the recorder to observe the mission with,
+    the base's link bytes on ``/serial`` and the robot's log on ``/log``; closed at the end.
+
+    Enter it just before the mission runs: its time zero is the mission's (``clock.now()``
+    now), so the mission's times, the link's and the log's agree. A recording that fails
+    (a full disk) is logged and the run goes on; what was written up to then stays readable.
+
+    Args:
+        path: the file to write (beside the run folder until the run is written).
+        base: the driver (its link bytes, IR and battery reports).
+        clock: the mission's clock.
+        camera_model: the camera's (``/camera/calibration``).
+        odom_origin: the odometry's origin in the map.
+        truth: the true pose in the map now (simulation), or None.
+        metadata: more keys for the recording's metadata (the recipients, a seed).
+    """
+    t0 = clock.now()
+    rec = Recording.open(path, start_unix_ns=time.time_ns(), metadata=metadata)
+    recorder = MissionRecorder(
+        rec,
+        camera_model,
+        odom_origin=odom_origin,
+        truth=truth,
+        ir=base.ir,
+        battery=base.battery,
+    )
+    untap = base.tap(lambda stamp_s, direction, data: rec.serial(stamp_s - t0, direction, data))
+    handler = RecordingLogHandler(rec, now_s=lambda: clock.now() - t0)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    for name in _LOGGERS:
+        logging.getLogger(name).addHandler(handler)
+    try:
+        yield recorder
+    finally:
+        for name in _LOGGERS:
+            logging.getLogger(name).removeHandler(handler)
+        untap()
+        try:
+            rec.close(_CLOSE_S)
+        except RecordError as err:
+            log.error("the run's recording is incomplete: %s", err)
+        if any(rec.dropped.values()):
+            log.warning("the recording dropped messages: %s", dict(rec.dropped))

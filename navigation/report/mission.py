@@ -424,7 +424,7 @@ def write_run(
     *,
     command: str = COMMAND,
     extra: dict | None = None,
-    files: dict[str, bytes] | None = None,
+    files: dict[str, bytes | Path] | None = None,
 ) -> dict[str, Path]:
     """Write one delivery (or trip) to the folder ``out``, whole or not at all
     (:class:`~navigation.io.NewRunFolder`: an earlier run of ``command`` there is replaced).
@@ -435,7 +435,8 @@ def write_run(
         out: the run folder.
         command: the command writing it (a folder of another command's is refused).
         extra: more keys for summary.json (the daemon's trip: its jobs, its timing).
-        files: more files, by relative name (an announcement's WAV), written as they are.
+        files: more files, by relative name: bytes written as they are (an announcement's
+            WAV), or a finished file moved in (the run's recording, ``run.mcap``).
 
     Returns:
         The paths written, where they are once the folder is in place: "summary",
@@ -460,5 +461,7 @@ def write_run(
             name = frame.file_name(i)
             paths[name] = folder.image(name, annotate_keyframe(frame))
         for name, data in (files or {}).items():
-            paths[name] = folder.data(name, data)
+            paths[name] = (
+                folder.move(name, data) if isinstance(data, Path) else folder.data(name, data)
+            )
     return {key: new.final(path) for key, path in paths.items()}

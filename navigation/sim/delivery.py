@@ -14,6 +14,7 @@ import time
 import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -28,7 +29,7 @@ from mbase_driver import (
 )
 from mbase_driver.clock import Clock, VirtualClock
 from navigation.errors import UsageError
-from navigation.geometry import Pose, compose
+from navigation.geometry import Pose, as_pose, compose
 from navigation.mission.fsm import State
 from navigation.mission.looking import Look
 from navigation.mission.params import MissionParams
@@ -36,10 +37,12 @@ from navigation.mission.records import TransitionRecord
 from navigation.mission.runner import Mission, MissionObserver, MissionOutcome
 from navigation.mission.trip import ConfirmButton, Handover, Trip, TripObserver
 from navigation.perception.plates import PlateReader, Reading, directory_from_world
+from navigation.record.observer import recording_of
 from navigation.sim.records import KeyFrame, MissionRecord, TrackPoint
 from navigation.sim.render import Renderer
 from navigation.sim.scenario import Scenario
 from navigation.world import Door
+from vision.camera import THESIS_CAMERA
 from vision.positioning.corridor import CorridorView
 
 __all__ = ["FaultScript", "Observers", "Recorder", "SimCamera", "SimPeople", "run_delivery"]
@@ -383,6 +386,7 @@ def run_delivery(
     reader: PlateReader | None = None,
     trip: Sequence[str] = (),
     confirm_timeout_s: float = 60.0,
+    recording: Path | None = None,
 ) -> MissionRecord:
     """One delivery in simulation: board on a pty, driver, camera, mission.
 
@@ -399,6 +403,8 @@ def run_delivery(
             people confirm with the button on digital input 0 (:class:`.SimPeople`; none of
             them when the scenario's recipient is not present), the robot comes home.
         confirm_timeout_s: a trip's wait for each confirmation.
+        recording: record the run to this file (MCAP, :mod:`navigation.record`: frames,
+            poses with the truth, perception, commands, the link's bytes, the log).
 
     Returns:
         The mission's record, with the true pose and time of every tick.
@@ -408,7 +414,9 @@ def run_delivery(
     wall0 = time.perf_counter()
     own_reader = reader is None
     reader = reader or PlateReader(directory_from_world(scenario.world), engine)
-    setup = _Setup(reader, params, base_config, sim_cfg, progress, tuple(trip), confirm_timeout_s)
+    setup = _Setup(
+        reader, params, base_config, sim_cfg, progress, tuple(trip), confirm_timeout_s, recording
+    )
     try:
         return _run(scenario, clock, setup, wall0)
     finally:
@@ -427,6 +435,7 @@ class _Setup:
     progress: Callable[[str], None] | None
     trip: tuple[str, ...]
     confirm_timeout_s: float
+    recording: Path | None
 
 
 def _run(scenario: Scenario, clock: Clock, setup: _Setup, wall0: float) -> MissionRecord:
@@ -450,6 +459,23 @@ def _run(scenario: Scenario, clock: Clock, setup: _Setup, wall0: float) -> Missi
         faults = FaultScript(board, scenario.link_outage, scenario.cancel_at_s, scenario.estop_at_s)
         camera = SimCamera(scenario, board)
         common = (scenario.world,)
+        observers: list[MissionObserver] = [faults, recorder, *([people] if setup.trip else [])]
+        taping = None
+        if setup.recording is not None:  # last: what it records is what the others saw
+            taped = recording_of(
+                setup.recording,
+                base,
+                clock,
+                THESIS_CAMERA,
+                odom_origin=Pose(*scenario.start_pose),
+                truth=lambda: as_pose(board.true_pose(), "the true pose"),
+                metadata={
+                    "recipient": ", ".join(setup.trip) or scenario.recipient,
+                    "seed": str(scenario.seed),
+                },
+            )
+            taping = stack.enter_context(taped)
+            observers.append(taping)
         if setup.trip:
             mission: Mission = Trip(
                 *common,
@@ -460,7 +486,7 @@ def _run(scenario: Scenario, clock: Clock, setup: _Setup, wall0: float) -> Missi
                 clock,
                 setup.params,
                 ConfirmButton(base, people.input_index),
-                Observers(faults, recorder, people),
+                Observers(*observers),
                 scenario.start_pose,
                 button_input=people.input_index,
                 confirm_timeout_s=setup.confirm_timeout_s,
@@ -475,11 +501,13 @@ def _run(scenario: Scenario, clock: Clock, setup: _Setup, wall0: float) -> Missi
                 clock,
                 setup.params,
                 _Taker(scenario, clock),
-                Observers(faults, recorder),
+                Observers(*observers),
                 start_pose=scenario.start_pose,
             )
         faults.connect(mission.cancel, mission.emergency_stop)
         outcome = mission.run()
+        if taping is not None:
+            taping.outcome(outcome)
         return recorder.record(
             outcome,
             recipient=", ".join(setup.trip) or scenario.recipient,
