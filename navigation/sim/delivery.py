@@ -387,6 +387,7 @@ def run_delivery(
     trip: Sequence[str] = (),
     confirm_timeout_s: float = 60.0,
     recording: Path | None = None,
+    observers: Sequence[MissionObserver] = (),
 ) -> MissionRecord:
     """One delivery in simulation: board on a pty, driver, camera, mission.
 
@@ -405,6 +406,7 @@ def run_delivery(
         confirm_timeout_s: a trip's wait for each confirmation.
         recording: record the run to this file (MCAP, :mod:`navigation.record`: frames,
             poses with the truth, perception, commands, the link's bytes, the log).
+        observers: more observers of the mission, after the run's own (a benchmark's).
 
     Returns:
         The mission's record, with the true pose and time of every tick.
@@ -415,7 +417,15 @@ def run_delivery(
     own_reader = reader is None
     reader = reader or PlateReader(directory_from_world(scenario.world), engine)
     setup = _Setup(
-        reader, params, base_config, sim_cfg, progress, tuple(trip), confirm_timeout_s, recording
+        reader,
+        params,
+        base_config,
+        sim_cfg,
+        progress,
+        tuple(trip),
+        confirm_timeout_s,
+        recording,
+        tuple(observers),
     )
     try:
         return _run(scenario, clock, setup, wall0)
@@ -436,6 +446,7 @@ class _Setup:
     trip: tuple[str, ...]
     confirm_timeout_s: float
     recording: Path | None
+    observers: tuple[MissionObserver, ...]
 
 
 def _run(scenario: Scenario, clock: Clock, setup: _Setup, wall0: float) -> MissionRecord:
@@ -476,6 +487,7 @@ def _run(scenario: Scenario, clock: Clock, setup: _Setup, wall0: float) -> Missi
             )
             taping = stack.enter_context(taped)
             observers.append(taping)
+        observers += setup.observers
         if setup.trip:
             mission: Mission = Trip(
                 *common,
