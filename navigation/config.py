@@ -26,6 +26,7 @@ __all__ = [
     "Config",
     "DaemonConfig",
     "IoConfig",
+    "RecordConfig",
     "TextureConfig",
     "default_toml",
     "load_config",
@@ -157,6 +158,27 @@ class DaemonConfig:
             )
 
 
+@dataclass(frozen=True)
+class RecordConfig:
+    """[record]: the runs' recordings (run.mcap)."""
+
+    frames: str = _doc(
+        "png",
+        "how frames are stored: png (lossless: `mailbot replay` agrees to the pixel; about "
+        "0.4 MB a frame) or jpeg (about ten times smaller; replayed decisions may differ)",
+    )
+    jpeg_quality: int = _doc(90, "JPEG quality of the frames with frames = jpeg, 1 to 100")
+
+    def __post_init__(self) -> None:
+        _counts(self, {"jpeg_quality": 100})
+        if self.frames not in ("png", "jpeg"):
+            raise ConfigError(f"[record] frames = {self.frames!r}: use png or jpeg")
+
+    def options(self) -> dict[str, Any]:
+        """The recording's options (:class:`navigation.record.writer.Recording`'s)."""
+        return {"frames": self.frames, "jpeg_quality": self.jpeg_quality}
+
+
 def _counts(section: Any, limits: dict[str, int]) -> None:
     """Each key of ``limits`` a whole number from 1 to its limit (ConfigError naming it)."""
     for name, most in limits.items():
@@ -178,6 +200,7 @@ class Config:
     fusion: FusionParams = field(default_factory=FusionParams)
     io: IoConfig = field(default_factory=IoConfig)
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
 
     def mission_params(self) -> MissionParams:
         """The mission's parameters with this file's [control] and [fusion]."""

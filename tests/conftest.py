@@ -6,6 +6,7 @@ here too); ``HYPOTHESIS_PROFILE=explore`` draws new ones."""
 import os
 from pathlib import Path
 
+import cv2
 import pytest
 from hypothesis import settings
 from threadpoolctl import threadpool_limits
@@ -20,6 +21,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 # numpy's BLAS on one thread, as ``mailbot`` runs it (navigation/cli/entry.py): its idle
 # threads spin on a core after each call, beside the daemons the tests start
 threadpool_limits(1, user_api="blas")
+cv2.setNumThreads(1)  # and OpenCV on one thread, as mailbot runs it
 
 
 @pytest.fixture(scope="session")

@@ -12,6 +12,7 @@ import pytest
 from navigation.config import (
     Config,
     DaemonConfig,
+    RecordConfig,
     TextureConfig,
     default_toml,
     load_config,
@@ -269,3 +270,22 @@ def test_the_daemon_section_comes_from_the_file(tmp_path):
     path.write_text('[daemon]\ntray_slots = 2\nvoice = "es-419"\n', encoding="utf-8")
     daemon = load_config(path).daemon
     assert (daemon.tray_slots, daemon.voice, daemon.confirm_input) == (2, "es-419", 0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"frames": "gif"}, r"\[record\] frames = 'gif': use png or jpeg"),
+        ({"jpeg_quality": 0}, r"\[record\] jpeg_quality = 0: use a whole number of at least 1"),
+        ({"jpeg_quality": 101}, r"\[record\] jpeg_quality = 101: use at most 100"),
+    ],
+)
+def test_a_bad_record_value_names_its_key(kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        RecordConfig(**kwargs)
+
+
+def test_the_record_section_comes_from_the_file_and_reaches_the_recording(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text('[record]\nframes = "jpeg"\njpeg_quality = 75\n', encoding="utf-8")
+    assert load_config(path).record.options() == {"frames": "jpeg", "jpeg_quality": 75}

@@ -99,7 +99,10 @@ def written(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("record") / "run.mcap"
     logger = logging.getLogger("test_record.sample")
     logger.setLevel(logging.DEBUG)
-    with Recording.open(path, start_unix_ns=START_NS, metadata={"recipient": "Ana"}) as rec:
+    opened = Recording.open(
+        path, start_unix_ns=START_NS, metadata={"recipient": "Ana"}, frames="jpeg"
+    )
+    with opened as rec:
         handler = RecordingLogHandler(rec, now_s=lambda: 0.25)
         logger.addHandler(handler)
         try:
@@ -209,6 +212,18 @@ def test_foxglove_schemas_ship_as_published(written):
         ("ERROR", 4),
         ("FATAL", 5),
     ]
+
+
+def test_png_frames_are_the_mission_s_pixels_exactly(tmp_path):
+    path = tmp_path / "run.mcap"
+    frames = [smooth_image(seq) for seq in range(2)]
+    with Recording.open(path, start_unix_ns=START_NS) as rec:  # PNG: the default
+        for seq, frame in enumerate(frames):
+            rec.image(0.5 * seq, frame, seq)
+    for (_, msg), frame in zip(plain_messages(path, "/camera/image"), frames, strict=True):
+        assert msg["format"] == "png"
+        data = np.frombuffer(base64.b64decode(msg["data"]), np.uint8)
+        assert np.array_equal(cv2.imdecode(data, cv2.IMREAD_COLOR), frame)
 
 
 def test_frames_decode_to_the_camera_size_and_match_the_input(written):
@@ -492,14 +507,14 @@ def test_a_file_cut_inside_its_header_records_is_a_recording_without_channels(tm
 
 def test_a_full_queue_drops_and_counts_while_the_callers_never_block(tmp_path, monkeypatch):
     entered, release = threading.Event(), threading.Event()
-    real = writer_module._jpeg_message
+    real = writer_module._image_message
 
     def held(*args):  # the real encoder, once the test lets it go on
         entered.set()
         release.wait(30)
         return real(*args)
 
-    monkeypatch.setattr(writer_module, "_jpeg_message", held)
+    monkeypatch.setattr(writer_module, "_image_message", held)
     rec = Recording.open(tmp_path / "run.mcap", start_unix_ns=0, queue_size=4, image_queue_size=2)
     frame = smooth_image(0)
     rec.image(0.0, frame, 0)
@@ -607,6 +622,7 @@ def test_a_recording_in_a_missing_folder_cannot_be_created(tmp_path):
         ("queue_size", 0),
         ("image_queue_size", 0),
         ("chunk_size", 0),
+        ("frames", "gif"),
         ("jpeg_quality", 0),
         ("jpeg_quality", 101),
     ],

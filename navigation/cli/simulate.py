@@ -59,7 +59,12 @@ def _trial(job: tuple) -> "MissionRecord":
 
 def _settings(cfg) -> dict:
     """run_delivery's keyword arguments from the configuration file."""
-    return {"params": cfg.mission_params(), "base_config": cfg.base, "board_config": cfg.sim_board}
+    return {
+        "params": cfg.mission_params(),
+        "base_config": cfg.base,
+        "board_config": cfg.sim_board,
+        "record_options": cfg.record.options(),
+    }
 
 
 def _say(line: str) -> None:

@@ -187,7 +187,12 @@ class TripRun:
                 options.camera_model,
                 odom_origin=compose(home, invert(odom0)),
                 truth=truth,
-                metadata={"recipients": ", ".join(people), "folder": str(folder)},
+                metadata={
+                    "recipients": ", ".join(people),
+                    "folder": str(folder),
+                    "engine": options.engine,
+                },
+                options=config.record.options(),
             )
         )
         confirm = config.daemon.confirm_input

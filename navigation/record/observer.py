@@ -23,6 +23,7 @@ import math
 import time
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -210,6 +211,7 @@ def recording_of(
     odom_origin: Pose = _ORIGIN,
     truth: Callable[[], Pose | None] | None = None,
     metadata: Mapping[str, str] | None = None,
+    options: Mapping[str, Any] | None = None,
 ) -> Iterator[MissionRecorder]:
     """A run recorded to ``path`` (``run.mcap``): the recorder to observe the mission with,
     the base's link bytes on ``/serial`` and the robot's log on ``/log``; closed at the end.
@@ -226,9 +228,10 @@ def recording_of(
         odom_origin: the odometry's origin in the map.
         truth: the true pose in the map now (simulation), or None.
         metadata: more keys for the recording's metadata (the recipients, a seed).
+        options: the recording's options (``[record]``: ``frames``, ``jpeg_quality``).
     """
     t0 = clock.now()
-    rec = Recording.open(path, start_unix_ns=time.time_ns(), metadata=metadata)
+    rec = Recording.open(path, start_unix_ns=time.time_ns(), metadata=metadata, **(options or {}))
     recorder = MissionRecorder(
         rec,
         camera_model,

@@ -293,13 +293,14 @@ _POINTS, _LINE_LOOP, _LINE_LIST = 1, 2, 4  # foxglove.PointsAnnotationType
 # --- Foxglove's messages -----------------------------------------------------------------
 
 
-def compressed_image(stamp_ns: int, jpeg: bytes) -> dict:
-    """A ``foxglove.CompressedImage`` of JPEG bytes in the camera's frame."""
+def compressed_image(stamp_ns: int, data: bytes, form: str = "jpeg") -> dict:
+    """A ``foxglove.CompressedImage`` of encoded bytes ("jpeg" or "png") in the camera's
+    frame."""
     return {
         "timestamp": time_json(stamp_ns),
         "frame_id": "camera",
-        "data": base64.b64encode(jpeg).decode("ascii"),
-        "format": "jpeg",
+        "data": base64.b64encode(data).decode("ascii"),
+        "format": form,
     }
 
 

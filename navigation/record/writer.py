@@ -96,11 +96,14 @@ class _Item:
     image: bool = False
 
 
-def _jpeg_message(stamp_ns: int, image: np.ndarray, quality: int, seq: int) -> dict:
-    """The ``foxglove.CompressedImage`` of a frame, JPEG-encoded here.
+FRAME_FORMATS = ("png", "jpeg")
+
+
+def _image_message(stamp_ns: int, image: np.ndarray, form: str, quality: int, seq: int) -> dict:
+    """The ``foxglove.CompressedImage`` of a frame, encoded here: PNG (lossless) or JPEG.
 
     Raises:
-        RecordError: an array OpenCV cannot encode as JPEG.
+        RecordError: an array OpenCV cannot encode.
     """
     if (
         not isinstance(image, np.ndarray)
@@ -111,10 +114,13 @@ def _jpeg_message(stamp_ns: int, image: np.ndarray, quality: int, seq: int) -> d
         raise RecordError(
             f"frame {seq}: {what!s} is no image to record; give uint8 BGR (H, W, 3) or grey (H, W)"
         )
-    ok, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if form == "png":  # level 1: the fastest of zlib's, a third larger than its best
+        ok, data = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    else:
+        ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
     if not ok:
-        raise RecordError(f"frame {seq}: OpenCV could not encode it as JPEG")
-    return compressed_image(stamp_ns, jpeg.tobytes())
+        raise RecordError(f"frame {seq}: OpenCV could not encode it as {form.upper()}")
+    return compressed_image(stamp_ns, data.tobytes(), form)
 
 
 def _ir_message(stamp_ns: int, state: IrState) -> dict:
@@ -166,6 +172,9 @@ class Recording:
         queue_size: messages waiting at most (small ones: be generous).
         image_queue_size: frames waiting at most (each an uncompressed image until encoded).
         chunk_size: bytes of messages in a chunk, before compression.
+        frames: how frames are stored: "png", lossless (what the mission saw, to the pixel:
+            ``mailbot replay`` then agrees exactly; about 0.4 MB a frame), or "jpeg" (about
+            ten times smaller; replayed decisions may then differ by the compression).
         jpeg_quality: OpenCV's JPEG quality, 1 to 100.
 
     Raises:
@@ -182,6 +191,7 @@ class Recording:
         queue_size: int = 10_000,
         image_queue_size: int = 16,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
+        frames: str = "png",
         jpeg_quality: int = 90,
     ) -> None:
         self.path = Path(path)
@@ -192,6 +202,9 @@ class Recording:
         self.jpeg_quality = whole(jpeg_quality, "jpeg_quality", 1)
         if self.jpeg_quality > 100:
             raise UsageError(f"jpeg_quality = {jpeg_quality}: use 1 to 100")
+        if frames not in FRAME_FORMATS:
+            raise UsageError(f"frames = {frames!r}: use one of {', '.join(FRAME_FORMATS)}")
+        self.frames = frames
         meta = {"start_unix_ns": str(self.start_unix_ns), **dict(metadata or {})}
         try:
             self._file = _Unbuffered(self.path)
@@ -268,14 +281,15 @@ class Recording:
     # --- the channels (from any thread; none blocks) -------------------------------------------
 
     def image(self, t_s: float, image: np.ndarray, seq: int) -> None:
-        """A camera frame on ``/camera/image``, JPEG-encoded in the writer's thread.
+        """A camera frame on ``/camera/image``, encoded in the writer's thread.
 
         Args:
             t_s: mission time it was taken, s.
             image: uint8 BGR (H, W, 3) or grey (H, W); not changed afterwards by the caller.
             seq: the frame's sequence number (the MCAP message's ``sequence``).
         """
-        self._put("/camera/image", t_s, _jpeg_message, (image, self.jpeg_quality, seq), seq, True)
+        args = (image, self.frames, self.jpeg_quality, seq)
+        self._put("/camera/image", t_s, _image_message, args, seq, True)
 
     def calibration(self, camera: CameraModel, t_s: float = 0.0) -> None:
         """The camera model on ``/camera/calibration`` (plumb_bob, K, R identity, P)."""

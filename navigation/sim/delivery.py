@@ -12,9 +12,10 @@ import math
 import threading
 import time
 import weakref
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -387,6 +388,7 @@ def run_delivery(
     trip: Sequence[str] = (),
     confirm_timeout_s: float = 60.0,
     recording: Path | None = None,
+    record_options: Mapping[str, Any] | None = None,
     observers: Sequence[MissionObserver] = (),
 ) -> MissionRecord:
     """One delivery in simulation: board on a pty, driver, camera, mission.
@@ -406,6 +408,7 @@ def run_delivery(
         confirm_timeout_s: a trip's wait for each confirmation.
         recording: record the run to this file (MCAP, :mod:`navigation.record`: frames,
             poses with the truth, perception, commands, the link's bytes, the log).
+        record_options: the recording's options (``[record]``: how frames are stored).
         observers: more observers of the mission, after the run's own (a benchmark's).
 
     Returns:
@@ -425,6 +428,7 @@ def run_delivery(
         tuple(trip),
         confirm_timeout_s,
         recording,
+        dict(record_options or {}),
         tuple(observers),
     )
     try:
@@ -446,6 +450,7 @@ class _Setup:
     trip: tuple[str, ...]
     confirm_timeout_s: float
     recording: Path | None
+    record_options: dict[str, Any]
     observers: tuple[MissionObserver, ...]
 
 
@@ -483,7 +488,9 @@ def _run(scenario: Scenario, clock: Clock, setup: _Setup, wall0: float) -> Missi
                 metadata={
                     "recipient": ", ".join(setup.trip) or scenario.recipient,
                     "seed": str(scenario.seed),
+                    "engine": "template" if setup.reader.engine.name == "template" else "tesseract",
                 },
+                options=setup.record_options,
             )
             taping = stack.enter_context(taped)
             observers.append(taping)
