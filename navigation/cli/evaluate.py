@@ -20,6 +20,10 @@ from navigation.cli._common import OUT_FOLDER, WORKERS, emit, load_camera, progr
 __all__ = ["SUBCOMMANDS", "add_doorplates", "add_parsers", "add_positioning"]
 
 ENGINES = ("tesseract", "template")
+_INPUT = (
+    "folder of images (and labels.jsonl), a recording (run.mcap) or a folder of recordings "
+    "(their frames labelled by /truth, else by the map and the fused pose)"
+)
 
 
 def _files(out: Path) -> str:
@@ -94,7 +98,7 @@ def add_positioning(sub: argparse._SubParsersAction) -> None:
         "errors where labelled. Writes OUT/results.json, OUT/report.md (a table like the "
         "thesis's Table 5.3), OUT/index.html and annotated images.",
     )
-    p.add_argument("dir", type=Path, metavar="DIR", help="folder of images (and labels.jsonl)")
+    p.add_argument("dir", type=Path, metavar="DIR", help=_INPUT)
     p.add_argument("--out", type=Path, required=True, help=OUT_FOLDER)
     p.add_argument(
         "--camera",
@@ -177,7 +181,7 @@ def add_doorplates(sub: argparse._SubParsersAction) -> None:
         "match it against the directory. Writes OUT/results.json, OUT/report.md, "
         "OUT/index.html, annotated views and crops.",
     )
-    p.add_argument("dir", type=Path, metavar="DIR", help="folder of images (and labels.jsonl)")
+    p.add_argument("dir", type=Path, metavar="DIR", help=_INPUT)
     p.add_argument("--out", type=Path, required=True, help=OUT_FOLDER)
     p.add_argument(
         "--map", type=Path, help="map file with the occupants (default: the thesis corridor)"

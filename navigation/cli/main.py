@@ -8,6 +8,7 @@ Which module holds which command (each adds its parsers and handlers with ``add_
 * :mod:`navigation.cli.camera`: ``calibrate``, ``measure``.
 * :mod:`navigation.cli.evaluate`: ``eval positioning``, ``eval doorplates``.
 * :mod:`navigation.cli.read`: ``read``.
+* :mod:`navigation.cli.replay`: ``replay``, ``export`` (reading recordings).
 * :mod:`navigation.cli.simulate`: ``mission diagram``, ``simulate``.
 * :mod:`navigation.cli.queue`: ``queue add``, ``queue list``, ``queue show``, ``queue cancel``,
   ``robot homed``.
@@ -23,7 +24,8 @@ The command starts at once: no module of :mod:`navigation.cli` imports the libra
 level, and the configuration is loaded only once argparse is done (``--help`` exits there).
 
 Exit codes: 0 success, 1 an error in the input or the environment, 2 a usage error, 3 a
-simulated mission that did not deliver (``simulate``), 128 + the signal's number when stopped
+simulated mission that did not deliver (``simulate``) or a recording whose
+decisions do not replay as recorded (``replay``), 128 + the signal's number when stopped
 by SIGINT (130), SIGTERM (143) or SIGHUP (129).
 
 Signals: SIGTERM and SIGHUP (``systemctl stop``, a closed SSH session, ``timeout``) are handled
@@ -41,6 +43,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from navigation.cli import base, camera, datasets, evaluate, queue, read, serve, simulate, token
+from navigation.cli import replay as replay_cmd
 from navigation.cli import texture as texture_cmd
 from navigation.cli._common import CommandParser
 from navigation.cli.signals import handled, report
@@ -112,6 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     camera.add_parsers(groups)
     evaluate.add_parsers(groups)
     read.add_parsers(groups)
+    replay_cmd.add_parsers(groups)
     simulate.add_parsers(groups)
     queue.add_parsers(groups)
     token.add_parsers(groups)

@@ -23,7 +23,8 @@ import cv2
 import numpy as np
 
 from navigation.errors import DatasetError
-from navigation.eval.dataset import Field, Labelled, read_dataset
+from navigation.eval.dataset import Field, Labelled
+from navigation.eval.recordings import read_items
 from navigation.io import NewRunFolder, RunFolder, read_image
 from navigation.parallel import run_all
 from navigation.perception.plates import PlateReader, Reading, ReadKind, directory_from_world
@@ -311,7 +312,9 @@ def evaluate_doorplates(
     """Evaluate every view of a folder; write results.json, report.md, index.html, pictures.
 
     Args:
-        folder: the views, with or without ``labels.jsonl``.
+        folder: the views, with or without ``labels.jsonl``; or a recording, or a folder of
+            recordings, their frames labelled from ``world`` (:mod:`navigation.eval.
+            recordings`).
         out_dir: the report's folder, written whole or not at all (:class:`~navigation.io.
             NewRunFolder`); an earlier ``eval doorplates`` report there is replaced.
         world: whose directory the plates are matched against.
@@ -328,11 +331,13 @@ def evaluate_doorplates(
     Raises:
         DatasetError: a missing or empty folder, or labels that are malformed or name missing
             files (from :func:`navigation.eval.dataset.read_dataset`), workers < 1.
+        RecordError: a recording that cannot be read or has no frames.
+        WorldError: a recording that does not fit ``world``.
         ImageFileError: an image that cannot be read.
         DatasetWriteError: ``out_dir`` cannot take the report (a file, a folder that is not
             an earlier report, one that holds ``folder``), or a file in it cannot be written.
     """
-    items = read_dataset(folder, FIELDS)
+    items = read_items(folder, FIELDS, world)
     new = NewRunFolder(out_dir, "eval doorplates", inputs=[folder])
     _check_corners(items)
     with new as out:

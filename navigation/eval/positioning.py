@@ -31,7 +31,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navigation.eval.dataset import Field, Labelled, error_stats, read_dataset
+from navigation.eval.dataset import Field, Labelled, error_stats
+from navigation.eval.recordings import read_items
 from navigation.io import NewRunFolder, RunFolder, read_image
 from navigation.parallel import run_all
 from navigation.report.markdown import pct, table
@@ -261,7 +262,8 @@ def evaluate_positioning(
     """Evaluate the positioning on every image of ``folder`` and write the report to ``out``.
 
     Args:
-        folder: the images, with or without ``labels.jsonl``.
+        folder: the images, with or without ``labels.jsonl``; or a recording, or a folder of
+            recordings, their frames labelled (:mod:`navigation.eval.recordings`).
         out: the report's folder, written whole or not at all (:class:`~navigation.io.
             NewRunFolder`); an earlier ``eval positioning`` report there is replaced.
         camera: the camera model the images were taken with.
@@ -277,13 +279,14 @@ def evaluate_positioning(
 
     Raises:
         DatasetError: an unusable folder or labels file (:func:`navigation.eval.dataset.
-            read_dataset`), workers < 1.
+            read_dataset`), workers < 1, a recording of another camera.
+        RecordError: a recording that cannot be read or has no frames.
         ImageFileError: an image that cannot be read (missing, damaged, not 8-bit, too large).
         ImageError: an image of another size than the camera's.
         DatasetWriteError: OUT cannot take the report (a file, a folder that is not an earlier
             report, one that holds ``folder``), or a file in it cannot be written.
     """
-    items = read_dataset(folder, FIELDS)
+    items = read_items(folder, FIELDS, camera=camera)
     new = NewRunFolder(out, "eval positioning", inputs=[folder])
     with new as run:
         jobs = [_Job(item, run, camera, mount, corridor, params, limit) for item in items]
