@@ -1,8 +1,8 @@
 """Benchmark: ``mailbot replay`` of a recorded delivery, on one core.
 
 Records the default simulated delivery (``mailbot simulate``'s: seed 0, to María Núñez,
-tesseract) with the production MissionRecorder into ``run.mcap`` (the writer's JPEG frames, or
-``--frames png``), then times ``mailbot replay run.mcap --workers 1`` as a process (start-up,
+tesseract) into ``run.mcap`` as ``mailbot simulate`` does (``--frames png``, the default,
+lossless, or ``jpeg``), then times ``mailbot replay run.mcap --workers 1`` as a process (start-up,
 reading the recording, every look's view and measurement and every read's plate and OCR, the
 report on stdout). Everything runs pinned to one core, OpenCV, BLAS and OpenMP on one thread:
 the recording too, because OpenCV's Canny gives a pixel or two of another edge map on another
@@ -20,7 +20,6 @@ for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_T
     os.environ[var] = "1"
 
 import argparse
-import contextlib
 import json
 import resource
 import statistics
@@ -28,69 +27,27 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
 
-import navigation.record.writer as writer_module
-import navigation.sim.delivery as delivery_module
 from navigation.cli.simulate import DEFAULT_RECIPIENT
-from navigation.geometry import as_pose
-from navigation.record.observer import MissionRecorder
-from navigation.record.schemas import compressed_image
-from navigation.record.writer import Recording
-from navigation.sim.delivery import Observers, Recorder, run_delivery
+from navigation.sim.delivery import run_delivery
 from navigation.sim.scenario import make_scenario
 from navigation.world import default_world
-from vision.camera import THESIS_CAMERA
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSION_S = 40.0
 BAR_S = 10.0
 
 
-@contextlib.contextmanager
-def patched(module, name: str, value) -> Iterator[None]:
-    old = getattr(module, name)
-    setattr(module, name, value)
-    try:
-        yield
-    finally:
-        setattr(module, name, old)
-
-
-def _png_message(stamp_ns: int, image, quality: int, seq: int) -> dict:
-    """The writer's frame message as a lossless PNG (the writer has no option for it yet)."""
-    ok, png = cv2.imencode(".png", image)
-    assert ok
-    return {**compressed_image(stamp_ns, png.tobytes()), "format": "png"}
-
-
 def record(path: Path, frames: str) -> float:
-    """Record the default delivery into ``path``; its mission time, s."""
-    world = default_world()
-    scenario = make_scenario(world, 0, DEFAULT_RECIPIENT)
-    with contextlib.ExitStack() as stack:
-        if frames == "png":
-            stack.enter_context(patched(writer_module, "_jpeg_message", _png_message))
-        rec = stack.enter_context(
-            Recording.open(path, start_unix_ns=time.time_ns(), metadata={"engine": "tesseract"})
-        )
-
-        def observers(*observers):  # run_delivery's, with the MissionRecorder after them
-            sim = next(o for o in observers if isinstance(o, Recorder))
-            board = sim.board
-            recorder = MissionRecorder(
-                rec,
-                THESIS_CAMERA,
-                odom_origin=sim.start,
-                truth=lambda: as_pose(board.true_pose(), "true pose"),
-            )
-            return Observers(*observers, recorder)
-
-        stack.enter_context(patched(delivery_module, "Observers", observers))
-        result = run_delivery(scenario, engine="tesseract")
+    """Record the default delivery into ``path`` (as ``mailbot simulate`` does); its mission
+    time, s."""
+    scenario = make_scenario(default_world(), 0, DEFAULT_RECIPIENT)
+    result = run_delivery(
+        scenario, engine="tesseract", recording=path, record_options={"frames": frames}
+    )
     print(
         f"recorded the default delivery (to {scenario.recipient}, seed 0): "
         f"{'delivered' if result.success else 'not delivered'}, {result.time_s:.1f} s of "
@@ -127,8 +84,8 @@ def main() -> int:
     parser.add_argument(
         "--frames",
         choices=("jpeg", "png"),
-        default="jpeg",
-        help="how the frames are recorded (default jpeg, the writer's)",
+        default="png",
+        help="how the frames are recorded (default png, [record] frames's default)",
     )
     args = parser.parse_args()
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]

@@ -24,7 +24,6 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-import navigation.record.writer as writer_module
 import navigation.sim.delivery as delivery_module
 from navigation.cli.main import main
 from navigation.errors import DatasetError, RecordError, WorldError
@@ -39,7 +38,6 @@ from navigation.eval.recordings import (
 from navigation.geometry import Pose, as_pose
 from navigation.record.observer import MissionRecorder
 from navigation.record.reader import read_recording
-from navigation.record.schemas import compressed_image
 from navigation.record.writer import Recording
 from navigation.sim.delivery import Observers, Recorder, run_delivery
 from navigation.sim.render import RenderOptions
@@ -56,13 +54,6 @@ CORRIDOR = ROOT / "navigation" / "data" / "corridor.toml"
 # --- making recordings -------------------------------------------------------------------------
 
 
-def _png_message(stamp_ns: int, image: np.ndarray, quality: int, seq: int) -> dict:
-    """The writer's frame message, lossless: a PNG (foxglove.CompressedImage's "png")."""
-    ok, png = cv2.imencode(".png", image)
-    assert ok
-    return {**compressed_image(stamp_ns, png.tobytes()), "format": "png"}
-
-
 def record_delivery(
     path: Path,
     scenario: Scenario,
@@ -76,13 +67,11 @@ def record_delivery(
 
     Args:
         truth: record ``/truth`` (the board's true pose), as a simulated run does.
-        lossless: frames as PNG instead of the writer's JPEG (the writer has no option for
-            it yet: its frame encoder is swapped for the recording).
+        lossless: frames as PNG (``[record] frames``'s default) instead of JPEG.
     """
+    frames = "png" if lossless else "jpeg"
     with pytest.MonkeyPatch.context() as mp:
-        if lossless:
-            mp.setattr(writer_module, "_jpeg_message", _png_message)
-        with Recording.open(path, start_unix_ns=START_NS, metadata=metadata) as rec:
+        with Recording.open(path, start_unix_ns=START_NS, metadata=metadata, frames=frames) as rec:
 
             def observers(*observers):  # run_delivery's, with the MissionRecorder after them
                 sim = next(o for o in observers if isinstance(o, Recorder))
@@ -472,7 +461,7 @@ def test_a_copy_keeps_what_it_is_told(recorded, tmp_path):
     """The test helper itself: a copy without /truth reads as the recording less /truth."""
     a, b = read_recording(recorded["truth"]), read_recording(recorded["map"])
     assert "/truth" in a.poses and "/truth" not in b.poses
-    assert [f.jpeg for f in a.frames] == [f.jpeg for f in b.frames]
+    assert [f.data for f in a.frames] == [f.data for f in b.frames]
     assert a.events == b.events and a.metadata == b.metadata
     shutil.copy(recorded["truth"], tmp_path / "same.mcap")
     assert read_recording(tmp_path / "same.mcap").frames == a.frames

@@ -174,13 +174,13 @@ def frame_suffix(frame: Frame, path: Path) -> str:
     Raises:
         RecordError: the bytes are neither JPEG nor PNG.
     """
-    if frame.jpeg.startswith(_JPEG):
+    if frame.data.startswith(_JPEG):
         return ".jpg"
-    if frame.jpeg.startswith(_PNG):
+    if frame.data.startswith(_PNG):
         return ".png"
     raise RecordError(
         f"{path}: frame {frame.seq} at {frame.t_s:.3f} s is neither JPEG nor PNG (it starts "
-        f"with {frame.jpeg[:8]!r}); give a recording mailbot wrote"
+        f"with {frame.data[:8]!r}); give a recording mailbot wrote"
     )
 
 
@@ -532,7 +532,7 @@ def _write(sources: Iterable[Source], folder: RunFolder, world: World | None) ->
     for src in sources:
         frames = {f.seq: f for f in src.run.frames}
         for label in frame_labels(src.run, world, prefix=src.prefix):
-            folder.data(label["image"], frames[label["seq"]].jpeg)
+            folder.data(label["image"], frames[label["seq"]].data)
             labels.append(label)
     folder.text(LABELS, "".join(json.dumps(x, ensure_ascii=False) + "\n" for x in labels))
     return labels

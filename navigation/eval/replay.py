@@ -421,7 +421,7 @@ def replay_recording(
             pose = estimate.latest(frame.t_s) or estimate.poses[0].pose
         recorded = dict(e.data)
         jobs.append(
-            _Job(e.kind, e.seq, frame.jpeg, recorded, pose, world, camera, engine, tolerances)
+            _Job(e.kind, e.seq, frame.data, recorded, pose, world, camera, engine, tolerances)
         )
         kept.append((e, frame, pose))
     if missing:
@@ -492,7 +492,7 @@ def _picture(c: Comparison) -> np.ndarray:
     """The frame with both results drawn: a look's replayed view (its door edges, corridor
     lines and verdict), a read's recorded plate (yellow) and replayed plate (blue); below it
     the recorded and the replayed values, and which fields differ."""
-    image = _decode(c.frame.jpeg, c.seq)
+    image = _decode(c.frame.data, c.seq)
     if c.kind == "look":
         for x0, y0, x1, y1 in c.segments:
             cv2.line(image, (round(x0), round(y0)), (round(x1), round(y1)), _REPLAYED, 2)

@@ -69,12 +69,12 @@ class Frame:
     Attributes:
         seq: its sequence number (the annotations' and the look's or read's of the same frame).
         t_s: mission time it was taken, s.
-        jpeg: the JPEG as recorded.
+        data: the encoded frame as recorded (PNG or JPEG, as ``[record] frames`` said).
     """
 
     seq: int
     t_s: float
-    jpeg: bytes
+    data: bytes
 
     @property
     def image(self) -> np.ndarray:
@@ -84,7 +84,7 @@ class Frame:
         Raises:
             RecordError: the bytes are no JPEG.
         """
-        image = cv2.imdecode(np.frombuffer(self.jpeg, np.uint8), cv2.IMREAD_COLOR)
+        image = cv2.imdecode(np.frombuffer(self.data, np.uint8), cv2.IMREAD_COLOR)
         if image is None:
             raise RecordError(f"frame {self.seq} at {self.t_s:.3f} s is no JPEG OpenCV decodes")
         return image
