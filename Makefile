@@ -76,6 +76,8 @@ bench: $(STAMP)
 	$(BIN)/python bench/bad_input.py
 	$(BIN)/python bench/daemon.py
 	$(BIN)/python bench/api.py
+	$(BIN)/python bench/recording.py
+	$(BIN)/python bench/replay.py
 
 clean:
 	rm -rf $(VENV) out build *.egg-info .pytest_cache .ruff_cache .hypothesis
