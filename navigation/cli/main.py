@@ -13,6 +13,7 @@ Which module holds which command (each adds its parsers and handlers with ``add_
   ``robot homed``.
 * :mod:`navigation.cli.serve`: ``serve`` (the onboard daemon, its HTTP API and page).
 * :mod:`navigation.cli.token`: ``token create``, ``token list``, ``token revoke``.
+* :mod:`navigation.cli.record`: ``record`` (a drive done by hand, recorded through a relay).
 * this module: ``config``; and what every command shares: it parses, loads the configuration,
   dispatches, and turns the packages' errors into one ``error: ...`` line on stderr and a
   non-zero exit code (a traceback only with ``--debug``).
@@ -40,7 +41,18 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from navigation.cli import base, camera, datasets, evaluate, queue, read, serve, simulate, token
+from navigation.cli import (
+    base,
+    camera,
+    datasets,
+    evaluate,
+    queue,
+    read,
+    record,
+    serve,
+    simulate,
+    token,
+)
 from navigation.cli import texture as texture_cmd
 from navigation.cli._common import CommandParser
 from navigation.cli.signals import handled, report
@@ -116,6 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     queue.add_parsers(groups)
     token.add_parsers(groups)
     serve.add_parsers(groups)
+    record.add_parsers(groups)
     show = groups.add_parser(
         "config",
         help="print the default configuration, every key documented",
