@@ -35,12 +35,14 @@ from mbase_driver.state import BatteryState, IrState, LinkStats, Odometry, Wheel
 if TYPE_CHECKING:  # for type checkers and editors; at run time, __getattr__ below
     from mbase_driver.clock import Clock, VirtualClock
     from mbase_driver.driver import MBase, ReportCallback
+    from mbase_driver.passthrough import Passthrough
     from mbase_driver.sim_board import Faults, IrReading, SimulatedBoard
     from mbase_driver.sim_kinematics import Pose2D
 
 _LAZY = {
     **dict.fromkeys(("Clock", "VirtualClock"), "mbase_driver.clock"),
     **dict.fromkeys(("MBase", "ReportCallback"), "mbase_driver.driver"),
+    "Passthrough": "mbase_driver.passthrough",
     **dict.fromkeys(("Faults", "IrReading", "SimulatedBoard"), "mbase_driver.sim_board"),
     "Pose2D": "mbase_driver.sim_kinematics",
 }
@@ -62,6 +64,7 @@ __all__ = [
     "MBase",
     "MBaseError",
     "Odometry",
+    "Passthrough",
     "PortError",
     "Pose2D",
     "ReportCallback",

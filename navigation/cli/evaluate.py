@@ -209,7 +209,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     """``eval``: the group and its :data:`SUBCOMMANDS`."""
     ev = groups.add_parser(
         "eval",
-        help="offline evaluation on folders of images",
+        help="offline evaluation on folders of images and on recordings",
         description="Offline evaluation on folders of recorded or simulated images with "
         "labels.jsonl (one JSON object per image, every field but image optional).",
     )
