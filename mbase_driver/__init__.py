@@ -3,6 +3,8 @@
 * :mod:`mbase_driver.codec`: the wire format, pure (frames, commands, reports, a stream decoder).
 * :class:`MBase`: the driver (session, pacing, coalescing, watchdogs, reconnects).
 * :class:`SimulatedBoard`: the board, over a pseudo-terminal, with fault injection.
+* :class:`Passthrough`: a relay of the base's port to a pseudo-terminal, every byte tapped (a
+  drive by another program recorded), STOP whenever that program goes.
 * :mod:`mbase_driver.capture`: raw byte capture and its replay.
 * :mod:`mbase_driver.clock`: real time, and virtual time in lock-step for simulations.
 
