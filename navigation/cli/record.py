@@ -49,13 +49,11 @@ from navigation.cli.signals import Terminated
 from navigation.errors import RecordError, UsageError
 
 if TYPE_CHECKING:
-    import numpy as np
-
-    from mbase_driver import BaseConfig
     from mbase_driver.passthrough import Passthrough
     from navigation.daemon.camera import Grabber
     from navigation.geometry import Pose
     from navigation.record import Recording
+    from navigation.record.drive import DriveRecorder
     from vision.camera import CameraModel
 
 __all__ = ["add_parsers"]
@@ -63,7 +61,6 @@ __all__ = ["add_parsers"]
 _DAY_S = 86400.0
 _FIRST_FRAME_S = 10.0  # the longest wait for the camera's first frame
 _CHECK_S = 0.1  # how often the relay and the camera are looked at while recording
-_BATTERY_PERIOD_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -128,140 +125,6 @@ def _check_out(out: Path, force: bool) -> Path:
     if out.exists() and not force:
         raise RecordError(f"--out {out} exists; give --force to replace it, or another --out")
     return out
-
-
-class _Drive:
-    """The relay's bytes as the recording's messages: a tap of the relay, called on its
-    threads, each direction from its own (each decoder, and what it keeps, is one thread's).
-
-    Args:
-        recording: where the messages go.
-        config: the driver's settings (wheel order, yaw-rate sign, wheelbase, IR threshold).
-        zero_s: the recording's start, ``time.monotonic()`` seconds (mission time 0).
-        start: the robot's pose in the map at the first motor report.
-        truth: the robot's true pose in the map now (simulation), or None.
-    """
-
-    def __init__(
-        self,
-        recording: "Recording",
-        config: "BaseConfig",
-        zero_s: float,
-        start: "Pose",
-        truth: Callable[[], "Pose"] | None = None,
-    ) -> None:
-        from mbase_driver.capture import TO_BOARD, TO_HOST
-        from mbase_driver.codec import FrameDecoder
-
-        self.recording = recording
-        self.config = config
-        self.zero_s = zero_s
-        self.start = start
-        self.truth = truth
-        self._decoders = {TO_BOARD: FrameDecoder(), TO_HOST: FrameDecoder()}
-        self.undecodable = {TO_BOARD: 0, TO_HOST: 0}  # whole frames that are no command/report
-        self._v_m_s = 0.0
-        self._w_rad_s = 0.0
-        self._origin: Pose | None = None  # the odometry's origin in the map
-        self._battery_t_s = -math.inf
-
-    def __call__(self, stamp_s: float, direction: bytes, data: bytes) -> None:
-        from mbase_driver import codec
-        from mbase_driver.capture import TO_BOARD
-        from mbase_driver.errors import CodecError
-
-        t_s = stamp_s - self.zero_s
-        self.recording.serial(t_s, direction, data)
-        for payload in self._decoders[direction].feed(data):
-            try:
-                if direction == TO_BOARD:
-                    self._command(t_s, codec.decode_command(payload))
-                else:
-                    self._report(t_s, stamp_s, codec.decode_report(payload))
-            except CodecError:
-                self.undecodable[direction] += 1
-
-    def _command(self, t_s: float, command: object) -> None:
-        from mbase_driver.codec import RotVel, Stop, TransVel
-
-        if isinstance(command, TransVel):
-            self._v_m_s = command.value / 1000  # mm/s
-        elif isinstance(command, RotVel):
-            self._w_rad_s = math.radians(command.value)  # deg/s
-        elif isinstance(command, Stop):
-            self._v_m_s = self._w_rad_s = 0.0
-        else:
-            return
-        self.recording.cmd_vel(t_s, self._v_m_s, self._w_rad_s)
-
-    def _report(self, t_s: float, stamp_s: float, report: object) -> None:
-        from mbase_driver.codec import AnalogReport, MotorReport
-        from mbase_driver.state import ir_state, motor_state
-        from navigation.geometry import Pose, compose, invert
-
-        rec = self.recording
-        if isinstance(report, MotorReport):
-            odometry, _, battery = motor_state(report, stamp_s, self.config)
-            odom = Pose(odometry.x_m, odometry.y_m, odometry.yaw_rad)
-            if self._origin is None:  # the board's odometry goes on from where it is
-                self._origin = compose(self.start, invert(odom))
-            rec.pose("/odom", t_s, compose(self._origin, odom))
-            if self.truth is not None:
-                rec.pose("/truth", t_s, self.truth())
-            if t_s - self._battery_t_s >= _BATTERY_PERIOD_S:
-                self._battery_t_s = t_s
-                rec.battery(t_s, battery.volts)
-        elif isinstance(report, AnalogReport):
-            rec.ir(t_s, ir_state(report, stamp_s, self.config))
-
-
-class _Frames:
-    """Every frame the grabber reads, to the recording, from the grabber's thread: the source
-    the grabber opens is wrapped (:meth:`opener`), so no frame is missed and none is taken
-    twice. Frames before :meth:`record` (the first, which shows that the camera works) are
-    not recorded."""
-
-    def __init__(self, size_px: tuple[int, int]) -> None:
-        self.size_px = size_px
-        self._recording: Recording | None = None
-        self._zero_s = 0.0
-        self._seq = 0
-
-    def record(self, recording: "Recording", zero_s: float) -> None:
-        """Record the frames from now on, stamped from ``zero_s`` (``time.monotonic()``)."""
-        self._zero_s = zero_s
-        self._recording = recording
-
-    def opener(self, open_: Callable[[], Any]) -> Callable[[], Any]:
-        """``open_``, its source wrapped."""
-        return lambda: _Tee(open_(), self)
-
-    def take(self, image: "np.ndarray") -> None:
-        recording = self._recording
-        width, height = self.size_px
-        # a frame of another size stops the grabber (its error says what to do): not recorded
-        if recording is None or image.shape[:2] != (height, width):
-            return
-        recording.image(time.monotonic() - self._zero_s, image, self._seq)
-        self._seq += 1
-
-
-class _Tee:
-    """A frame source whose frames also go to :class:`_Frames` (the source's own shape)."""
-
-    def __init__(self, source: Any, frames: _Frames) -> None:
-        self.source = source
-        self.frames = frames
-        self.finite = getattr(source, "finite", False)
-
-    def read(self) -> tuple[bool, "np.ndarray | None"]:
-        ok, image = self.source.read()
-        if ok and image is not None:
-            self.frames.take(image)
-        return ok, image
-
-    def release(self) -> None:
-        self.source.release()
 
 
 def _camera(plan: _Plan, board: Any) -> tuple[Callable[[], Any], str]:
@@ -334,6 +197,7 @@ def _run(plan: _Plan, config: Any) -> tuple[dict, KeyboardInterrupt | None]:
     from navigation.daemon.camera import Grabber
     from navigation.geometry import Pose
     from navigation.record import Recording, RecordingLogHandler
+    from navigation.record.drive import DriveRecorder, FrameRecorder
     from navigation.world import default_world
 
     home = Pose(*default_world().home)
@@ -343,7 +207,7 @@ def _run(plan: _Plan, config: Any) -> tuple[dict, KeyboardInterrupt | None]:
             board = stack.enter_context(SimulatedBoard(config.sim_board, start_pose=Pose2D(*home)))
             truth, port = _truth(board), board.port
         relay = stack.enter_context(Passthrough(port, config.base))
-        frames = _Frames(plan.camera_model.size)
+        frames = FrameRecorder(plan.camera_model.size)
         open_, name = _camera(plan, board)
         grabber = stack.enter_context(
             Grabber(frames.opener(open_), plan.camera_model.size, name=name)
@@ -355,7 +219,7 @@ def _run(plan: _Plan, config: Any) -> tuple[dict, KeyboardInterrupt | None]:
         recording = stack.enter_context(
             Recording(plan.out, start_unix_ns=start_ns, metadata=metadata)
         )
-        drive = _Drive(recording, config.base, zero_s, home, truth)
+        drive = DriveRecorder(recording, config.base, zero_s, home, truth)
         interrupt = None
         try:  # from here a signal ends the recording, which is then summed up
             handler = RecordingLogHandler(recording)
@@ -379,7 +243,11 @@ def _run(plan: _Plan, config: Any) -> tuple[dict, KeyboardInterrupt | None]:
 
 
 def _summary(
-    plan: _Plan, relay: "Passthrough", recording: "Recording", drive: _Drive, seconds: float
+    plan: _Plan,
+    relay: "Passthrough",
+    recording: "Recording",
+    drive: "DriveRecorder",
+    seconds: float,
 ) -> dict:
     written, dropped = recording.written, recording.dropped
     return {

@@ -5,7 +5,10 @@ that mailbot reads back to evaluate and replay a run.
   messages, a pure codec;
 * :mod:`.writer`: :class:`Recording`, whose methods never block the control loop (a thread
   encodes and writes), and :class:`RecordingLogHandler` for ``/log``;
-* :mod:`.observer`: :class:`MissionRecorder`, the mission observer that records a run;
+* :mod:`.observer`: :class:`MissionRecorder`, the mission observer that records a run, and
+  :func:`recording_of`, a run's recording wired up (the link's bytes, the log);
+* :mod:`.drive`: :class:`DriveRecorder` and :class:`FrameRecorder`, a drive done by hand
+  recorded from the link's bytes and the camera (``mailbot record``);
 * :mod:`.reader`: :func:`read_recording` (typed items, a file cut short included) and
   :func:`summary` (channels and counts, cheaply).
 
@@ -29,6 +32,7 @@ _NAMES = {
     **dict.fromkeys(["RECORDING", "MissionRecorder", "recording_of"], "navigation.record.observer"),
     **dict.fromkeys(["RecordedRun", "read_recording", "summary"], "navigation.record.reader"),
     "CHANNELS": "navigation.record.schemas",
+    **dict.fromkeys(["DriveRecorder", "FrameRecorder"], "navigation.record.drive"),
 }
 __all__ = sorted([*_NAMES, "RecordError"])
 __getattr__, _ = attach(__name__, _NAMES)
