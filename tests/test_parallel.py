@@ -1,6 +1,7 @@
-"""Tests of navigation.parallel: results in order, and worker processes that end with the run,
-however it ends (a job's error, SIGTERM, Ctrl-C at the terminal, kill -9 to the parent); the
-last also through `mailbot eval doorplates`, end to end."""
+"""Tests of navigation.parallel's local processes: results in order, and worker processes that
+end with the run, however it ends (a job's error, SIGTERM, Ctrl-C at the terminal, kill -9 to
+the parent); the last also through `mailbot eval doorplates`, end to end. On a Dask cluster:
+tests/test_cluster.py."""
 
 import json
 import multiprocessing
@@ -15,6 +16,7 @@ from pathlib import Path
 import pytest
 from waiting import wait_until
 
+from navigation.errors import DatasetError
 from navigation.parallel import run_all
 
 MAILBOT = str(Path(sys.executable).parent / "mailbot")
@@ -93,6 +95,22 @@ def test_results_come_in_the_order_of_the_jobs():
     jobs = [3, -1, 4, -1, -5, 9, -2, 6]
     assert run_all(abs, jobs, workers=2) == [3, 1, 4, 1, 5, 9, 2, 6]
     assert run_all(abs, jobs, workers=1) == [3, 1, 4, 1, 5, 9, 2, 6]
+
+
+def test_no_jobs_give_no_results():
+    assert run_all(abs, [], workers=2) == []
+
+
+def test_fewer_than_one_worker_is_refused():
+    with pytest.raises(DatasetError, match="workers = 0: use at least 1"):
+        run_all(abs, [1, 2], workers=0)
+
+
+def test_without_a_scheduler_the_jobs_run_here_whatever_the_environment_says(monkeypatch):
+    # DASK_SCHEDULER_ADDRESS is the command line's default for --scheduler, not the library's:
+    # a run given no scheduler never connects (here there is none to connect to)
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://127.0.0.1:1")
+    assert run_all(abs, [-1, -2, 3], workers=2) == [1, 2, 3]
 
 
 def _fail_first(seconds: float) -> float:

@@ -12,6 +12,7 @@ them. To add one, write its ``add_...`` function and append it to :data:`SUBCOMM
 """
 
 import argparse
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -20,6 +21,17 @@ from navigation.cli._common import OUT_FOLDER, WORKERS, emit, load_camera, progr
 __all__ = ["SUBCOMMANDS", "add_doorplates", "add_parsers", "add_positioning"]
 
 ENGINES = ("tesseract", "template")
+
+
+def _add_scheduler(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=os.environ.get("DASK_SCHEDULER_ADDRESS") or None,
+        help="evaluate on the workers of this Dask scheduler, tcp://HOST:8786 (default: "
+        "$DASK_SCHEDULER_ADDRESS, else local processes; needs mailbot[cluster]; the workers "
+        "read DIR and write OUT: both at the same path on every machine)",
+    )
 
 
 def _files(out: Path) -> str:
@@ -49,6 +61,7 @@ def _positioning(args: argparse.Namespace) -> int:
         corridor=corridor,
         params=params,
         workers=args.workers,
+        scheduler=args.scheduler,
         progress=progress_bar("positioning"),
         limit=args.config_data.io.image_limit(),
     )
@@ -121,6 +134,7 @@ def add_positioning(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--workers", type=WORKERS, default=None, help="worker processes (default: one per core)"
     )
+    _add_scheduler(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=_positioning)
 
@@ -137,6 +151,7 @@ def _doorplates(args: argparse.Namespace) -> int:
         world,
         engines=engines,
         workers=args.workers,
+        scheduler=args.scheduler,
         progress=progress_bar("doorplates"),
         limit=args.config_data.io.image_limit(),
     )
@@ -191,6 +206,7 @@ def add_doorplates(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--workers", type=WORKERS, default=None, help="worker processes (default: one per core)"
     )
+    _add_scheduler(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=_doorplates)
 

@@ -11,6 +11,7 @@ Exit codes: 0 delivered (or trials run), 1 bad input, 3 the mission did not deli
 import argparse
 import dataclasses
 import json
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -91,7 +92,9 @@ def _trials(args: argparse.Namespace, world: "World") -> int:
 
     cfg = args.config_data
     jobs = [(world, args.seed + i, args.engine, cfg) for i in range(args.trials)]
-    records = run_all(_trial, jobs, args.workers, progress_bar("trials", "trial"))
+    records = run_all(
+        _trial, jobs, args.workers, progress_bar("trials", "trial"), scheduler=args.scheduler
+    )
     paths = write_trials(records, args.out)
     summary = summarise(records).to_json()
     emit(
@@ -235,6 +238,13 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         type=WORKERS,
         default=None,
         help="processes for --trials (default: every core)",
+    )
+    sim.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=os.environ.get("DASK_SCHEDULER_ADDRESS") or None,
+        help="run --trials on the workers of this Dask scheduler, tcp://HOST:8786 (default: "
+        "$DASK_SCHEDULER_ADDRESS, else local processes; needs mailbot[cluster])",
     )
     sim.add_argument(
         "--out",

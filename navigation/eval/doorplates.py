@@ -305,6 +305,7 @@ def evaluate_doorplates(
     engines: tuple[str, ...] = ("tesseract", "template"),
     workers: int | None = None,
     progress: Callable[[Iterable, int], Iterable] | None = None,
+    scheduler: str | None = None,
     match_px: float = 10.0,
     limit: ImageLimit = DEFAULT_LIMIT,
 ) -> dict:
@@ -318,6 +319,9 @@ def evaluate_doorplates(
         engines: the OCR engines to compare.
         workers: processes (default: one per core).
         progress: wraps the views' iterable, given their count (a progress bar).
+        scheduler: a Dask scheduler's address, to run on its workers instead of local
+            processes (they read the images and write into ``out_dir`` by their paths: the same
+            on every machine); see :func:`navigation.parallel.run_all`.
         match_px: a detection is right when its corners lie, on median, this close to the
             labelled ones.
         limit: the largest image read.
@@ -328,6 +332,7 @@ def evaluate_doorplates(
     Raises:
         DatasetError: a missing or empty folder, or labels that are malformed or name missing
             files (from :func:`navigation.eval.dataset.read_dataset`), workers < 1.
+        UsageError: a scheduler that cannot be used (:func:`navigation.parallel.run_all`).
         ImageFileError: an image that cannot be read.
         DatasetWriteError: ``out_dir`` cannot take the report (a file, a folder that is not
             an earlier report, one that holds ``folder``), or a file in it cannot be written.
@@ -337,7 +342,7 @@ def evaluate_doorplates(
     _check_corners(items)
     with new as out:
         jobs = [_Job(i, world, engines, out, match_px, limit) for i in items]
-        records = run_all(_evaluate, jobs, workers, progress)
+        records = run_all(_evaluate, jobs, workers, progress, scheduler=scheduler)
         results = {"images": records, "summary": _summary(records, engines, match_px)}
         out.json("results.json", results, allow_nan=True)
         out.text("report.md", _report(results, Path(folder)))

@@ -256,6 +256,7 @@ def evaluate_positioning(
     params: PositioningParams = _PARAMS,
     workers: int | None = None,
     progress: Callable[[Iterable, int], Iterable] | None = None,
+    scheduler: str | None = None,
     limit: ImageLimit = DEFAULT_LIMIT,
 ) -> dict:
     """Evaluate the positioning on every image of ``folder`` and write the report to ``out``.
@@ -270,6 +271,9 @@ def evaluate_positioning(
         params: the positioning's parameters and tolerances.
         workers: processes (default: one per core).
         progress: wraps the images' iterable, given their count (a progress bar).
+        scheduler: a Dask scheduler's address, to run on its workers instead of local
+            processes (they read the images and write into ``out`` by their paths: the same
+            on every machine); see :func:`navigation.parallel.run_all`.
         limit: the largest image read.
 
     Returns:
@@ -278,6 +282,7 @@ def evaluate_positioning(
     Raises:
         DatasetError: an unusable folder or labels file (:func:`navigation.eval.dataset.
             read_dataset`), workers < 1.
+        UsageError: a scheduler that cannot be used (:func:`navigation.parallel.run_all`).
         ImageFileError: an image that cannot be read (missing, damaged, not 8-bit, too large).
         ImageError: an image of another size than the camera's.
         DatasetWriteError: OUT cannot take the report (a file, a folder that is not an earlier
@@ -289,7 +294,7 @@ def evaluate_positioning(
         jobs = [_Job(item, run, camera, mount, corridor, params, limit) for item in items]
         camera.distort_maps()  # built once here, inherited by forked workers
         used = min(len(jobs), workers if workers is not None else os.cpu_count() or 1)
-        records = run_all(_evaluate, jobs, workers, progress)
+        records = run_all(_evaluate, jobs, workers, progress, scheduler=scheduler)
         results = {"images": records, "summary": _summary(records, params.tolerances, used)}
         run.json("results.json", results, indent=1, allow_nan=True)
         run.text("report.md", _report_md(results, folder))
