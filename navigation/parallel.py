@@ -43,6 +43,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -273,15 +274,7 @@ def _connect(distributed, address: str, timeout_s: float):
             f"scheduler {address!r} is not a scheduler's address ({err}); give one like "
             "tcp://HOST:8786, as `dask scheduler` prints it"
         ) from err
-    try:
-        client = distributed.Client(
-            address, timeout=timeout_s, set_as_default=False, name="mailbot"
-        )
-    except OSError as err:  # TimeoutError too
-        raise UsageError(
-            f"scheduler {address}: no answer within {timeout_s:g} s (connect timeout); start "
-            f"one there (`dask scheduler`), or check the address and DASK_SCHEDULER_ADDRESS"
-        ) from err
+    client = _start_client(distributed, address, timeout_s)
     try:
         client.wait_for_workers(1, timeout=timeout_s)
     except BaseException as err:
@@ -293,6 +286,54 @@ def _connect(distributed, address: str, timeout_s: float):
             f"some: `dask worker {address}` on each machine"
         ) from err
     return client
+
+
+def _start_client(distributed, address: str, timeout_s: float):
+    """A client connected to the scheduler at ``address`` within ``timeout_s``.
+
+    The client is made in a thread of its own, waited for here with a bound, and closed when
+    it does not come: Dask's own timeout does not cover a port that takes the connection and
+    never answers (a stuck scheduler, another service), where the client would wait for ever.
+    It is made in two steps, so that one still connecting can be closed, when the bound passes
+    or when this thread is interrupted (Ctrl-C, SIGTERM): left to the interpreter's exit, it
+    would wait out twice its timeout there.
+
+    Raises:
+        UsageError: no answer within ``timeout_s``.
+    """
+    client = distributed.Client.__new__(distributed.Client)
+    failed: list[BaseException] = []
+
+    def start() -> None:
+        try:
+            client.__init__(address, timeout=timeout_s, set_as_default=False, name="mailbot")
+        except BaseException as err:  # raised by the thread that waits
+            failed.append(err)
+
+    starting = threading.Thread(target=start, name="mailbot-dask-connect", daemon=True)
+    starting.start()
+    try:
+        starting.join(timeout_s)
+    except BaseException:
+        _abandon(client)
+        raise
+    timed_out = starting.is_alive()  # what it does once abandoned does not count
+    if not timed_out and not failed:
+        return client
+    _abandon(client)
+    cause = None if timed_out else failed[0]
+    if cause is not None and not isinstance(cause, OSError):  # TimeoutError too
+        raise cause
+    raise UsageError(
+        f"scheduler {address}: no answer within {timeout_s:g} s (connect timeout); start one "
+        "there (`dask scheduler`), or check the address and DASK_SCHEDULER_ADDRESS"
+    ) from cause
+
+
+def _abandon(client) -> None:
+    """Close a client that is not (or not yet) connected."""
+    with contextlib.suppress(Exception):  # one interrupted before it was whole
+        client.close(timeout=_CLOSE_S)
 
 
 def _check_versions(client, address: str) -> None:
@@ -373,6 +414,7 @@ def _completed(
                 f"scheduler {address}: the run's jobs were cancelled on the cluster ({err}); "
                 "is the scheduler still there?"
             ) from err
+        future.release()  # the workers need not keep what is here now
         start = first[future.key]
         results[start : start + len(batch)] = batch
         yield from batch

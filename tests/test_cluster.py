@@ -336,14 +336,51 @@ def _worker(address: str, env: dict):
             proc.wait(10)
 
 
-def test_a_scheduler_nobody_runs_is_named_within_the_connect_timeout():
-    address = f"tcp://127.0.0.1:{_free_port()}"
-    start = time.monotonic()
-    with pytest.raises(UsageError, match="connect timeout") as caught:
-        run_all(abs, [1, 2], scheduler=address, connect_timeout_s=1.0)
-    assert time.monotonic() - start < 6.0
+@contextlib.contextmanager
+def _silent_port():
+    """A TCP port that takes connections and never says a word, as a stuck scheduler."""
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        server.settimeout(60)
+        yield server
+
+
+@pytest.mark.parametrize("listening", [False, True], ids=["nobody listens", "never answers"])
+def test_a_scheduler_that_does_not_answer_is_named_within_the_connect_timeout(listening):
+    with contextlib.ExitStack() as stack:
+        if listening:
+            port = stack.enter_context(_silent_port()).getsockname()[1]
+            address = f"tcp://127.0.0.1:{port}"
+        else:
+            address = f"tcp://127.0.0.1:{_free_port()}"
+        start = time.monotonic()
+        with pytest.raises(UsageError, match="connect timeout") as caught:
+            run_all(abs, [1, 2], scheduler=address, connect_timeout_s=1.0)
+        assert time.monotonic() - start < 6.0
     assert f"scheduler {address}: no answer within 1 s" in str(caught.value)
     assert "dask scheduler" in str(caught.value)
+
+
+def test_sigterm_while_connecting_ends_the_command_at_once():
+    with _silent_port() as server:
+        address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+        proc = subprocess.Popen(
+            [sys.executable, "-c", RUN, address], stderr=subprocess.PIPE, text=True
+        )
+        try:
+            server.accept()[0].close()  # it is connecting (the scheduler's answer never comes)
+            start = time.monotonic()
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(30) == 128 + signal.SIGTERM
+            # not after the client's own tear-down at the interpreter's exit (twice the connect
+            # timeout), nor with its traceback
+            assert time.monotonic() - start < 8.0
+            assert _one_error_line(proc.stderr.read()) == "error: terminated by SIGTERM"
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(10)
 
 
 def test_a_scheduler_without_workers_is_named_within_the_timeout():
