@@ -22,17 +22,22 @@ guarantees there:
 - the same results in the same order as the local processes give: each job is sent whole
   (the function by reference, so every worker needs the same mailbot installed, which is
   checked when the run connects; the job's data by value: a map, a configuration), and its
-  result comes back to the caller, which writes the reports;
+  result comes back to the caller, which writes the reports. A job that reads or writes files
+  by their paths (an evaluation's images) needs those paths on every worker;
 - a job's exception is raised here with its own type and message, as the local path raises it;
-- a scheduler that does not answer, or has no workers, is a :class:`~navigation.errors.
-  UsageError` naming the address within ``connect_timeout_s`` (10 s);
+- a scheduler that does not answer (nobody listens, or something takes the connection and
+  never answers), or has no workers, is a :class:`~navigation.errors.UsageError` naming the
+  address within ``connect_timeout_s`` (10 s);
 - an exception in the caller (a job's error, Ctrl-C, SIGTERM) cancels every job of the run
-  on the cluster and closes the connection within a bound before it propagates. A job
-  already running on a worker runs to its end there (Dask cannot stop a worker's thread) and
-  its result is dropped; no job of the run starts after that.
+  on the cluster and closes the connection within a bound before it propagates; a caller that
+  dies without unwinding (``kill -9``) closes its connection all the same, and the scheduler
+  drops the jobs of a client that is gone. A job already running on a worker runs to its end
+  there (Dask cannot stop a worker's thread) and its result is dropped; no other job of the
+  run starts.
 
-Jobs are sent in batches, about 32 per worker thread, so that a million short jobs do not cost
-the scheduler a million tasks, while a hundred long ones stay one task each.
+The jobs go in batches of consecutive ones, about 32 batches to a worker thread when there
+are jobs enough: a million short jobs do not cost the scheduler a million tasks, and a hundred
+long ones stay a task each, which the scheduler spreads evenly.
 """
 
 import contextlib

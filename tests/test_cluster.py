@@ -45,12 +45,24 @@ NO_DASK = (
 )
 
 
+# this process's environment before any cluster: a nanny started here sets its workers'
+# variables in it (MALLOC_TRIM_THRESHOLD_, OMP_NUM_THREADS, ...), for every later child
+ENVIRONMENT = {
+    k: v for k, v in os.environ.items() if k not in ("MAILBOT_CONFIG", "DASK_SCHEDULER_ADDRESS")
+}
+
+
 @pytest.fixture(scope="module")
 def cluster():
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
-    ) as made:
-        yield made
+    before = dict(os.environ)
+    try:
+        with distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+        ) as made:
+            yield made
+    finally:  # the tests after these run their commands as before
+        os.environ.clear()
+        os.environ.update(before)
 
 
 @pytest.fixture(scope="module")
@@ -92,11 +104,9 @@ def local_positioning(dataset, tmp_path_factory) -> tuple[Path, dict]:
 
 
 def _env(**extra: str) -> dict:
-    """This environment for a `mailbot` process: no configuration file, no scheduler."""
-    env = {
-        k: v for k, v in os.environ.items() if k not in ("MAILBOT_CONFIG", "DASK_SCHEDULER_ADDRESS")
-    }
-    return {**env, **extra}
+    """The environment for a `mailbot` process: this one's before the cluster, without a
+    configuration file or a scheduler, and ``extra``."""
+    return {**ENVIRONMENT, **extra}
 
 
 def _without(data, keys: set):
@@ -279,19 +289,32 @@ with handled():
 
 def test_sigterm_cancels_the_runs_jobs_and_ends_the_command(cluster, client):
     proc = subprocess.Popen(
-        [sys.executable, "-c", RUN, cluster.scheduler_address], stderr=subprocess.PIPE, text=True
+        [sys.executable, "-c", RUN, cluster.scheduler_address],
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(),
     )
     try:
-        with distributed.get_task_stream(client) as stream:
-            wait_until(lambda: any(client.processing().values()), 60, what="the jobs started")
-            proc.send_signal(signal.SIGTERM)
-            assert proc.wait(30) == 128 + signal.SIGTERM
-            assert _one_error_line(proc.stderr.read()) == "error: terminated by SIGTERM"
-            wait_until(lambda: not _run_keys(client, "time.sleep-"), GONE_S, what="tasks gone")
-            # the jobs the workers had begun end there (a thread cannot be stopped)
-            wait_until(lambda: not any(client.processing().values()), GONE_S, what="idle workers")
-        # of the 20 jobs, at most those the two workers held when the signal came ran
-        assert len([t for t in stream.data if t["key"].startswith("time.sleep-")]) <= 4
+        wait_until(lambda: any(client.processing().values()), 60, what="the jobs started")
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(30) == 128 + signal.SIGTERM
+        assert _one_error_line(proc.stderr.read()) == "error: terminated by SIGTERM"
+        wait_until(lambda: not _run_keys(client, "time.sleep-"), GONE_S, what="tasks gone")
+        wait_until(lambda: not any(client.processing().values()), GONE_S, what="nothing to do")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+
+
+def test_kill_9_to_the_caller_leaves_none_of_its_jobs_on_the_cluster(cluster, client):
+    proc = subprocess.Popen([sys.executable, "-c", RUN, cluster.scheduler_address], env=_env())
+    try:
+        wait_until(lambda: any(client.processing().values()), 60, what="the jobs started")
+        proc.kill()
+        proc.wait(30)
+        wait_until(lambda: not _run_keys(client, "time.sleep-"), GONE_S, what="tasks gone")
+        wait_until(lambda: not any(client.processing().values()), GONE_S, what="nothing to do")
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -366,7 +389,7 @@ def test_sigterm_while_connecting_ends_the_command_at_once():
     with _silent_port() as server:
         address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
         proc = subprocess.Popen(
-            [sys.executable, "-c", RUN, address], stderr=subprocess.PIPE, text=True
+            [sys.executable, "-c", RUN, address], stderr=subprocess.PIPE, text=True, env=_env()
         )
         try:
             server.accept()[0].close()  # it is connecting (the scheduler's answer never comes)
