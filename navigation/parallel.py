@@ -366,7 +366,27 @@ def _check_versions(client, address: str) -> None:
 def _run_batch(func: Callable[[Any], Any], jobs: Sequence[Any]) -> list[Any]:
     """One task on a worker: ``func`` over a batch of consecutive jobs."""
     _restore_malloc()
+    _one_thread_each()
     return [func(job) for job in jobs]
+
+
+_threads_set = False  # in this worker process
+
+
+def _one_thread_each() -> None:
+    """OpenCV and numpy's BLAS on one thread each in a worker, as ``mailbot`` runs them
+    (navigation/cli/entry.py), so that a job gives what it gives in the local processes:
+    OpenCV's Canny finds a pixel more or less with another number of threads. Once per
+    process."""
+    global _threads_set
+    if _threads_set:
+        return
+    _threads_set = True
+    import cv2
+    from threadpoolctl import threadpool_limits
+
+    cv2.setNumThreads(1)
+    threadpool_limits(1, user_api="blas")
 
 
 _malloc_restored = False  # in this worker process

@@ -204,6 +204,21 @@ def test_eval_positioning_on_the_cluster_equals_local_processes(
         assert (out / r["annotated"]).read_bytes() == (local_out / r["annotated"]).read_bytes()
 
 
+def test_replay_on_the_cluster_equals_local_processes(cluster, tmp_path):
+    from navigation.eval.replay import replay_recording
+    from navigation.sim.delivery import run_delivery
+    from navigation.sim.scenario import make_scenario
+    from navigation.world import default_world
+
+    path = tmp_path / "run.mcap"
+    scenario = make_scenario(default_world(), 2, "Álvaro Muñoz")
+    run_delivery(scenario, engine="template", recording=path)
+    local = replay_recording(path, workers=2)
+    remote = replay_recording(path, scheduler=cluster.scheduler_address)
+    assert remote.to_json() == local.to_json()
+    assert remote.agrees and remote.counts() == local.counts()
+
+
 def test_the_environment_variable_names_the_scheduler(
     cluster, client, local_positioning, dataset, tmp_path
 ):
@@ -332,8 +347,9 @@ def _bare_scheduler():
 
 
 @contextlib.contextmanager
-def _worker(address: str, env: dict):
-    """A `dask worker` process of the scheduler at ``address``, ended on leaving."""
+def _worker(address: str, env: dict, cwd: Path | None = None):
+    """A `dask worker` process of the scheduler at ``address`` (in ``cwd``), ended on
+    leaving."""
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -345,6 +361,7 @@ def _worker(address: str, env: dict):
             "--no-nanny",
         ],
         env=env,
+        cwd=cwd,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -459,7 +476,9 @@ def test_workers_that_run_another_mailbot_are_named(tmp_path):
     path = os.pathsep.join([str(tmp_path / "site"), *filter(None, [os.environ.get("PYTHONPATH")])])
     with (
         _bare_scheduler() as address,
-        _worker(address, {**_env(), "PYTHONPATH": path}),
+        # away from the source tree, whose mailbot.egg-info (an editable install's) would be
+        # found first on the worker's path
+        _worker(address, {**_env(), "PYTHONPATH": path}, cwd=tmp_path),
         pytest.raises(UsageError, match=r"\(0\.0\.9\) do not run mailbot") as caught,
     ):
         run_all(abs, [1], scheduler=address, connect_timeout_s=30)

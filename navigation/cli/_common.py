@@ -21,6 +21,7 @@ A handler ends with :func:`emit`: the result as JSON with ``--json``, else a lin
 import argparse
 import json
 import math
+import os
 import re
 import sys
 from collections.abc import Callable, Iterable
@@ -214,3 +215,15 @@ def load_camera(path: Path) -> "CameraModel":
     if path.suffix.lower() in (".yml", ".yaml", ".xml"):
         return CameraModel.load_opencv_yaml(path)
     return CameraModel.load_json(path)
+
+
+def add_scheduler(parser: argparse.ArgumentParser, what: str, note: str = "") -> None:
+    """``--scheduler ADDRESS`` (default ``$DASK_SCHEDULER_ADDRESS``): ``what`` runs on that
+    Dask scheduler's workers instead of local processes (:func:`navigation.parallel.run_all`)."""
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=os.environ.get("DASK_SCHEDULER_ADDRESS") or None,
+        help=f"run {what} on the workers of this Dask scheduler, tcp://HOST:8786 (default: "
+        f"$DASK_SCHEDULER_ADDRESS, else local processes; needs mailbot[cluster]{note})",
+    )

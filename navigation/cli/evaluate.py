@@ -12,11 +12,18 @@ them. To add one, write its ``add_...`` function and append it to :data:`SUBCOMM
 """
 
 import argparse
-import os
 from collections.abc import Callable
 from pathlib import Path
 
-from navigation.cli._common import OUT_FOLDER, WORKERS, emit, load_camera, progress_bar, up_to
+from navigation.cli._common import (
+    OUT_FOLDER,
+    WORKERS,
+    add_scheduler,
+    emit,
+    load_camera,
+    progress_bar,
+    up_to,
+)
 
 __all__ = ["SUBCOMMANDS", "add_doorplates", "add_parsers", "add_positioning"]
 
@@ -28,13 +35,10 @@ _INPUT = (
 
 
 def _add_scheduler(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        default=os.environ.get("DASK_SCHEDULER_ADDRESS") or None,
-        help="evaluate on the workers of this Dask scheduler, tcp://HOST:8786 (default: "
-        "$DASK_SCHEDULER_ADDRESS, else local processes; needs mailbot[cluster]; the workers "
-        "read DIR and write OUT: both at the same path on every machine)",
+    add_scheduler(
+        p,
+        "the evaluation",
+        "; the workers read DIR and write OUT: both at the same path on every machine",
     )
 
 

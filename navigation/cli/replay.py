@@ -16,7 +16,7 @@ Exit codes: 0 (replay: every decision agrees), 1 bad input, 3 some decision disa
 import argparse
 from pathlib import Path
 
-from navigation.cli._common import OUT_FOLDER, WORKERS, emit, progress_bar
+from navigation.cli._common import OUT_FOLDER, WORKERS, add_scheduler, emit, progress_bar
 
 __all__ = ["DISAGREED", "add_parsers"]
 
@@ -41,6 +41,7 @@ def _replay(args: argparse.Namespace) -> int:
         engine=args.engine,
         workers=args.workers,
         progress=progress_bar("replay", "frame"),
+        scheduler=args.scheduler,
     )
     paths = write_replay(replay, args.out) if args.out is not None else {}
     emit(
@@ -133,6 +134,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
     rp.add_argument(
         "--workers", type=WORKERS, default=None, help="worker processes (default: one per core)"
     )
+    add_scheduler(rp, "the replay", "; the frames go with the jobs")
     rp.add_argument("--json", action="store_true", help="print the summary as JSON")
     rp.set_defaults(handler=_replay)
 

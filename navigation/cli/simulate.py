@@ -11,11 +11,18 @@ Exit codes: 0 delivered (or trials run), 1 bad input, 3 the mission did not deli
 import argparse
 import dataclasses
 import json
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from navigation.cli._common import OUT_FOLDER, SEED, WORKERS, emit, progress_bar, whole
+from navigation.cli._common import (
+    OUT_FOLDER,
+    SEED,
+    WORKERS,
+    add_scheduler,
+    emit,
+    progress_bar,
+    whole,
+)
 from navigation.errors import UsageError
 
 if TYPE_CHECKING:
@@ -251,13 +258,7 @@ def add_parsers(groups: argparse._SubParsersAction) -> None:
         default=None,
         help="processes for --trials (default: every core)",
     )
-    sim.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        default=os.environ.get("DASK_SCHEDULER_ADDRESS") or None,
-        help="run --trials on the workers of this Dask scheduler, tcp://HOST:8786 (default: "
-        "$DASK_SCHEDULER_ADDRESS, else local processes; needs mailbot[cluster])",
-    )
+    add_scheduler(sim, "--trials")
     sim.add_argument(
         "--out",
         type=Path,

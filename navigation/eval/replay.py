@@ -368,6 +368,7 @@ def replay_recording(
     workers: int | None = None,
     progress: Callable[[Iterable, int], Iterable] | None = None,
     tolerances: ReplayTolerances = ReplayTolerances(),
+    scheduler: str | None = None,
 ) -> Replay:
     """Replay every look and read of a recording with today's perception.
 
@@ -379,6 +380,8 @@ def replay_recording(
         workers: processes (default: one per core).
         progress: wraps the frames' iterable, given their count (a progress bar).
         tolerances: what agreeing means.
+        scheduler: a Dask scheduler's address, to replay on its workers (each job carries its
+            frame); see :func:`navigation.parallel.run_all`.
 
     Returns:
         Each decision recorded and replayed.
@@ -387,7 +390,8 @@ def replay_recording(
         RecordError: the recording cannot be read, has no frames, has no looks or reads, or
             looks without the fused pose (``/estimate``).
         WorldError: the recording does not fit the map.
-        UsageError: an unknown engine (given, or in the metadata).
+        UsageError: an unknown engine (given, or in the metadata), a scheduler that cannot be
+            used.
         DatasetError: workers < 1.
     """
     path = Path(path)
@@ -432,7 +436,7 @@ def replay_recording(
             len(missing),
             ", ".join(map(str, missing)),
         )
-    results = run_all(_replay, jobs, workers, progress)
+    results = run_all(_replay, jobs, workers, progress, scheduler=scheduler)
     comparisons = tuple(
         Comparison(e.kind, e.seq, frame.t_s, dict(e.data), shown, tuple(diffs), frame, pose, segs)
         for (e, frame, pose), (shown, diffs, segs) in zip(kept, results, strict=True)
